@@ -1,0 +1,220 @@
+//! Smoothing kernels W(r, h) in 2D, with support radius l = 2h (design.md §2).
+//!
+//! Both kernels are normalised so that ∫ W dA = 1 over the plane. The Wendland C2 kernel is
+//! the default because it has no pairing instability (Dehnen & Aly 2012); the cubic spline is
+//! the classical choice of Lee & Han (2010).
+
+use serde::{Deserialize, Serialize};
+use std::f64::consts::PI;
+
+/// Which kernel function a scene uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum KernelKind {
+    /// Monaghan's M4 cubic spline, σ = 10/(7π h²).
+    CubicSpline,
+    /// Wendland C2, σ = 7/(4π h²); stable against particle pairing.
+    #[default]
+    Wendland,
+}
+
+/// A kernel with its smoothing length fixed: evaluating it is a few multiplications.
+#[derive(Debug, Clone, Copy)]
+pub struct Kernel {
+    kind: KernelKind,
+    h: f64,
+    inv_h: f64,
+    sigma: f64,
+}
+
+impl Kernel {
+    /// A kernel of smoothing length `h` (m); its support radius is 2h.
+    pub fn new(kind: KernelKind, h: f64) -> Self {
+        let sigma = match kind {
+            KernelKind::CubicSpline => 10.0 / (7.0 * PI * h * h),
+            KernelKind::Wendland => 7.0 / (4.0 * PI * h * h),
+        };
+        Kernel {
+            kind,
+            h,
+            inv_h: 1.0 / h,
+            sigma,
+        }
+    }
+
+    /// The kernel function.
+    pub fn kind(&self) -> KernelKind {
+        self.kind
+    }
+
+    /// Smoothing length h (m).
+    pub fn h(&self) -> f64 {
+        self.h
+    }
+
+    /// Support radius l = 2h (m): W vanishes for r ≥ l.
+    pub fn support(&self) -> f64 {
+        2.0 * self.h
+    }
+
+    /// W(r) in 1/m².
+    #[inline]
+    pub fn w(&self, r: f64) -> f64 {
+        let q = r * self.inv_h;
+        match self.kind {
+            KernelKind::CubicSpline => {
+                if q < 1.0 {
+                    self.sigma * (1.0 - 1.5 * q * q + 0.75 * q * q * q)
+                } else if q < 2.0 {
+                    let t = 2.0 - q;
+                    self.sigma * 0.25 * t * t * t
+                } else {
+                    0.0
+                }
+            }
+            KernelKind::Wendland => {
+                if q < 2.0 {
+                    let t = 1.0 - 0.5 * q;
+                    let t2 = t * t;
+                    self.sigma * t2 * t2 * (2.0 * q + 1.0)
+                } else {
+                    0.0
+                }
+            }
+        }
+    }
+
+    /// dW/dr in 1/m³ (≤ 0). The gradient is ∇_i W_ij = dW/dr · (p_i − p_j)/r.
+    #[inline]
+    pub fn dw(&self, r: f64) -> f64 {
+        let q = r * self.inv_h;
+        let s = self.sigma * self.inv_h;
+        match self.kind {
+            KernelKind::CubicSpline => {
+                if q < 1.0 {
+                    s * (-3.0 * q + 2.25 * q * q)
+                } else if q < 2.0 {
+                    let t = 2.0 - q;
+                    -0.75 * s * t * t
+                } else {
+                    0.0
+                }
+            }
+            KernelKind::Wendland => {
+                if q < 2.0 {
+                    let t = 1.0 - 0.5 * q;
+                    -5.0 * s * q * t * t * t
+                } else {
+                    0.0
+                }
+            }
+        }
+    }
+
+    /// dW/dr divided by r, finite at r = 0 (both kernels have dW/dr ∝ r near 0).
+    /// This is what a gradient needs: ∇_i W_ij = (dW/dr / r) (p_i − p_j).
+    #[inline]
+    pub fn dw_over_r(&self, r: f64) -> f64 {
+        let q = r * self.inv_h;
+        let s = self.sigma * self.inv_h * self.inv_h;
+        match self.kind {
+            KernelKind::CubicSpline => {
+                if q < 1.0 {
+                    s * (-3.0 + 2.25 * q)
+                } else if q < 2.0 {
+                    let t = 2.0 - q;
+                    -0.75 * s * t * t / q
+                } else {
+                    0.0
+                }
+            }
+            KernelKind::Wendland => {
+                if q < 2.0 {
+                    let t = 1.0 - 0.5 * q;
+                    -5.0 * s * t * t * t
+                } else {
+                    0.0
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+
+    const KINDS: [KernelKind; 2] = [KernelKind::CubicSpline, KernelKind::Wendland];
+
+    /// ∫ W dA = 2π ∫ W(r) r dr, by composite Simpson on [0, 2h].
+    fn integral(k: &Kernel, f: impl Fn(f64) -> f64) -> f64 {
+        let n = 20_000;
+        let l = k.support();
+        let dr = l / n as f64;
+        let mut s = 0.0;
+        for i in 0..=n {
+            let r = i as f64 * dr;
+            let wgt = if i == 0 || i == n {
+                1.0
+            } else if i % 2 == 1 {
+                4.0
+            } else {
+                2.0
+            };
+            s += wgt * f(r) * r;
+        }
+        2.0 * PI * s * dr / 3.0
+    }
+
+    #[test]
+    fn kernels_are_normalised() {
+        for kind in KINDS {
+            for h in [0.013, 1.0, 170.0] {
+                let k = Kernel::new(kind, h);
+                assert_relative_eq!(integral(&k, |r| k.w(r)), 1.0, max_relative = 1e-10);
+            }
+        }
+    }
+
+    #[test]
+    fn derivative_matches_finite_differences() {
+        for kind in KINDS {
+            let k = Kernel::new(kind, 0.7);
+            for i in 1..200 {
+                let r = i as f64 * k.support() / 200.0;
+                let e = 1e-6;
+                let fd = (k.w(r + e) - k.w(r - e)) / (2.0 * e);
+                assert!((k.dw(r) - fd).abs() < 1e-7, "{kind:?} r={r}");
+                assert_relative_eq!(k.dw_over_r(r) * r, k.dw(r), epsilon = 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn support_is_compact_and_w_is_positive_inside() {
+        for kind in KINDS {
+            let k = Kernel::new(kind, 0.5);
+            assert_eq!(k.w(1.0), 0.0);
+            assert_eq!(k.dw(1.0), 0.0);
+            assert!(k.w(0.999) > 0.0);
+            assert!(k.dw(0.3) < 0.0);
+        }
+    }
+
+    /// The 2D gradient ∇W(x) = dW/dr x/r against central differences of W(|x|).
+    #[test]
+    fn gradient_vector_matches_finite_differences() {
+        for kind in KINDS {
+            let k = Kernel::new(kind, 1.0);
+            for &(x, y) in &[(0.3, 0.1), (-0.9, 0.6), (1.2, -1.1), (0.05, -0.02)] {
+                let r = f64::hypot(x, y);
+                let e = 1e-6;
+                let fx = (k.w(f64::hypot(x + e, y)) - k.w(f64::hypot(x - e, y))) / (2.0 * e);
+                let fy = (k.w(f64::hypot(x, y + e)) - k.w(f64::hypot(x, y - e))) / (2.0 * e);
+                let g = k.dw_over_r(r);
+                assert!((g * x - fx).abs() < 1e-7 && (g * y - fy).abs() < 1e-7);
+            }
+        }
+    }
+}

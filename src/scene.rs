@@ -1,0 +1,364 @@
+//! Scene files (TOML): what to simulate, and how accurately.
+//!
+//! A scene is read in full and checked before anything runs. Every mistake (an unknown key,
+//! a wrong type, a value out of range) is an [`Error::Input`] that names the file, the line
+//! and the key. The format is documented in README.md, section "Scene format".
+
+use crate::error::{Error, Result};
+use crate::kernel::{Kernel, KernelKind};
+use crate::step::Model;
+use crate::world::terrain::TerrainSpec;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// A whole scene, as written in the file.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Scene {
+    /// Shown in renders and reports.
+    #[serde(default)]
+    pub name: String,
+    /// The bed b(x, y).
+    pub terrain: TerrainSpec,
+    /// Physics and numerics.
+    #[serde(default)]
+    pub model: ModelSpec,
+    /// How long to run and how often to write frames.
+    pub time: TimeSpec,
+    /// Initial water bodies.
+    #[serde(default)]
+    pub fluid: Vec<FluidSpec>,
+    /// What to write.
+    #[serde(default)]
+    pub output: OutputSpec,
+    /// Folder that relative paths in the scene are resolved against (not in the file).
+    #[serde(skip)]
+    pub base_dir: PathBuf,
+    /// The file the scene came from (not in the file).
+    #[serde(skip)]
+    pub path: PathBuf,
+}
+
+/// `[model]`: the SPH model and its numerical parameters.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct ModelSpec {
+    /// Gravitational acceleration (m/s²).
+    pub g: f64,
+    /// Kinematic viscosity μ (m²/s) of E5.
+    pub viscosity: f64,
+    /// `"wendland"` (default) or `"cubic_spline"`.
+    pub kernel: KernelKind,
+    /// Particle spacing Δx (m).
+    pub dx: f64,
+    /// Smoothing length over spacing, h/Δx; the kernel support is l = 2h.
+    pub smoothing_ratio: f64,
+    /// CFL number C (design.md §6).
+    pub cfl: f64,
+    /// Make x periodic over [a, b) (m).
+    pub periodic_x: Option<[f64; 2]>,
+    /// Make y periodic over [a, b) (m).
+    pub periodic_y: Option<[f64; 2]>,
+}
+
+impl Default for ModelSpec {
+    fn default() -> Self {
+        ModelSpec {
+            g: 9.81,
+            viscosity: 0.0,
+            kernel: KernelKind::Wendland,
+            dx: 0.05,
+            smoothing_ratio: 1.3,
+            cfl: 0.25,
+            periodic_x: None,
+            periodic_y: None,
+        }
+    }
+}
+
+impl ModelSpec {
+    /// The smoothing kernel this spec describes.
+    pub fn kernel(&self) -> Kernel {
+        Kernel::new(self.kernel, self.smoothing_ratio * self.dx)
+    }
+
+    /// The model this spec describes.
+    pub fn model(&self) -> Model {
+        Model {
+            g: self.g,
+            viscosity: self.viscosity,
+            kernel: self.kernel(),
+            cfl: self.cfl,
+            period: [self.periodic_x, self.periodic_y],
+        }
+    }
+}
+
+/// `[time]`.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct TimeSpec {
+    /// Simulated end time (s).
+    pub end: f64,
+    /// Number of output frames after the initial one, evenly spaced up to `end`.
+    #[serde(default = "default_frames")]
+    pub frames: u32,
+}
+
+fn default_frames() -> u32 {
+    10
+}
+
+/// `[[fluid]]`: one initial water body.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct FluidSpec {
+    /// An axis-aligned rectangle.
+    #[serde(default)]
+    pub rectangle: Option<Rect>,
+    /// A simple polygon, vertices `[x, y]` in metres, either winding.
+    #[serde(default)]
+    pub polygon: Option<Vec<[f64; 2]>>,
+    /// Water depth h (m), uniform.
+    #[serde(default)]
+    pub depth: Option<f64>,
+    /// Water surface elevation η = b + h (m): fills wherever the bed is lower.
+    #[serde(default)]
+    pub level: Option<f64>,
+    /// Initial velocity (m/s).
+    #[serde(default)]
+    pub velocity: [f64; 2],
+}
+
+/// An axis-aligned rectangle (m).
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Rect {
+    /// South-west corner.
+    pub min: [f64; 2],
+    /// North-east corner.
+    pub max: [f64; 2],
+}
+
+/// `[output]`.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct OutputSpec {
+    /// Write a PNG per frame.
+    pub png: bool,
+    /// Write a particle CSV per frame.
+    pub csv: bool,
+    /// Region shown in renders, [xmin, ymin, xmax, ymax] (m); default: the terrain's extent,
+    /// or the initial fluid's bounding box grown by half its size on each side.
+    pub region: Option<[f64; 4]>,
+    /// Pixels on the longer side of the map.
+    pub image_size: u32,
+    /// Depth at the top of the colour bar (m); default: the initial maximum depth.
+    pub depth_scale: Option<f64>,
+}
+
+impl Default for OutputSpec {
+    fn default() -> Self {
+        OutputSpec {
+            png: true,
+            csv: true,
+            region: None,
+            image_size: 800,
+            depth_scale: None,
+        }
+    }
+}
+
+impl Scene {
+    /// Reads and checks a scene file.
+    pub fn load(path: impl AsRef<Path>) -> Result<Scene> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|e| {
+            if e.kind() == std::io::ErrorKind::NotFound {
+                Error::input(
+                    path,
+                    "",
+                    "scene file not found",
+                    "check the path; scenes that ship are in terrains/",
+                )
+            } else {
+                Error::io(path, e)
+            }
+        })?;
+        let base = path.parent().unwrap_or(Path::new(".")).to_path_buf();
+        let mut scene = Scene::parse(&text, path)?;
+        scene.base_dir = base;
+        scene.path = path.to_path_buf();
+        Ok(scene)
+    }
+
+    /// Parses and checks scene text; `path` is only used in messages.
+    pub fn parse(text: &str, path: &Path) -> Result<Scene> {
+        let scene: Scene = toml::from_str(text).map_err(|e| {
+            let place = e
+                .span()
+                .map(|s| format!("line {}", line_at(text, s.start)))
+                .unwrap_or_default();
+            Error::input(
+                path,
+                place,
+                e.message().trim().to_string(),
+                "see the scene format in README.md",
+            )
+        })?;
+        scene.check(text, path)?;
+        Ok(scene)
+    }
+
+    fn check(&self, text: &str, path: &Path) -> Result<()> {
+        let bad = |table: &str, key: &str, msg: String, fix: &str| {
+            Error::input(path, place_of(text, table, key), msg, fix)
+        };
+        let m = &self.model;
+        let positive = |v: f64| v.is_finite() && v > 0.0;
+        if !positive(m.dx) {
+            return Err(bad("model", "dx", format!("dx = {} must be a positive length in metres", m.dx), "set the particle spacing, e.g. dx = 0.05"));
+        }
+        if !(m.g.is_finite() && m.g >= 0.0) {
+            return Err(bad("model", "g", format!("g = {} must be ≥ 0 (m/s²)", m.g), "use g = 9.81"));
+        }
+        if !(m.viscosity.is_finite() && m.viscosity >= 0.0) {
+            return Err(bad("model", "viscosity", format!("viscosity = {} must be ≥ 0 (m²/s)", m.viscosity), "use 0 for inviscid flow"));
+        }
+        if !(m.smoothing_ratio.is_finite() && (0.8..=4.0).contains(&m.smoothing_ratio)) {
+            return Err(bad("model", "smoothing_ratio", format!("smoothing_ratio = {} is outside [0.8, 4]", m.smoothing_ratio), "h/Δx between 1.2 and 2 is usual; default 1.3"));
+        }
+        if !(m.cfl.is_finite() && m.cfl > 0.0 && m.cfl <= 1.0) {
+            return Err(bad("model", "cfl", format!("cfl = {} must be in (0, 1]", m.cfl), "0.25 is safe"));
+        }
+        let l = m.kernel().support();
+        for (key, per) in [("periodic_x", m.periodic_x), ("periodic_y", m.periodic_y)] {
+            if let Some([a, b]) = per
+                && !(a.is_finite() && b.is_finite() && b - a >= 3.0 * l)
+            {
+                return Err(bad("model", key, format!("{key} = [{a}, {b}] must span at least three kernel supports (3 × {l} m)"), "widen the interval or lower dx"));
+            }
+        }
+        if !positive(self.time.end) {
+            return Err(bad("time", "end", format!("end = {} must be a positive time in seconds", self.time.end), "e.g. end = 1.0"));
+        }
+        if self.time.frames == 0 {
+            return Err(bad("time", "frames", "frames must be at least 1".into(), "e.g. frames = 10"));
+        }
+        for (k, f) in self.fluid.iter().enumerate() {
+            let place = format!("[[fluid]] number {}", k + 1);
+            let err = |msg: String, fix: &str| Error::input(path, place.clone(), msg, fix);
+            match (&f.rectangle, &f.polygon) {
+                (Some(_), Some(_)) | (None, None) => {
+                    return Err(err("give exactly one of `rectangle` or `polygon`".into(), "e.g. rectangle = { min = [0, 0], max = [2, 1] }"));
+                }
+                (Some(r), None) => {
+                    if !(r.min.iter().chain(&r.max).all(|v| v.is_finite())
+                        && r.max[0] > r.min[0]
+                        && r.max[1] > r.min[1])
+                    {
+                        return Err(err(format!("rectangle min {:?} must be below max {:?}", r.min, r.max), "swap the corners"));
+                    }
+                }
+                (None, Some(poly)) => {
+                    if poly.len() < 3 || poly.iter().flatten().any(|v| !v.is_finite()) {
+                        return Err(err("polygon needs at least 3 finite vertices".into(), "list the vertices as [[x, y], ...]"));
+                    }
+                }
+            }
+            match (f.depth, f.level) {
+                (Some(d), None) if positive(d) => {}
+                (Some(d), None) => return Err(err(format!("depth = {d} must be positive (m)"), "e.g. depth = 1.0")),
+                (None, Some(l)) if l.is_finite() => {}
+                _ => return Err(err("give exactly one of `depth` (m) or `level` (surface elevation, m)".into(), "e.g. depth = 1.0")),
+            }
+            if f.velocity.iter().any(|v| !v.is_finite()) {
+                return Err(err("velocity must be finite".into(), "e.g. velocity = [0, 0]"));
+            }
+        }
+        if let Some(r) = self.output.region
+            && !(r.iter().all(|v| v.is_finite()) && r[2] > r[0] && r[3] > r[1])
+        {
+            return Err(bad("output", "region", format!("region {r:?} must be [xmin, ymin, xmax, ymax] with min < max"), "e.g. region = [0, 0, 10, 5]"));
+        }
+        if !(16..=8192).contains(&self.output.image_size) {
+            return Err(bad("output", "image_size", format!("image_size = {} is outside [16, 8192]", self.output.image_size), "e.g. image_size = 800"));
+        }
+        Ok(())
+    }
+}
+
+/// 1-based line of a byte offset.
+fn line_at(text: &str, offset: usize) -> usize {
+    text[..offset.min(text.len())].matches('\n').count() + 1
+}
+
+/// "line N, key [table] key" when the key is written in the file, else "key [table] key".
+fn place_of(text: &str, table: &str, key: &str) -> String {
+    let mut current = String::new();
+    for (n, line) in text.lines().enumerate() {
+        let t = line.trim();
+        if let Some(rest) = t.strip_prefix('[') {
+            current = rest.trim_matches(|c| c == '[' || c == ']').trim().to_string();
+            continue;
+        }
+        if current == table
+            && let Some((k, _)) = t.split_once('=')
+            && k.trim() == key
+        {
+            return format!("line {}, key [{table}] {key}", n + 1);
+        }
+    }
+    format!("key [{table}] {key}")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const RITTER: &str = r#"
+name = "test"
+[terrain]
+kind = "flat"
+[model]
+dx = 0.1
+[time]
+end = 0.4
+[[fluid]]
+rectangle = { min = [0, 0], max = [2, 1] }
+depth = 1.0
+"#;
+
+    fn err_of(text: &str) -> String {
+        Scene::parse(text, Path::new("s.toml")).unwrap_err().to_string()
+    }
+
+    #[test]
+    fn parses_a_minimal_scene_with_defaults() {
+        let s = Scene::parse(RITTER, Path::new("s.toml")).unwrap();
+        assert_eq!(s.model.g, 9.81);
+        assert_eq!(s.time.frames, 10);
+        assert_eq!(s.fluid[0].depth, Some(1.0));
+        assert!((s.model.kernel().support() - 0.26).abs() < 1e-15);
+    }
+
+    #[test]
+    fn unknown_key_names_file_line_and_key() {
+        let e = err_of(&RITTER.replace("dx = 0.1", "dx = 0.1\nviscosty = 0.1"));
+        assert!(e.contains("s.toml") && e.contains("line 7") && e.contains("viscosty"), "{e}");
+    }
+
+    #[test]
+    fn wrong_type_names_the_line() {
+        let e = err_of(&RITTER.replace("dx = 0.1", "dx = \"fine\""));
+        assert!(e.contains("line 6"), "{e}");
+    }
+
+    #[test]
+    fn bad_value_names_the_key_and_line() {
+        let e = err_of(&RITTER.replace("dx = 0.1", "dx = -0.1"));
+        assert!(e.contains("line 6") && e.contains("[model] dx"), "{e}");
+        let e = err_of(&RITTER.replace("depth = 1.0", "depth = 1.0\nlevel = 2.0"));
+        assert!(e.contains("[[fluid]] number 1"), "{e}");
+    }
+}

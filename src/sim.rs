@@ -1,0 +1,204 @@
+//! A running simulation: the world (terrain and particles) plus the stepper and the clock.
+//! This is the library's main entry point; the CLI is a thin layer over it.
+
+use crate::error::{Error, Result};
+use crate::scene::Scene;
+use crate::step::{Model, StageTimes, Stepper, Terms, height};
+use crate::world::particles::Particles;
+use crate::world::{fluid, terrain::Terrain};
+use serde::Serialize;
+
+/// Step-size statistics over a run (s).
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct DtStats {
+    /// Smallest step taken (s).
+    pub min: f64,
+    /// Mean step (s).
+    pub mean: f64,
+    /// Largest step taken (s).
+    pub max: f64,
+}
+
+/// A simulation in progress.
+pub struct Simulation {
+    terrain: Terrain,
+    particles: Particles,
+    stepper: Stepper,
+    time: f64,
+    steps: u64,
+    dt_min: f64,
+    dt_max: f64,
+    volume_start: f64,
+    /// Wave speed above which the run is declared blown up (m/s).
+    runaway_speed: f64,
+}
+
+impl Simulation {
+    /// Builds a simulation from particles already placed, and evaluates heights and forces.
+    pub fn new(terrain: Terrain, particles: Particles, model: Model) -> Result<Simulation> {
+        let mut stepper = Stepper::new(model, &terrain);
+        let mut particles = particles;
+        stepper.evaluate(&mut particles, &terrain);
+        let lim = stepper.stable_dt(&particles);
+        if !lim.finite {
+            return Err(Error::Numerical(format!(
+                "the initial state is not finite at particle {} (x = {}, y = {})",
+                particles.id[lim.worst], particles.x[lim.worst], particles.y[lim.worst]
+            )));
+        }
+        // A wave speed 100× the fastest initial one (or than √(g · 1 m)) is a blow-up, not
+        // physics: the shallow-water model has no mechanism that amplifies speeds that much.
+        let g = stepper.model().g;
+        let runaway_speed = 100.0 * lim.max_wave_speed.max((g * 1.0).sqrt()).max(1.0);
+        let volume_start = particles.total_volume();
+        Ok(Simulation {
+            terrain,
+            particles,
+            stepper,
+            time: 0.0,
+            steps: 0,
+            dt_min: f64::INFINITY,
+            dt_max: 0.0,
+            volume_start,
+            runaway_speed,
+        })
+    }
+
+    /// Builds the world a scene describes: terrain, then particles from each fluid body.
+    pub fn from_scene(scene: &Scene) -> Result<Simulation> {
+        let terrain = scene.terrain.build(&scene.base_dir)?;
+        let mut particles = Particles::default();
+        for (k, body) in scene.fluid.iter().enumerate() {
+            if fluid::fill(body, scene.model.dx, &terrain, &mut particles) == 0 {
+                return Err(Error::input(
+                    &scene.path,
+                    format!("[[fluid]] number {}", k + 1),
+                    "this fluid body holds no water: it is empty or entirely above its level",
+                    "enlarge the region, raise the level, or lower dx",
+                ));
+            }
+        }
+        Simulation::new(terrain, particles, scene.model.model())
+    }
+
+    /// Simulated time (s).
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    /// Steps taken.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// The particles (in cell order; use `id` to track one).
+    pub fn particles(&self) -> &Particles {
+        &self.particles
+    }
+
+    /// The terrain.
+    pub fn terrain(&self) -> &Terrain {
+        &self.terrain
+    }
+
+    /// The model.
+    pub fn model(&self) -> &Model {
+        self.stepper.model()
+    }
+
+    /// Terms evaluated each step.
+    pub fn terms(&self) -> &Terms {
+        self.stepper.terms()
+    }
+
+    /// Time per stage so far.
+    pub fn stage_times(&self) -> &StageTimes {
+        &self.stepper.times
+    }
+
+    /// Adds output time to the stage report.
+    pub fn add_output_time(&mut self, seconds: f64) {
+        self.stepper.times.output += seconds;
+    }
+
+    /// Total volume at the start (m³).
+    pub fn volume_start(&self) -> f64 {
+        self.volume_start
+    }
+
+    /// Step-size statistics; `None` before the first step.
+    pub fn dt_stats(&self) -> Option<DtStats> {
+        (self.steps > 0).then(|| DtStats {
+            min: self.dt_min,
+            mean: self.time / self.steps as f64,
+            max: self.dt_max,
+        })
+    }
+
+    /// Water height h at a point (m): the SPH sum E3 evaluated there.
+    pub fn height_at(&self, x: f64, y: f64) -> f64 {
+        height::height_at(
+            self.stepper.grid(),
+            &self.model().kernel,
+            &self.particles,
+            [x, y],
+        )
+    }
+
+    /// Takes one step, of the stable size but not past `t_max`; returns the step taken (s).
+    pub fn step(&mut self, t_max: f64) -> Result<f64> {
+        let lim = self.stepper.stable_dt(&self.particles);
+        let remaining = t_max - self.time;
+        let mut dt = lim.dt.min(remaining);
+        // Avoid a sliver step just before an output time: split the rest in two instead.
+        if lim.dt < remaining && remaining < 1.5 * lim.dt {
+            dt = 0.5 * remaining;
+        }
+        if !(dt > 0.0) {
+            return Ok(0.0);
+        }
+        self.stepper.step(&mut self.particles, &self.terrain, dt);
+        self.steps += 1;
+        self.time = if dt == remaining { t_max } else { self.time + dt };
+        self.dt_min = self.dt_min.min(dt);
+        self.dt_max = self.dt_max.max(dt);
+        self.check_health()?;
+        Ok(dt)
+    }
+
+    /// Steps until `t` (s) exactly.
+    pub fn advance_to(&mut self, t: f64) -> Result<()> {
+        while self.time < t {
+            self.step(t)?;
+        }
+        Ok(())
+    }
+
+    /// Stops a run whose state is no longer finite or whose speeds ran away.
+    fn check_health(&self) -> Result<()> {
+        let lim = self.stepper.stable_dt(&self.particles);
+        let p = &self.particles;
+        if p.is_empty() {
+            return Ok(());
+        }
+        let i = lim.worst;
+        let at = format!(
+            "particle {} at (x = {:.6}, y = {:.6}), t = {:.6} s, step {}",
+            p.id[i], p.x[i], p.y[i], self.time, self.steps
+        );
+        if !lim.finite {
+            return Err(Error::Numerical(format!(
+                "state became NaN or infinite at {at}; likely cause: a time step above the \
+                 stability limit or an isolated particle; lower cfl or raise smoothing_ratio"
+            )));
+        }
+        if lim.max_wave_speed > self.runaway_speed {
+            return Err(Error::Numerical(format!(
+                "blow-up: wave speed {:.3e} m/s exceeds {:.3e} m/s at {at}; likely cause: \
+                 particles too close (pairing) or a CFL number too high",
+                lim.max_wave_speed, self.runaway_speed
+            )));
+        }
+        Ok(())
+    }
+}

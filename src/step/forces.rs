@@ -1,0 +1,55 @@
+//! Force pass: the acceleration of each particle (m/s²) from pressure (E4), the bed slope
+//! (E4b) and viscosity (E5). Only the terms the scene needs are evaluated.
+
+use crate::kernel::Kernel;
+use crate::step::neighbours::CellGrid;
+use crate::world::particles::Particles;
+use crate::world::terrain::Terrain;
+use rayon::prelude::*;
+
+/// a_i = −g ∇h_i (E4), with ∇h from the height pass, minus g ∇b(p_i) when `slope` (E4b).
+pub fn pressure_and_slope(
+    g: f64,
+    grad_h: &[[f64; 2]],
+    terrain: Option<&Terrain>,
+    p: &mut Particles,
+) {
+    let (x, y) = (&p.x, &p.y);
+    p.ax.par_iter_mut()
+        .zip(p.ay.par_iter_mut())
+        .enumerate()
+        .for_each(|(i, (ax, ay))| {
+            let [mut gx, mut gy] = grad_h[i];
+            if let Some(t) = terrain {
+                let [bx, by] = t.gradient(x[i], y[i]);
+                gx += bx;
+                gy += by;
+            }
+            *ax = -g * gx;
+            *ay = -g * gy;
+        });
+}
+
+/// Adds the viscous acceleration (E5), with the Laplacian in Brookshaw's form,
+/// ∇²u_i ≈ Σ_j A_ij (u_j − u_i) · (−2 W'(r)/r), symmetrised with A_ij = 2V_j/(h_i + h_j)
+/// so that the pair forces cancel (Σ_i V_i f_i = 0) and momentum is conserved.
+/// `mu` is the kinematic viscosity (m²/s).
+pub fn viscosity(grid: &CellGrid, kernel: &Kernel, mu: f64, p: &mut Particles) {
+    let (x, y, u, v, h, vol) = (&p.x, &p.y, &p.u, &p.v, &p.h, &p.vol);
+    p.ax.par_iter_mut()
+        .zip(p.ay.par_iter_mut())
+        .enumerate()
+        .for_each(|(i, (ax, ay))| {
+            let (mut sx, mut sy) = (0.0, 0.0);
+            grid.for_each_neighbour(x[i], y[i], x, y, |j, _, _, r2| {
+                if j == i {
+                    return;
+                }
+                let f = -2.0 * kernel.dw_over_r(r2.sqrt()) * 2.0 * vol[j] / (h[i] + h[j]);
+                sx += f * (u[j] - u[i]);
+                sy += f * (v[j] - v[i]);
+            });
+            *ax += mu * sx;
+            *ay += mu * sy;
+        });
+}

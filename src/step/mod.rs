@@ -1,0 +1,173 @@
+//! One time step, as a pipeline of small passes over the particles:
+//! kick → drift → [neighbours] → [height] → [forces] → kick (design.md §6).
+//!
+//! Each pass lives in its own module. A pass that a scene does not need (the slope term on a
+//! flat bed, viscosity at μ = 0) is not run at all.
+
+pub mod forces;
+pub mod height;
+pub mod integrate;
+pub mod neighbours;
+
+use crate::kernel::Kernel;
+use crate::world::particles::Particles;
+use crate::world::terrain::Terrain;
+use neighbours::CellGrid;
+use serde::Serialize;
+use std::time::Instant;
+
+/// The physical and numerical parameters of the SPH model.
+#[derive(Debug, Clone)]
+pub struct Model {
+    /// Gravitational acceleration g (m/s²).
+    pub g: f64,
+    /// Kinematic viscosity μ (m²/s) of E5; 0 switches the viscosity pass off.
+    pub viscosity: f64,
+    /// Smoothing kernel, with its smoothing length.
+    pub kernel: Kernel,
+    /// CFL number C of dt = C l / max(√(g h) + |u|) (design.md §6).
+    pub cfl: f64,
+    /// Per axis, the periodic interval [a, b) if that axis wraps around.
+    pub period: [Option<[f64; 2]>; 2],
+}
+
+/// The terms a scene switched on, as reported in `summary.json`.
+#[derive(Debug, Clone, Serialize, PartialEq, Eq)]
+pub struct Terms {
+    /// E3/E4: always on.
+    pub pressure: bool,
+    /// E4b: off on a flat bed.
+    pub terrain_slope: bool,
+    /// E5: off when μ = 0.
+    pub viscosity: bool,
+}
+
+/// Wall-clock seconds spent in each stage, summed over the run.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct StageTimes {
+    /// Binning and reordering (s).
+    pub neighbours: f64,
+    /// Height pass (s).
+    pub height: f64,
+    /// Force passes (s).
+    pub forces: f64,
+    /// Kicks, drifts and the time-step reduction (s).
+    pub integrate: f64,
+    /// Frames, CSVs and renders (s); filled in by the output layer.
+    pub output: f64,
+}
+
+/// Runs the passes of a step; owns the neighbour grid and scratch buffers so that a step
+/// allocates nothing once the buffers have grown to the particle count.
+#[derive(Debug)]
+pub struct Stepper {
+    model: Model,
+    terms: Terms,
+    grid: CellGrid,
+    grad_h: Vec<[f64; 2]>,
+    /// Time per stage so far.
+    pub times: StageTimes,
+}
+
+impl Stepper {
+    /// A stepper for `model` over `terrain`; decides once which terms the scene needs.
+    pub fn new(model: Model, terrain: &Terrain) -> Self {
+        let terms = Terms {
+            pressure: true,
+            terrain_slope: !terrain.is_flat(),
+            viscosity: model.viscosity > 0.0,
+        };
+        let grid = CellGrid::new(model.kernel.support(), model.period);
+        Stepper {
+            model,
+            terms,
+            grid,
+            grad_h: Vec::new(),
+            times: StageTimes::default(),
+        }
+    }
+
+    /// The model being stepped.
+    pub fn model(&self) -> &Model {
+        &self.model
+    }
+
+    /// Which terms are evaluated.
+    pub fn terms(&self) -> &Terms {
+        &self.terms
+    }
+
+    /// The neighbour grid, valid for the particle order after the last step.
+    pub fn grid(&self) -> &CellGrid {
+        &self.grid
+    }
+
+    /// Recomputes neighbours, heights and accelerations at the current positions.
+    pub fn evaluate(&mut self, p: &mut Particles, terrain: &Terrain) {
+        let t0 = Instant::now();
+        self.grid.rebuild(p);
+        let t1 = Instant::now();
+        self.grad_h.resize(p.len(), [0.0; 2]);
+        height::height_and_gradient(&self.grid, &self.model.kernel, p, &mut self.grad_h);
+        let t2 = Instant::now();
+        let slope = self.terms.terrain_slope.then_some(terrain);
+        forces::pressure_and_slope(self.model.g, &self.grad_h, slope, p);
+        if self.terms.viscosity {
+            forces::viscosity(&self.grid, &self.model.kernel, self.model.viscosity, p);
+        }
+        let t3 = Instant::now();
+        self.times.neighbours += (t1 - t0).as_secs_f64();
+        self.times.height += (t2 - t1).as_secs_f64();
+        self.times.forces += (t3 - t2).as_secs_f64();
+    }
+
+    /// One kick-drift-kick step of length `dt` (s). Accelerations must be current
+    /// (from [`Stepper::evaluate`] or the previous step).
+    pub fn step(&mut self, p: &mut Particles, terrain: &Terrain, dt: f64) {
+        let t0 = Instant::now();
+        integrate::kick(p, 0.5 * dt);
+        integrate::drift(p, dt);
+        self.times.integrate += t0.elapsed().as_secs_f64();
+        self.evaluate(p, terrain);
+        let t1 = Instant::now();
+        integrate::kick(p, 0.5 * dt);
+        self.times.integrate += t1.elapsed().as_secs_f64();
+    }
+
+    /// The largest stable step (s): the CFL limit C l / max(√(g h) + |u|), a force limit
+    /// 0.25 √(l / |a|max) and the viscous limit 0.125 l²/μ. Infinite for fluid at rest
+    /// under g = 0. Also reports the fastest particle, for blow-up detection.
+    pub fn stable_dt(&self, p: &Particles) -> StepLimit {
+        let t0 = Instant::now();
+        let l = self.model.kernel.support();
+        let lim = integrate::limits(p, self.model.g);
+        let mut dt = f64::INFINITY;
+        if lim.max_wave_speed > 0.0 {
+            dt = dt.min(self.model.cfl * l / lim.max_wave_speed);
+        }
+        if lim.max_accel > 0.0 {
+            dt = dt.min(0.25 * (l / lim.max_accel).sqrt());
+        }
+        if self.model.viscosity > 0.0 {
+            dt = dt.min(0.125 * l * l / self.model.viscosity);
+        }
+        let _ = t0;
+        StepLimit { dt, ..lim }
+    }
+}
+
+/// What limits the time step, and the state that a blow-up check needs.
+#[derive(Debug, Clone, Copy)]
+pub struct StepLimit {
+    /// The stable step (s).
+    pub dt: f64,
+    /// max_i √(g h_i) + |u_i| (m/s).
+    pub max_wave_speed: f64,
+    /// max_i |a_i| (m/s²).
+    pub max_accel: f64,
+    /// Index (current order) of the particle with the largest wave speed, or of the first
+    /// particle whose state is not finite.
+    pub worst: usize,
+    /// False if any position, velocity, height or acceleration is NaN or infinite.
+    pub finite: bool,
+}

@@ -1,0 +1,341 @@
+//! Neighbour search: a cell grid built by counting sort, with the particles reordered into
+//! cell order so that the neighbours of a particle sit in three contiguous runs of memory.
+//!
+//! Cells are squares of side ≥ l (the kernel support), laid over the bounding box of the
+//! *particles*, never over the terrain: memory follows the water (design.md §8). When the
+//! particles are so spread out that a dense array of cells would be much larger than the
+//! particle count (two ponds far apart), the grid switches to a sorted-key layout whose memory
+//! is proportional to the particles alone, and cells are found by binary search.
+
+use crate::world::particles::Particles;
+use rayon::prelude::*;
+
+/// Cell structure over the particles. Rebuilt (and the particles reordered) every step.
+#[derive(Debug, Default)]
+pub struct CellGrid {
+    support: f64,
+    /// Per axis: the periodic interval [a, b), if the axis wraps.
+    period: [Option<[f64; 2]>; 2],
+    origin: [f64; 2],
+    inv_cell: [f64; 2],
+    dims: [i64; 2],
+    dense: bool,
+    /// Dense layout: first particle of each cell, length cells + 1.
+    cell_start: Vec<u32>,
+    /// Cell key of each particle, in the (sorted) particle order.
+    keys: Vec<u64>,
+    perm: Vec<u32>,
+    pairs: Vec<(u64, u32)>,
+    scratch: Vec<f64>,
+}
+
+impl CellGrid {
+    /// A grid for kernel support `support` (m). `period[axis] = Some([a, b])` makes that axis
+    /// periodic with period b − a, which must hold at least three cells.
+    pub fn new(support: f64, period: [Option<[f64; 2]>; 2]) -> Self {
+        CellGrid {
+            support,
+            period,
+            ..Default::default()
+        }
+    }
+
+    /// Kernel support radius the grid was built for (m).
+    pub fn support(&self) -> f64 {
+        self.support
+    }
+
+    /// True when the dense cell array is in use (false: sorted keys, for sparse domains).
+    pub fn is_dense(&self) -> bool {
+        self.dense
+    }
+
+    /// Bytes held by the grid's buffers, for memory reports.
+    pub fn heap_bytes(&self) -> usize {
+        self.cell_start.capacity() * 4
+            + self.keys.capacity() * 8
+            + self.perm.capacity() * 4
+            + self.pairs.capacity() * 16
+            + self.scratch.capacity() * 8
+    }
+
+    /// Wraps periodic coordinates, bins the particles and reorders them into cell order.
+    pub fn rebuild(&mut self, p: &mut Particles) {
+        let n = p.len();
+        for (axis, coords) in [&mut p.x, &mut p.y].into_iter().enumerate() {
+            if let Some([a, b]) = self.period[axis] {
+                let len = b - a;
+                coords.par_iter_mut().for_each(|c| {
+                    if *c < a || *c >= b {
+                        *c = a + (*c - a).rem_euclid(len);
+                        // rem_euclid can round up to exactly `len`.
+                        if *c >= b {
+                            *c = a;
+                        }
+                    }
+                });
+            }
+        }
+        let bbox = if n == 0 {
+            [0.0, 0.0, 0.0, 0.0]
+        } else {
+            let xs = min_max(&p.x);
+            let ys = min_max(&p.y);
+            [xs.0, ys.0, xs.1, ys.1]
+        };
+        for axis in 0..2 {
+            match self.period[axis] {
+                Some([a, b]) => {
+                    let cells = ((b - a) / self.support).floor().max(1.0);
+                    self.origin[axis] = a;
+                    self.dims[axis] = cells as i64;
+                    self.inv_cell[axis] = cells / (b - a);
+                }
+                None => {
+                    self.origin[axis] = bbox[axis];
+                    self.inv_cell[axis] = 1.0 / self.support;
+                    let span = bbox[axis + 2] - bbox[axis];
+                    self.dims[axis] = (span * self.inv_cell[axis]).floor() as i64 + 1;
+                }
+            }
+        }
+        let cells = (self.dims[0] as u64).saturating_mul(self.dims[1] as u64);
+        self.dense = cells <= 4 * n as u64 + 1024;
+
+        let (origin, inv, dims) = (self.origin, self.inv_cell, self.dims);
+        self.keys.resize(n, 0);
+        self.keys
+            .par_iter_mut()
+            .zip(p.x.par_iter().zip(p.y.par_iter()))
+            .for_each(|(k, (&x, &y))| *k = key_of(origin, inv, dims, x, y));
+
+        self.perm.resize(n, 0);
+        if self.dense {
+            let cells = cells as usize;
+            self.cell_start.clear();
+            self.cell_start.resize(cells + 1, 0);
+            for &k in &self.keys {
+                self.cell_start[k as usize + 1] += 1;
+            }
+            for c in 0..cells {
+                self.cell_start[c + 1] += self.cell_start[c];
+            }
+            // Stable scatter: within a cell, particles keep their previous order, so the
+            // ordering (and every sum over it) is deterministic.
+            for (i, &k) in self.keys.iter().enumerate() {
+                let slot = &mut self.cell_start[k as usize];
+                self.perm[*slot as usize] = i as u32;
+                *slot += 1;
+            }
+            // Scattering advanced every start to the next cell's start: shift back.
+            for c in (1..=cells).rev() {
+                self.cell_start[c] = self.cell_start[c - 1];
+            }
+            self.cell_start[0] = 0;
+        } else {
+            self.cell_start.clear();
+            self.pairs.clear();
+            self.pairs
+                .extend(self.keys.iter().enumerate().map(|(i, &k)| (k, i as u32)));
+            self.pairs.par_sort_unstable();
+            for (dst, &(_, i)) in self.perm.iter_mut().zip(&self.pairs) {
+                *dst = i;
+            }
+        }
+        p.permute(&self.perm, &mut self.scratch);
+        if !self.dense {
+            // Keys in the new order, for the binary search of sparse lookups.
+            for (k, &(key, _)) in self.keys.iter_mut().zip(&self.pairs) {
+                *k = key;
+            }
+        }
+    }
+
+    /// Index of the first particle whose key is ≥ `key`.
+    #[inline]
+    fn lower(&self, key: u64) -> usize {
+        if self.dense {
+            self.cell_start[key as usize] as usize
+        } else {
+            self.keys.partition_point(|&k| k < key)
+        }
+    }
+
+    /// Calls `f(j, dx, dy, r²)` for every particle j with r = |p − p_j| < support, where
+    /// (dx, dy) = p − p_j (minimum image on periodic axes). Includes a particle at p itself.
+    /// `x`, `y` must be the positions of the particles the grid was last rebuilt with.
+    #[inline]
+    pub fn for_each_neighbour(
+        &self,
+        px: f64,
+        py: f64,
+        x: &[f64],
+        y: &[f64],
+        mut f: impl FnMut(usize, f64, f64, f64),
+    ) {
+        if x.is_empty() {
+            return;
+        }
+        let l2 = self.support * self.support;
+        let ix = ((px - self.origin[0]) * self.inv_cell[0]).floor() as i64;
+        let iy = ((py - self.origin[1]) * self.inv_cell[1]).floor() as i64;
+        let [nx, ny] = self.dims;
+        let px_periodic = self.period[0].is_some();
+        // Up to nine runs of particles (three rows, or three cells a row where x wraps).
+        let mut runs = [(0usize, 0usize); 9];
+        let mut nruns = 0;
+        for dr in -1..=1 {
+            let mut row = iy + dr;
+            if self.period[1].is_some() {
+                row = row.rem_euclid(ny);
+            } else if row < 0 || row >= ny {
+                continue;
+            }
+            let base = row as u64 * nx as u64;
+            if px_periodic && (ix <= 0 || ix >= nx - 1) {
+                for dc in -1..=1 {
+                    let col = (ix + dc).rem_euclid(nx) as u64;
+                    runs[nruns] = (self.lower(base + col), self.lower(base + col + 1));
+                    nruns += 1;
+                }
+            } else {
+                let c0 = (ix - 1).max(0);
+                let c1 = (ix + 1).min(nx - 1);
+                if c0 <= c1 {
+                    runs[nruns] = (self.lower(base + c0 as u64), self.lower(base + c1 as u64 + 1));
+                    nruns += 1;
+                }
+            }
+        }
+        for &(lo, hi) in &runs[..nruns] {
+            for j in lo..hi {
+                let (dx, dy) = self.min_image(px - x[j], py - y[j]);
+                let r2 = dx * dx + dy * dy;
+                if r2 < l2 {
+                    f(j, dx, dy, r2);
+                }
+            }
+        }
+    }
+
+    /// The shortest displacement between two points on the periodic axes.
+    #[inline]
+    pub fn min_image(&self, mut dx: f64, mut dy: f64) -> (f64, f64) {
+        if let Some([a, b]) = self.period[0] {
+            let p = b - a;
+            if dx > 0.5 * p {
+                dx -= p;
+            } else if dx < -0.5 * p {
+                dx += p;
+            }
+        }
+        if let Some([a, b]) = self.period[1] {
+            let p = b - a;
+            if dy > 0.5 * p {
+                dy -= p;
+            } else if dy < -0.5 * p {
+                dy += p;
+            }
+        }
+        (dx, dy)
+    }
+}
+
+#[inline]
+fn key_of(origin: [f64; 2], inv: [f64; 2], dims: [i64; 2], x: f64, y: f64) -> u64 {
+    let ix = (((x - origin[0]) * inv[0]).floor() as i64).clamp(0, dims[0] - 1);
+    let iy = (((y - origin[1]) * inv[1]).floor() as i64).clamp(0, dims[1] - 1);
+    iy as u64 * dims[0] as u64 + ix as u64
+}
+
+fn min_max(v: &[f64]) -> (f64, f64) {
+    v.par_iter()
+        .fold(
+            || (f64::INFINITY, f64::NEG_INFINITY),
+            |(lo, hi), &a| (lo.min(a), hi.max(a)),
+        )
+        .reduce(
+            || (f64::INFINITY, f64::NEG_INFINITY),
+            |a, b| (a.0.min(b.0), a.1.max(b.1)),
+        )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scattered(n: usize, spread: f64, seed: u64) -> Particles {
+        let mut s = seed;
+        let mut rnd = || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut p = Particles::default();
+        for _ in 0..n {
+            p.push([spread * rnd(), spread * rnd()], [0.0; 2], 1.0, 1.0);
+        }
+        p
+    }
+
+    fn brute(p: &Particles, i: usize, l: f64, grid: &CellGrid) -> Vec<u32> {
+        let mut v: Vec<u32> = (0..p.len())
+            .filter(|&j| {
+                let (dx, dy) = grid.min_image(p.x[i] - p.x[j], p.y[i] - p.y[j]);
+                dx * dx + dy * dy < l * l
+            })
+            .map(|j| p.id[j])
+            .collect();
+        v.sort();
+        v
+    }
+
+    fn check(p: &mut Particles, l: f64, period: [Option<[f64; 2]>; 2]) -> bool {
+        let mut g = CellGrid::new(l, period);
+        g.rebuild(p);
+        for i in 0..p.len() {
+            let mut found = Vec::new();
+            g.for_each_neighbour(p.x[i], p.y[i], &p.x, &p.y, |j, _, _, _| found.push(p.id[j]));
+            found.sort();
+            assert_eq!(found, brute(p, i, l, &g), "particle {i}");
+        }
+        g.is_dense()
+    }
+
+    #[test]
+    fn matches_brute_force_dense() {
+        let mut p = scattered(800, 10.0, 7);
+        assert!(check(&mut p, 0.7, [None, None]));
+    }
+
+    #[test]
+    fn matches_brute_force_sparse() {
+        // Two clumps 10⁵ support radii apart: a dense grid would need ~10¹⁰ cells.
+        let mut p = scattered(300, 5.0, 3);
+        let far = scattered(300, 5.0, 11);
+        for k in 0..far.len() {
+            p.push([far.x[k] + 1e5, far.y[k] + 3e4], [0.0; 2], 1.0, 1.0);
+        }
+        assert!(!check(&mut p, 1.0, [None, None]));
+    }
+
+    #[test]
+    fn matches_brute_force_periodic() {
+        let mut p = scattered(600, 6.0, 5);
+        check(&mut p, 0.9, [Some([0.0, 6.0]), None]);
+        check(&mut p, 0.9, [None, Some([0.0, 6.0])]);
+        check(&mut p, 1.9, [Some([0.0, 6.0]), Some([0.0, 6.0])]);
+    }
+
+    #[test]
+    fn reorder_groups_cells_contiguously() {
+        let mut p = scattered(1000, 20.0, 9);
+        let mut g = CellGrid::new(1.0, [None, None]);
+        g.rebuild(&mut p);
+        let keys: Vec<u64> = (0..p.len())
+            .map(|i| key_of(g.origin, g.inv_cell, g.dims, p.x[i], p.y[i]))
+            .collect();
+        assert!(keys.windows(2).all(|w| w[0] <= w[1]));
+    }
+}

@@ -1,0 +1,116 @@
+//! Turning the scene's fluid bodies into particles on a square lattice of spacing Δx.
+//!
+//! Each particle gets the volume of the water column above its lattice cell,
+//! V_i = (depth at p_i) · Δx_x Δx_y, so the total volume is exactly the body's volume on the
+//! lattice. (Generation to a flat level with iterated volumes, F1, refines this.)
+
+use crate::scene::FluidSpec;
+use crate::world::particles::Particles;
+use crate::world::terrain::Terrain;
+
+/// Appends the particles of one fluid body; returns how many were added.
+pub fn fill(spec: &FluidSpec, dx: f64, terrain: &Terrain, out: &mut Particles) -> usize {
+    let before = out.len();
+    let (min, max) = match (&spec.rectangle, &spec.polygon) {
+        (Some(r), _) => (r.min, r.max),
+        (None, Some(poly)) => bbox(poly),
+        (None, None) => return 0,
+    };
+    // Whole cells that tile the box exactly, so a rectangle's volume is exact.
+    let n = [
+        ((max[0] - min[0]) / dx).round().max(1.0) as usize,
+        ((max[1] - min[1]) / dx).round().max(1.0) as usize,
+    ];
+    let s = [(max[0] - min[0]) / n[0] as f64, (max[1] - min[1]) / n[1] as f64];
+    let area = s[0] * s[1];
+    for j in 0..n[1] {
+        for i in 0..n[0] {
+            let p = [
+                min[0] + (i as f64 + 0.5) * s[0],
+                min[1] + (j as f64 + 0.5) * s[1],
+            ];
+            if let Some(poly) = &spec.polygon
+                && !inside(poly, p)
+            {
+                continue;
+            }
+            let depth = match (spec.depth, spec.level) {
+                (Some(d), _) => d,
+                (None, Some(level)) => level - terrain.elevation(p[0], p[1]),
+                (None, None) => 0.0,
+            };
+            if depth > 0.0 {
+                out.push(p, spec.velocity, depth * area, depth);
+            }
+        }
+    }
+    out.len() - before
+}
+
+fn bbox(poly: &[[f64; 2]]) -> ([f64; 2], [f64; 2]) {
+    let mut lo = [f64::INFINITY; 2];
+    let mut hi = [f64::NEG_INFINITY; 2];
+    for p in poly {
+        for k in 0..2 {
+            lo[k] = lo[k].min(p[k]);
+            hi[k] = hi[k].max(p[k]);
+        }
+    }
+    (lo, hi)
+}
+
+/// Even-odd point-in-polygon test (either winding).
+pub fn inside(poly: &[[f64; 2]], p: [f64; 2]) -> bool {
+    let mut c = false;
+    let mut j = poly.len() - 1;
+    for i in 0..poly.len() {
+        let (a, b) = (poly[i], poly[j]);
+        if (a[1] > p[1]) != (b[1] > p[1]) && p[0] < (b[0] - a[0]) * (p[1] - a[1]) / (b[1] - a[1]) + a[0]
+        {
+            c = !c;
+        }
+        j = i;
+    }
+    c
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::Rect;
+
+    fn body(rect: Option<Rect>, polygon: Option<Vec<[f64; 2]>>, depth: Option<f64>, level: Option<f64>) -> FluidSpec {
+        FluidSpec { rectangle: rect, polygon, depth, level, velocity: [0.0; 2] }
+    }
+
+    #[test]
+    fn rectangle_volume_is_exact() {
+        let mut p = Particles::default();
+        let r = Rect { min: [0.0, 0.0], max: [2.0, 0.7] };
+        let n = fill(&body(Some(r), None, Some(1.5), None), 0.03, &Terrain::Flat(0.0), &mut p);
+        assert_eq!(n, 67 * 23);
+        assert!((p.total_volume() - 1.5 * 2.0 * 0.7).abs() < 1e-12);
+    }
+
+    #[test]
+    fn level_fills_only_below_the_surface() {
+        // Bed rising from 0 to 2 m across x in [0, 2]; level 1 m wets x < 1, volume 0.5 m³/m.
+        let t = Terrain::Plane { z0: 0.0, slope: [1.0, 0.0] };
+        let mut p = Particles::default();
+        let r = Rect { min: [0.0, 0.0], max: [2.0, 1.0] };
+        fill(&body(Some(r), None, None, Some(1.0)), 0.01, &t, &mut p);
+        assert!(p.x.iter().all(|&x| x < 1.0));
+        // Midpoint rule on a linear depth: exact.
+        assert!((p.total_volume() - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn polygon_keeps_points_inside() {
+        let tri = vec![[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]];
+        let mut p = Particles::default();
+        fill(&body(None, Some(tri), Some(1.0), None), 0.01, &Terrain::Flat(0.0), &mut p);
+        assert!(p.x.iter().zip(&p.y).all(|(x, y)| x + y < 1.0 + 1e-12));
+        // Area 0.5 m² within one row of cells along the hypotenuse.
+        assert!((p.total_volume() - 0.5).abs() < 0.01);
+    }
+}

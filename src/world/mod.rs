@@ -1,0 +1,6 @@
+//! The world a step acts on: the terrain, the particles, and how a scene's fluid bodies
+//! become particles.
+
+pub mod fluid;
+pub mod particles;
+pub mod terrain;
