@@ -42,6 +42,12 @@ impl Kernel {
         }
     }
 
+    /// The same kernel function with support radius `l` (m).
+    #[inline]
+    pub fn with_support(&self, l: f64) -> Self {
+        Kernel::new(self.kind, 0.5 * l)
+    }
+
     /// The kernel function.
     pub fn kind(&self) -> KernelKind {
         self.kind

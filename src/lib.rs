@@ -27,13 +27,16 @@
 //!     viscosity: 0.0,
 //!     kernel: Kernel::new(KernelKind::Wendland, 1.3 * 0.05),
 //!     cfl: 0.25,
+//!     dx: 0.05,
 //!     period: [None, None],
+//!     smoothing: shallows::step::Smoothing::Fixed,
 //! };
 //! let mut sim = Simulation::new(Terrain::Flat(0.0), p, model).unwrap();
 //! sim.advance_to(0.05).unwrap();
 //! assert!(sim.height_at(0.5, 0.5) < 1.0); // the column is collapsing
 //! ```
 
+pub mod analytic;
 pub mod error;
 pub mod kernel;
 pub mod output;

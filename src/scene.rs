@@ -6,7 +6,7 @@
 
 use crate::error::{Error, Result};
 use crate::kernel::{Kernel, KernelKind};
-use crate::step::Model;
+use crate::step::{Model, Smoothing};
 use crate::world::terrain::TerrainSpec;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -55,6 +55,8 @@ pub struct ModelSpec {
     pub smoothing_ratio: f64,
     /// CFL number C (design.md §6).
     pub cfl: f64,
+    /// `{ kind = "fixed" }` or `{ kind = "adaptive", max_ratio = 4 }` (default).
+    pub smoothing: Smoothing,
     /// Make x periodic over [a, b) (m).
     pub periodic_x: Option<[f64; 2]>,
     /// Make y periodic over [a, b) (m).
@@ -70,6 +72,7 @@ impl Default for ModelSpec {
             dx: 0.05,
             smoothing_ratio: 1.3,
             cfl: 0.25,
+            smoothing: Smoothing::Adaptive { max_ratio: 4.0 },
             periodic_x: None,
             periodic_y: None,
         }
@@ -89,7 +92,9 @@ impl ModelSpec {
             viscosity: self.viscosity,
             kernel: self.kernel(),
             cfl: self.cfl,
+            dx: self.dx,
             period: [self.periodic_x, self.periodic_y],
+            smoothing: self.smoothing,
         }
     }
 }
@@ -230,6 +235,11 @@ impl Scene {
         }
         if !(m.cfl.is_finite() && m.cfl > 0.0 && m.cfl <= 1.0) {
             return Err(bad("model", "cfl", format!("cfl = {} must be in (0, 1]", m.cfl), "0.25 is safe"));
+        }
+        if let Smoothing::Adaptive { max_ratio } = m.smoothing
+            && !(max_ratio.is_finite() && (1.0..=16.0).contains(&max_ratio))
+        {
+            return Err(bad("model", "smoothing", format!("max_ratio = {max_ratio} is outside [1, 16]"), "4 lets a front thin to 1/16 of its lone-particle height"));
         }
         let l = m.kernel().support();
         for (key, per) in [("periodic_x", m.periodic_x), ("periodic_y", m.periodic_y)] {

@@ -38,7 +38,7 @@ impl Simulation {
     pub fn new(terrain: Terrain, particles: Particles, model: Model) -> Result<Simulation> {
         let mut stepper = Stepper::new(model, &terrain);
         let mut particles = particles;
-        stepper.evaluate(&mut particles, &terrain);
+        stepper.initialise(&mut particles, &terrain);
         let lim = stepper.stable_dt(&particles);
         if !lim.finite {
             return Err(Error::Numerical(format!(
@@ -66,7 +66,7 @@ impl Simulation {
 
     /// Builds the world a scene describes: terrain, then particles from each fluid body.
     pub fn from_scene(scene: &Scene) -> Result<Simulation> {
-        let terrain = scene.terrain.build(&scene.base_dir)?;
+        let terrain = scene.terrain.build_for_scene(&scene.path)?;
         let mut particles = Particles::default();
         for (k, body) in scene.fluid.iter().enumerate() {
             if fluid::fill(body, scene.model.dx, &terrain, &mut particles) == 0 {

@@ -34,18 +34,21 @@ pub fn pressure_and_slope(
 /// ∇²u_i ≈ Σ_j A_ij (u_j − u_i) · (−2 W'(r)/r), symmetrised with A_ij = 2V_j/(h_i + h_j)
 /// so that the pair forces cancel (Σ_i V_i f_i = 0) and momentum is conserved.
 /// `mu` is the kinematic viscosity (m²/s).
+/// With adaptive supports the pair uses the mean support (l_i + l_j)/2, which keeps it
+/// symmetric.
 pub fn viscosity(grid: &CellGrid, kernel: &Kernel, mu: f64, p: &mut Particles) {
-    let (x, y, u, v, h, vol) = (&p.x, &p.y, &p.u, &p.v, &p.h, &p.vol);
+    let (x, y, u, v, h, vol, l) = (&p.x, &p.y, &p.u, &p.v, &p.h, &p.vol, &p.l);
     p.ax.par_iter_mut()
         .zip(p.ay.par_iter_mut())
         .enumerate()
         .for_each(|(i, (ax, ay))| {
             let (mut sx, mut sy) = (0.0, 0.0);
-            grid.for_each_neighbour(x[i], y[i], x, y, |j, _, _, r2| {
+            grid.for_each_neighbour(x[i], y[i], l[i], x, y, |j, _, _, r2| {
                 if j == i {
                     return;
                 }
-                let f = -2.0 * kernel.dw_over_r(r2.sqrt()) * 2.0 * vol[j] / (h[i] + h[j]);
+                let k = kernel.with_support(0.5 * (l[i] + l[j]));
+                let f = -2.0 * k.dw_over_r(r2.sqrt()) * 2.0 * vol[j] / (h[i] + h[j]);
                 sx += f * (u[j] - u[i]);
                 sy += f * (v[j] - v[i]);
             });

@@ -1,13 +1,17 @@
-//! Height pass: the fluid height h_i = Σ_j V_j W_ij (E3) and, in the same sweep over the
-//! neighbours, the raw height gradient ∇h_i = Σ_j V_j ∇W_ij that the pressure term E4 needs.
-//! Fusing the two halves the neighbour traffic of the plain model.
+//! Height pass: the fluid height h_i = Σ_j V_j W(r_ij, l_i) (E3).
+//!
+//! With a fixed support the same sweep also sums the raw height gradient
+//! ∇h_i = Σ_j V_j ∇W_ij that the pressure term E4 needs, halving the neighbour traffic.
+//! With an adaptive support (l_i = η √(V_i/h_i), Vacondio et al. 2013), the sweep takes one
+//! Newton step on l_i from its previous value and computes the grad-h factor Ω_i; the
+//! gradient then needs the neighbours' new l_j and Ω_j, so it moves to the force pass.
 
 use crate::kernel::Kernel;
 use crate::step::neighbours::CellGrid;
 use crate::world::particles::Particles;
 use rayon::prelude::*;
 
-/// Computes `p.h` (m) by E3 and stores ∇h (dimensionless) in `grad`.
+/// Fixed support: computes `p.h` (m) by E3 and stores ∇h (dimensionless) in `grad`.
 pub fn height_and_gradient(
     grid: &CellGrid,
     kernel: &Kernel,
@@ -15,12 +19,13 @@ pub fn height_and_gradient(
     grad: &mut [[f64; 2]],
 ) {
     let (x, y, vol) = (&p.x, &p.y, &p.vol);
+    let l = kernel.support();
     p.h.par_iter_mut()
         .zip(grad.par_iter_mut())
         .enumerate()
         .for_each(|(i, (h, g))| {
             let (mut hs, mut gx, mut gy) = (0.0, 0.0, 0.0);
-            grid.for_each_neighbour(x[i], y[i], x, y, |j, dx, dy, r2| {
+            grid.for_each_neighbour(x[i], y[i], l, x, y, |j, dx, dy, r2| {
                 let r = r2.sqrt();
                 hs += vol[j] * kernel.w(r);
                 let f = vol[j] * kernel.dw_over_r(r);
@@ -32,11 +37,80 @@ pub fn height_and_gradient(
         });
 }
 
-/// The plain SPH estimate of the height at an arbitrary point, h(p) = Σ_j V_j W(p − p_j) (m).
+/// Bounds on the adaptive support, as multiples of the scene's base support l₀.
+#[derive(Debug, Clone, Copy)]
+pub struct SupportBounds {
+    /// Smallest support (m).
+    pub min: f64,
+    /// Largest support (m): caps the cost of a sparse front and sets its floor height.
+    pub max: f64,
+}
+
+/// Adaptive support: one damped Newton step on F(l) = h(l) l² − η² V_i = 0 per particle
+/// from its previous l_i, then h_i = η² V_i / l_i² (the relation the step solves) and the
+/// grad-h factor Ω_i = 1 + (l_i / 2h_i) ∂h_i/∂l_i.
+pub fn adapt_support(
+    grid: &CellGrid,
+    kernel: &Kernel,
+    eta: f64,
+    bounds: SupportBounds,
+    p: &mut Particles,
+) {
+    let (x, y, vol) = (&p.x, &p.y, &p.vol);
+    let eta2 = eta * eta;
+    p.h.par_iter_mut()
+        .zip(p.l.par_iter_mut())
+        .zip(p.omega.par_iter_mut())
+        .enumerate()
+        .for_each(|(i, ((h, l), omega))| {
+            let l0 = *l;
+            let k = kernel.with_support(l0);
+            // s = Σ V W, d = Σ V (2W + r W') so that ∂h/∂l = −d / l for a 2D kernel.
+            let (mut s, mut d) = (0.0, 0.0);
+            grid.for_each_neighbour(x[i], y[i], l0, x, y, |j, _, _, r2| {
+                let r = r2.sqrt();
+                let w = k.w(r);
+                s += vol[j] * w;
+                d += vol[j] * (2.0 * w + r * k.dw(r));
+            });
+            let f = s * l0 * l0 - eta2 * vol[i];
+            let df = l0 * (2.0 * s - d);
+            // Newton where it is well posed; damped to ±25 % a step so a particle that lost
+            // its neighbours grows its support gradually instead of jumping.
+            let step = if df > 0.0 { -f / df } else if f < 0.0 { 0.25 * l0 } else { -0.2 * l0 };
+            let ln = (l0 + step).clamp(0.8 * l0, 1.25 * l0).clamp(bounds.min, bounds.max);
+            *l = ln;
+            *h = eta2 * vol[i] / (ln * ln);
+            // Ω → 0 for a lone particle (its h is scale free); bounded so forces stay finite.
+            *omega = (1.0 - d / (2.0 * s)).clamp(0.5, 2.0);
+        });
+}
+
+/// Pressure gradient with adaptive supports, from the variational form
+/// ∇h_i = ½ Σ_j V_j [∇W(r_ij, l_i)/Ω_i + ∇W(r_ij, l_j)/Ω_j], which reduces to E4's
+/// Σ_j V_j ∇W_ij when every l_j = l and Ω = 1 and conserves momentum exactly.
+pub fn gradient_adaptive(grid: &CellGrid, kernel: &Kernel, p: &Particles, grad: &mut [[f64; 2]]) {
+    let (x, y, vol, l, om) = (&p.x, &p.y, &p.vol, &p.l, &p.omega);
+    grad.par_iter_mut().enumerate().for_each(|(i, g)| {
+        let ki = kernel.with_support(l[i]);
+        let (mut gx, mut gy) = (0.0, 0.0);
+        grid.for_each_neighbour(x[i], y[i], l[i], x, y, |j, dx, dy, r2| {
+            let r = r2.sqrt();
+            let kj = kernel.with_support(l[j]);
+            let f = 0.5 * vol[j] * (ki.dw_over_r(r) / om[i] + kj.dw_over_r(r) / om[j]);
+            gx += f * dx;
+            gy += f * dy;
+        });
+        *g = [gx, gy];
+    });
+}
+
+/// The SPH estimate of the height at an arbitrary point, h(p) = Σ_j V_j W(p − p_j, l_j)
+/// (m), each particle spreading its volume over its own support.
 pub fn height_at(grid: &CellGrid, kernel: &Kernel, p: &Particles, at: [f64; 2]) -> f64 {
     let mut h = 0.0;
-    grid.for_each_neighbour(at[0], at[1], &p.x, &p.y, |j, _, _, r2| {
-        h += p.vol[j] * kernel.w(r2.sqrt());
+    grid.for_each_neighbour(at[0], at[1], 0.0, &p.x, &p.y, |j, _, _, r2| {
+        h += p.vol[j] * kernel.with_support(p.l[j]).w(r2.sqrt());
     });
     h
 }

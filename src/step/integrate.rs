@@ -31,7 +31,8 @@ pub fn limits(p: &Particles, g: f64) -> StepLimit {
     let init = StepLimit {
         dt: f64::INFINITY,
         max_wave_speed: 0.0,
-        max_accel: 0.0,
+        cfl_time: f64::INFINITY,
+        force_time: f64::INFINITY,
         worst: 0,
         finite: true,
     };
@@ -51,8 +52,11 @@ pub fn limits(p: &Particles, g: f64) -> StepLimit {
                     acc.max_wave_speed = c;
                     acc.worst = i;
                 }
-                if a > acc.max_accel {
-                    acc.max_accel = a;
+                if c > 0.0 {
+                    acc.cfl_time = acc.cfl_time.min(p.l[i] / c);
+                }
+                if a > 0.0 {
+                    acc.force_time = acc.force_time.min((p.l[i] / a).sqrt());
                 }
                 acc
             },
@@ -67,7 +71,8 @@ pub fn limits(p: &Particles, g: f64) -> StepLimit {
                             || (b.max_wave_speed == a.max_wave_speed && b.worst < a.worst)));
                 let mut r = if pick_b { b } else { a };
                 r.finite = a.finite && b.finite;
-                r.max_accel = a.max_accel.max(b.max_accel);
+                r.cfl_time = a.cfl_time.min(b.cfl_time);
+                r.force_time = a.force_time.min(b.force_time);
                 r
             },
         )

@@ -25,10 +25,31 @@ pub struct Model {
     pub viscosity: f64,
     /// Smoothing kernel, with its smoothing length.
     pub kernel: Kernel,
-    /// CFL number C of dt = C l / max(√(g h) + |u|) (design.md §6).
+    /// CFL number C of dt = C min_i l_i / (√(g h_i) + |u_i|) (design.md §6).
     pub cfl: f64,
+    /// Initial particle spacing Δx (m); sets η = l/Δx for adaptive supports.
+    pub dx: f64,
     /// Per axis, the periodic interval [a, b) if that axis wraps around.
     pub period: [Option<[f64; 2]>; 2],
+    /// Fixed or adaptive support radius.
+    pub smoothing: Smoothing,
+}
+
+/// How the kernel support l_i is chosen.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case", tag = "kind", deny_unknown_fields)]
+pub enum Smoothing {
+    /// l_i = l for every particle (Lee & Han 2010). A lone particle keeps the height
+    /// V W(0), about a third of the initial depth, so dry fronts cannot thin out.
+    Fixed,
+    /// l_i = η √(V_i/h_i) with η = l/Δx (Vacondio et al. 2013), so a thinning front spreads
+    /// its particles' supports and its height can fall towards 0. Supports stay within
+    /// [l/2, `max_ratio` · l]: the cap bounds the neighbour search and sets the floor
+    /// height of a lone particle to V W(0) / max_ratio².
+    Adaptive {
+        /// Largest support over the base support l.
+        max_ratio: f64,
+    },
 }
 
 /// The terms a scene switched on, as reported in `summary.json`.
@@ -102,13 +123,47 @@ impl Stepper {
         &self.grid
     }
 
+    /// Sets every support to the base support and, for adaptive supports, iterates the
+    /// support update to convergence at the initial positions; then evaluates forces.
+    pub fn initialise(&mut self, p: &mut Particles, terrain: &Terrain) {
+        let l0 = self.model.kernel.support();
+        p.l.iter_mut().for_each(|l| *l = l0);
+        p.omega.iter_mut().for_each(|o| *o = 1.0);
+        if let Smoothing::Adaptive { .. } = self.model.smoothing {
+            self.grid.rebuild(p);
+            // Each sweep moves l by at most 25 %; 30 sweeps settle it to round-off.
+            for _ in 0..30 {
+                self.adapt(p);
+            }
+        }
+        self.evaluate(p, terrain);
+    }
+
+    fn adapt(&mut self, p: &mut Particles) {
+        if let Smoothing::Adaptive { max_ratio } = self.model.smoothing {
+            let l0 = self.model.kernel.support();
+            let bounds = height::SupportBounds { min: 0.5 * l0, max: max_ratio * l0 };
+            let eta = l0 / self.model.dx;
+            height::adapt_support(&self.grid, &self.model.kernel, eta, bounds, p);
+            self.grid.set_reach(&p.l);
+        }
+    }
+
     /// Recomputes neighbours, heights and accelerations at the current positions.
     pub fn evaluate(&mut self, p: &mut Particles, terrain: &Terrain) {
         let t0 = Instant::now();
         self.grid.rebuild(p);
         let t1 = Instant::now();
         self.grad_h.resize(p.len(), [0.0; 2]);
-        height::height_and_gradient(&self.grid, &self.model.kernel, p, &mut self.grad_h);
+        match self.model.smoothing {
+            Smoothing::Fixed => {
+                height::height_and_gradient(&self.grid, &self.model.kernel, p, &mut self.grad_h)
+            }
+            Smoothing::Adaptive { .. } => {
+                self.adapt(p);
+                height::gradient_adaptive(&self.grid, &self.model.kernel, p, &mut self.grad_h);
+            }
+        }
         let t2 = Instant::now();
         let slope = self.terms.terrain_slope.then_some(terrain);
         forces::pressure_and_slope(self.model.g, &self.grad_h, slope, p);
@@ -134,25 +189,18 @@ impl Stepper {
         self.times.integrate += t1.elapsed().as_secs_f64();
     }
 
-    /// The largest stable step (s): the CFL limit C l / max(√(g h) + |u|), a force limit
-    /// 0.25 √(l / |a|max) and the viscous limit 0.125 l²/μ. Infinite for fluid at rest
-    /// under g = 0. Also reports the fastest particle, for blow-up detection.
+    /// The largest stable step (s): the CFL limit C min_i l_i / (√(g h_i) + |u_i|), a force
+    /// limit 0.25 min_i √(l_i / |a_i|) and the viscous limit 0.125 l²/μ. Infinite for fluid at
+    /// rest under g = 0. Also reports the fastest particle, for blow-up detection.
     pub fn stable_dt(&self, p: &Particles) -> StepLimit {
-        let t0 = Instant::now();
-        let l = self.model.kernel.support();
-        let lim = integrate::limits(p, self.model.g);
-        let mut dt = f64::INFINITY;
-        if lim.max_wave_speed > 0.0 {
-            dt = dt.min(self.model.cfl * l / lim.max_wave_speed);
-        }
-        if lim.max_accel > 0.0 {
-            dt = dt.min(0.25 * (l / lim.max_accel).sqrt());
-        }
+        let mut lim = integrate::limits(p, self.model.g);
+        let mut dt = (self.model.cfl * lim.cfl_time).min(0.25 * lim.force_time);
         if self.model.viscosity > 0.0 {
+            let l = self.model.kernel.support();
             dt = dt.min(0.125 * l * l / self.model.viscosity);
         }
-        let _ = t0;
-        StepLimit { dt, ..lim }
+        lim.dt = dt;
+        lim
     }
 }
 
@@ -163,8 +211,10 @@ pub struct StepLimit {
     pub dt: f64,
     /// max_i √(g h_i) + |u_i| (m/s).
     pub max_wave_speed: f64,
-    /// max_i |a_i| (m/s²).
-    pub max_accel: f64,
+    /// min_i l_i / (√(g h_i) + |u_i|) (s).
+    pub cfl_time: f64,
+    /// min_i √(l_i / |a_i|) (s).
+    pub force_time: f64,
     /// Index (current order) of the particle with the largest wave speed, or of the first
     /// particle whose state is not finite.
     pub worst: usize,

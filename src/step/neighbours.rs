@@ -6,6 +6,11 @@
 //! particles are so spread out that a dense array of cells would be much larger than the
 //! particle count (two ponds far apart), the grid switches to a sorted-key layout whose memory
 //! is proportional to the particles alone, and cells are found by binary search.
+//!
+//! Supports vary per particle when the smoothing length adapts (l_i ∝ √(V_i/h_i)). Each cell
+//! records the largest support among its particles, so a query visits a cell only if the
+//! cell is within reach of the query point or the point is within reach of one of the
+//! cell's particles. With a fixed support this is exactly the usual 3 × 3 block.
 
 use crate::world::particles::Particles;
 use rayon::prelude::*;
@@ -22,6 +27,12 @@ pub struct CellGrid {
     dense: bool,
     /// Dense layout: first particle of each cell, length cells + 1.
     cell_start: Vec<u32>,
+    /// Dense: largest support in each cell. Sparse: per occupied cell, in key order.
+    cell_lmax: Vec<f64>,
+    /// Sparse layout: key and first particle of each occupied cell (plus an end sentinel).
+    occupied: Vec<(u64, u32)>,
+    /// Largest support over all particles (m).
+    lmax: f64,
     /// Cell key of each particle, in the (sorted) particle order.
     keys: Vec<u64>,
     perm: Vec<u32>,
@@ -30,8 +41,9 @@ pub struct CellGrid {
 }
 
 impl CellGrid {
-    /// A grid for kernel support `support` (m). `period[axis] = Some([a, b])` makes that axis
-    /// periodic with period b − a, which must hold at least three cells.
+    /// A grid with cells of side ≥ `support` (m), the scene's base kernel support.
+    /// `period[axis] = Some([a, b])` makes that axis periodic with period b − a, which must
+    /// hold at least three cells.
     pub fn new(support: f64, period: [Option<[f64; 2]>; 2]) -> Self {
         CellGrid {
             support,
@@ -57,6 +69,8 @@ impl CellGrid {
             + self.perm.capacity() * 4
             + self.pairs.capacity() * 16
             + self.scratch.capacity() * 8
+            + self.cell_lmax.capacity() * 8
+            + self.occupied.capacity() * 12
     }
 
     /// Wraps periodic coordinates, bins the particles and reorders them into cell order.
@@ -144,31 +158,68 @@ impl CellGrid {
         }
         p.permute(&self.perm, &mut self.scratch);
         if !self.dense {
-            // Keys in the new order, for the binary search of sparse lookups.
-            for (k, &(key, _)) in self.keys.iter_mut().zip(&self.pairs) {
-                *k = key;
+            self.occupied.clear();
+            for (i, &(key, _)) in self.pairs.iter().enumerate() {
+                if self.occupied.last().is_none_or(|&(k, _)| k != key) {
+                    self.occupied.push((key, i as u32));
+                }
+            }
+            self.occupied.push((u64::MAX, n as u32));
+        }
+        self.set_reach(&p.l);
+    }
+
+    /// Records the per-cell largest support after the supports `l` changed (same order as
+    /// at the last rebuild). A support of 0 counts as the grid's base support.
+    pub fn set_reach(&mut self, l: &[f64]) {
+        let base = self.support;
+        let run_max = |lo: usize, hi: usize| l[lo..hi].iter().fold(0.0f64, |m, &v| m.max(v)).max(if hi > lo { base } else { 0.0 });
+        if self.dense {
+            let starts = &self.cell_start;
+            self.cell_lmax.resize(starts.len() - 1, 0.0);
+            self.cell_lmax
+                .par_iter_mut()
+                .enumerate()
+                .for_each(|(c, m)| *m = run_max(starts[c] as usize, starts[c + 1] as usize));
+        } else {
+            let occ = &self.occupied;
+            self.cell_lmax.resize(occ.len() - 1, 0.0);
+            self.cell_lmax
+                .par_iter_mut()
+                .enumerate()
+                .for_each(|(c, m)| *m = run_max(occ[c].1 as usize, occ[c + 1].1 as usize));
+        }
+        self.lmax = self.cell_lmax.par_iter().cloned().reduce(|| 0.0, f64::max);
+    }
+
+    /// The particles of cell `key`: (first, end, largest support).
+    #[inline]
+    fn cell(&self, key: u64) -> (usize, usize, f64) {
+        if self.dense {
+            let k = key as usize;
+            (self.cell_start[k] as usize, self.cell_start[k + 1] as usize, self.cell_lmax[k])
+        } else {
+            let c = self.occupied.partition_point(|&(k, _)| k < key);
+            if self.occupied[c].0 == key {
+                let (s, e) = (self.occupied[c].1, self.occupied[c + 1].1);
+                (s as usize, e as usize, self.cell_lmax[c])
+            } else {
+                (0, 0, 0.0)
             }
         }
     }
 
-    /// Index of the first particle whose key is ≥ `key`.
-    #[inline]
-    fn lower(&self, key: u64) -> usize {
-        if self.dense {
-            self.cell_start[key as usize] as usize
-        } else {
-            self.keys.partition_point(|&k| k < key)
-        }
-    }
-
-    /// Calls `f(j, dx, dy, r²)` for every particle j with r = |p − p_j| < support, where
+    /// Calls `f(j, dx, dy, r²)` for every particle j with r = |p − p_j| < `reach` (m), where
     /// (dx, dy) = p − p_j (minimum image on periodic axes). Includes a particle at p itself.
+    /// Some particles farther than `reach` but within their own support l_j are passed too
+    /// (all those with r < l_j are): symmetric passes need them, gather passes get W = 0.
     /// `x`, `y` must be the positions of the particles the grid was last rebuilt with.
     #[inline]
     pub fn for_each_neighbour(
         &self,
         px: f64,
         py: f64,
+        reach: f64,
         x: &[f64],
         y: &[f64],
         mut f: impl FnMut(usize, f64, f64, f64),
@@ -176,44 +227,75 @@ impl CellGrid {
         if x.is_empty() {
             return;
         }
-        let l2 = self.support * self.support;
-        let ix = ((px - self.origin[0]) * self.inv_cell[0]).floor() as i64;
-        let iy = ((py - self.origin[1]) * self.inv_cell[1]).floor() as i64;
+        let cell = [1.0 / self.inv_cell[0], 1.0 / self.inv_cell[1]];
+        let fx = (px - self.origin[0]) * self.inv_cell[0];
+        let fy = (py - self.origin[1]) * self.inv_cell[1];
+        let (ix, iy) = (fx.floor() as i64, fy.floor() as i64);
         let [nx, ny] = self.dims;
-        let px_periodic = self.period[0].is_some();
-        // Up to nine runs of particles (three rows, or three cells a row where x wraps).
-        let mut runs = [(0usize, 0usize); 9];
-        let mut nruns = 0;
-        for dr in -1..=1 {
-            let mut row = iy + dr;
-            if self.period[1].is_some() {
-                row = row.rem_euclid(ny);
-            } else if row < 0 || row >= ny {
-                continue;
-            }
-            let base = row as u64 * nx as u64;
-            if px_periodic && (ix <= 0 || ix >= nx - 1) {
-                for dc in -1..=1 {
-                    let col = (ix + dc).rem_euclid(nx) as u64;
-                    runs[nruns] = (self.lower(base + col), self.lower(base + col + 1));
-                    nruns += 1;
-                }
-            } else {
-                let c0 = (ix - 1).max(0);
-                let c1 = (ix + 1).min(nx - 1);
-                if c0 <= c1 {
-                    runs[nruns] = (self.lower(base + c0 as u64), self.lower(base + c1 as u64 + 1));
-                    nruns += 1;
-                }
+        let far = reach.max(self.lmax);
+        let mut rings = [
+            (far * self.inv_cell[0]).ceil() as i64,
+            (far * self.inv_cell[1]).ceil() as i64,
+        ];
+        for (axis, r) in rings.iter_mut().enumerate() {
+            if self.period[axis].is_some() {
+                *r = (*r).min((self.dims[axis] - 1) / 2);
             }
         }
-        for &(lo, hi) in &runs[..nruns] {
+        let mut visit = |lo: usize, hi: usize, lim: f64| {
+            let l2 = lim * lim;
             for j in lo..hi {
                 let (dx, dy) = self.min_image(px - x[j], py - y[j]);
                 let r2 = dx * dx + dy * dy;
                 if r2 < l2 {
                     f(j, dx, dy, r2);
                 }
+            }
+        };
+        for dr in -rings[1]..=rings[1] {
+            let row_u = iy + dr;
+            let y_lo = self.origin[1] + row_u as f64 * cell[1];
+            let gap_y = (y_lo - py).max(py - (y_lo + cell[1])).max(0.0);
+            if gap_y >= far {
+                continue;
+            }
+            let row = if self.period[1].is_some() {
+                row_u.rem_euclid(ny)
+            } else if row_u < 0 || row_u >= ny {
+                continue;
+            } else {
+                row_u
+            };
+            let base = row as u64 * nx as u64;
+            // Merge neighbouring cells of a row into one run of memory.
+            let mut run: Option<(usize, usize, f64)> = None;
+            for dc in -rings[0]..=rings[0] {
+                let col_u = ix + dc;
+                let col = if self.period[0].is_some() {
+                    col_u.rem_euclid(nx)
+                } else if col_u < 0 || col_u >= nx {
+                    continue;
+                } else {
+                    col_u
+                };
+                let x_lo = self.origin[0] + col_u as f64 * cell[0];
+                let gap_x = (x_lo - px).max(px - (x_lo + cell[0])).max(0.0);
+                let (s, e, lm) = self.cell(base + col as u64);
+                let lim = reach.max(lm);
+                if s == e || gap_x * gap_x + gap_y * gap_y >= lim * lim {
+                    continue;
+                }
+                match run {
+                    Some((lo, hi, l)) if hi == s => run = Some((lo, e, l.max(lim))),
+                    Some((lo, hi, l)) => {
+                        visit(lo, hi, l);
+                        run = Some((s, e, lim));
+                    }
+                    None => run = Some((s, e, lim)),
+                }
+            }
+            if let Some((lo, hi, l)) = run {
+                visit(lo, hi, l);
             }
         }
     }
@@ -296,7 +378,7 @@ mod tests {
         g.rebuild(p);
         for i in 0..p.len() {
             let mut found = Vec::new();
-            g.for_each_neighbour(p.x[i], p.y[i], &p.x, &p.y, |j, _, _, _| found.push(p.id[j]));
+            g.for_each_neighbour(p.x[i], p.y[i], l, &p.x, &p.y, |j, _, _, _| found.push(p.id[j]));
             found.sort();
             assert_eq!(found, brute(p, i, l, &g), "particle {i}");
         }

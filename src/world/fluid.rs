@@ -106,7 +106,7 @@ mod tests {
 
     #[test]
     fn polygon_keeps_points_inside() {
-        let tri = vec![[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]];
+        let tri = vec![[0.0f64, 0.0], [1.0, 0.0], [0.0, 1.0]];
         let mut p = Particles::default();
         fill(&body(None, Some(tri), Some(1.0), None), 0.01, &Terrain::Flat(0.0), &mut p);
         assert!(p.x.iter().zip(&p.y).all(|(x, y)| x + y < 1.0 + 1e-12));

@@ -20,6 +20,10 @@ pub struct Particles {
     pub vol: Vec<f64>,
     /// Fluid height h_i (m), E3 or its corrected form.
     pub h: Vec<f64>,
+    /// Kernel support radius l_i (m): the scene's l, or adapted as l ∝ √(V_i/h_i).
+    pub l: Vec<f64>,
+    /// Grad-h correction Ω_i of the variable-smoothing model (1 when l is fixed).
+    pub omega: Vec<f64>,
     /// Acceleration, x (m/s²).
     pub ax: Vec<f64>,
     /// Acceleration, y (m/s²).
@@ -39,8 +43,10 @@ impl Particles {
         self.x.is_empty()
     }
 
-    /// Appends a particle at rest-state height `h` (refined by the first height pass).
+    /// Appends a particle with height `h` (m), support radius 0 (set by the solver).
     pub fn push(&mut self, p: [f64; 2], vel: [f64; 2], vol: f64, h: f64) {
+        self.l.push(0.0);
+        self.omega.push(1.0);
         self.id.push(self.x.len() as u32);
         self.x.push(p[0]);
         self.y.push(p[1]);
@@ -79,6 +85,8 @@ impl Particles {
             &mut self.v,
             &mut self.vol,
             &mut self.h,
+            &mut self.l,
+            &mut self.omega,
             &mut self.ax,
             &mut self.ay,
         ] {
