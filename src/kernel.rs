@@ -1,6 +1,7 @@
-//! Smoothing kernels W(r, h) in 2D, with support radius l = 2h (design.md §2).
+//! Smoothing kernels W(r, h) in 2D (and 1D, for channel problems), with support radius
+//! l = 2h (design.md §2).
 //!
-//! Both kernels are normalised so that ∫ W dA = 1 over the plane. The Wendland C2 kernel is
+//! Both kernels are normalised so that ∫ W dA = 1 over the plane (∫ W dx = 1 on the line). The Wendland C2 kernel is
 //! the default because it has no pairing instability (Dehnen & Aly 2012); the cubic spline is
 //! the classical choice of Lee & Han (2010).
 
@@ -22,20 +23,30 @@ pub enum KernelKind {
 #[derive(Debug, Clone, Copy)]
 pub struct Kernel {
     kind: KernelKind,
+    dim: u8,
     h: f64,
     inv_h: f64,
     sigma: f64,
 }
 
 impl Kernel {
-    /// A kernel of smoothing length `h` (m); its support radius is 2h.
+    /// A 2D kernel of smoothing length `h` (m); its support radius is 2h.
     pub fn new(kind: KernelKind, h: f64) -> Self {
-        let sigma = match kind {
-            KernelKind::CubicSpline => 10.0 / (7.0 * PI * h * h),
-            KernelKind::Wendland => 7.0 / (4.0 * PI * h * h),
+        Kernel::with_dim(kind, h, 2)
+    }
+
+    /// A kernel in `dim` = 1 or 2 dimensions. In 1D the cubic spline has σ = 2/(3h) and the
+    /// Wendland kernel is the 1D C2 function (1 − q/2)³ (1.5 q + 1), σ = 5/(8h).
+    pub fn with_dim(kind: KernelKind, h: f64, dim: u8) -> Self {
+        let sigma = match (kind, dim) {
+            (KernelKind::CubicSpline, 1) => 2.0 / (3.0 * h),
+            (KernelKind::Wendland, 1) => 5.0 / (8.0 * h),
+            (KernelKind::CubicSpline, _) => 10.0 / (7.0 * PI * h * h),
+            (KernelKind::Wendland, _) => 7.0 / (4.0 * PI * h * h),
         };
         Kernel {
             kind,
+            dim: if dim == 1 { 1 } else { 2 },
             h,
             inv_h: 1.0 / h,
             sigma,
@@ -45,7 +56,12 @@ impl Kernel {
     /// The same kernel function with support radius `l` (m).
     #[inline]
     pub fn with_support(&self, l: f64) -> Self {
-        Kernel::new(self.kind, 0.5 * l)
+        Kernel::with_dim(self.kind, 0.5 * l, self.dim)
+    }
+
+    /// Number of space dimensions, 1 or 2.
+    pub fn dim(&self) -> u8 {
+        self.dim
     }
 
     /// The kernel function.
@@ -63,7 +79,7 @@ impl Kernel {
         2.0 * self.h
     }
 
-    /// W(r) in 1/m².
+    /// W(r) in 1/m² (1/m in 1D).
     #[inline]
     pub fn w(&self, r: f64) -> f64 {
         let q = r * self.inv_h;
@@ -82,7 +98,11 @@ impl Kernel {
                 if q < 2.0 {
                     let t = 1.0 - 0.5 * q;
                     let t2 = t * t;
-                    self.sigma * t2 * t2 * (2.0 * q + 1.0)
+                    if self.dim == 1 {
+                        self.sigma * t2 * t * (1.5 * q + 1.0)
+                    } else {
+                        self.sigma * t2 * t2 * (2.0 * q + 1.0)
+                    }
                 } else {
                     0.0
                 }
@@ -90,7 +110,7 @@ impl Kernel {
         }
     }
 
-    /// dW/dr in 1/m³ (≤ 0). The gradient is ∇_i W_ij = dW/dr · (p_i − p_j)/r.
+    /// dW/dr in 1/m³ (1/m² in 1D), ≤ 0. The gradient is ∇_i W_ij = dW/dr · (p_i − p_j)/r.
     #[inline]
     pub fn dw(&self, r: f64) -> f64 {
         let q = r * self.inv_h;
@@ -109,7 +129,11 @@ impl Kernel {
             KernelKind::Wendland => {
                 if q < 2.0 {
                     let t = 1.0 - 0.5 * q;
-                    -5.0 * s * q * t * t * t
+                    if self.dim == 1 {
+                        -3.0 * s * q * t * t
+                    } else {
+                        -5.0 * s * q * t * t * t
+                    }
                 } else {
                     0.0
                 }
@@ -137,7 +161,11 @@ impl Kernel {
             KernelKind::Wendland => {
                 if q < 2.0 {
                     let t = 1.0 - 0.5 * q;
-                    -5.0 * s * t * t * t
+                    if self.dim == 1 {
+                        -3.0 * s * t * t
+                    } else {
+                        -5.0 * s * t * t * t
+                    }
                 } else {
                     0.0
                 }
@@ -184,9 +212,21 @@ mod tests {
     }
 
     #[test]
-    fn derivative_matches_finite_differences() {
+    fn kernels_are_normalised_in_1d() {
         for kind in KINDS {
-            let k = Kernel::new(kind, 0.7);
+            let k = Kernel::with_dim(kind, 0.37, 1);
+            // ∫ W dx = 2 ∫_0^l W dr by the midpoint rule.
+            let n = 100_000;
+            let dr = k.support() / n as f64;
+            let s: f64 = (0..n).map(|i| k.w((i as f64 + 0.5) * dr)).sum();
+            assert_relative_eq!(2.0 * s * dr, 1.0, max_relative = 1e-8);
+        }
+    }
+
+    #[test]
+    fn derivative_matches_finite_differences() {
+        for (kind, dim) in [(KINDS[0], 1), (KINDS[1], 1), (KINDS[0], 2), (KINDS[1], 2)] {
+            let k = Kernel::with_dim(kind, 0.7, dim);
             for i in 1..200 {
                 let r = i as f64 * k.support() / 200.0;
                 let e = 1e-6;

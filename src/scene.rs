@@ -57,6 +57,8 @@ pub struct ModelSpec {
     pub cfl: f64,
     /// `{ kind = "fixed" }` or `{ kind = "adaptive", max_ratio = 4 }` (default).
     pub smoothing: Smoothing,
+    /// 2 (default) or 1: a 1D channel along x, particles on y = 0, volumes per unit width.
+    pub dimensions: u8,
     /// Make x periodic over [a, b) (m).
     pub periodic_x: Option<[f64; 2]>,
     /// Make y periodic over [a, b) (m).
@@ -73,6 +75,7 @@ impl Default for ModelSpec {
             smoothing_ratio: 1.3,
             cfl: 0.25,
             smoothing: Smoothing::Adaptive { max_ratio: 4.0 },
+            dimensions: 2,
             periodic_x: None,
             periodic_y: None,
         }
@@ -82,7 +85,7 @@ impl Default for ModelSpec {
 impl ModelSpec {
     /// The smoothing kernel this spec describes.
     pub fn kernel(&self) -> Kernel {
-        Kernel::new(self.kernel, self.smoothing_ratio * self.dx)
+        Kernel::with_dim(self.kernel, self.smoothing_ratio * self.dx, self.dimensions)
     }
 
     /// The model this spec describes.
@@ -224,6 +227,12 @@ impl Scene {
         if !positive(m.dx) {
             return Err(bad("model", "dx", format!("dx = {} must be a positive length in metres", m.dx), "set the particle spacing, e.g. dx = 0.05"));
         }
+        if m.dimensions != 1 && m.dimensions != 2 {
+            return Err(bad("model", "dimensions", format!("dimensions = {} must be 1 or 2", m.dimensions), "use 2 for a map, 1 for a channel along x"));
+        }
+        if m.dimensions == 1 && m.periodic_y.is_some() {
+            return Err(bad("model", "periodic_y", "a 1D scene has no y axis to wrap".into(), "remove periodic_y"));
+        }
         if !(m.g.is_finite() && m.g >= 0.0) {
             return Err(bad("model", "g", format!("g = {} must be ≥ 0 (m/s²)", m.g), "use g = 9.81"));
         }
@@ -237,9 +246,9 @@ impl Scene {
             return Err(bad("model", "cfl", format!("cfl = {} must be in (0, 1]", m.cfl), "0.25 is safe"));
         }
         if let Smoothing::Adaptive { max_ratio } = m.smoothing
-            && !(max_ratio.is_finite() && (1.0..=16.0).contains(&max_ratio))
+            && !(max_ratio.is_finite() && (1.0..=64.0).contains(&max_ratio))
         {
-            return Err(bad("model", "smoothing", format!("max_ratio = {max_ratio} is outside [1, 16]"), "4 lets a front thin to 1/16 of its lone-particle height"));
+            return Err(bad("model", "smoothing", format!("max_ratio = {max_ratio} is outside [1, 64]"), "4 lets a front thin to 1/16 of its lone-particle height"));
         }
         let l = m.kernel().support();
         for (key, per) in [("periodic_x", m.periodic_x), ("periodic_y", m.periodic_y)] {

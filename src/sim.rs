@@ -69,7 +69,7 @@ impl Simulation {
         let terrain = scene.terrain.build_for_scene(&scene.path)?;
         let mut particles = Particles::default();
         for (k, body) in scene.fluid.iter().enumerate() {
-            if fluid::fill(body, scene.model.dx, &terrain, &mut particles) == 0 {
+            if fluid::fill(body, scene.model.dx, scene.model.dimensions, &terrain, &mut particles) == 0 {
                 return Err(Error::input(
                     &scene.path,
                     format!("[[fluid]] number {}", k + 1),

@@ -1,1 +1,82 @@
-//! Outputs.
+//! Outputs: frames (PNG renders and particle CSVs) and the run's `summary.json`.
+//!
+//! Every file is written atomically (to a temporary name, then renamed), so a run that is
+//! stopped leaves only whole files behind.
+
+pub mod render;
+pub mod run;
+
+use crate::error::{Error, Result};
+use crate::sim::Simulation;
+use render::Field;
+use rayon::prelude::*;
+use std::io::Write;
+use std::path::Path;
+
+/// Writes `bytes` to `path` through a temporary file in the same folder and a rename.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let tmp = path.with_extension(format!(
+        "{}.part",
+        path.extension().and_then(|e| e.to_str()).unwrap_or("")
+    ));
+    let mut f = std::fs::File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
+    f.write_all(bytes).map_err(|e| Error::io(&tmp, e))?;
+    f.sync_all().map_err(|e| Error::io(&tmp, e))?;
+    drop(f);
+    std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
+}
+
+/// The particles as CSV, `x,y,u,v,h,V` (m, m/s, m, m³), in particle-id order.
+pub fn particles_csv(sim: &Simulation) -> Result<Vec<u8>> {
+    let p = sim.particles();
+    let mut order: Vec<usize> = (0..p.len()).collect();
+    order.sort_unstable_by_key(|&i| p.id[i]);
+    let mut s = String::with_capacity(64 * p.len() + 32);
+    s.push_str("x,y,u,v,h,V\n");
+    use std::fmt::Write as _;
+    for i in order {
+        let row = [p.x[i], p.y[i], p.u[i], p.v[i], p.h[i], p.vol[i]];
+        if let Some(bad) = row.iter().position(|v| !v.is_finite()) {
+            return Err(Error::Numerical(format!(
+                "particle {} has a non-finite {} at t = {} s; the CSV is not written",
+                p.id[i],
+                ["x", "y", "u", "v", "h", "V"][bad],
+                sim.time()
+            )));
+        }
+        let _ = writeln!(
+            s,
+            "{},{},{},{},{},{}",
+            row[0], row[1], row[2], row[3], row[4], row[5]
+        );
+    }
+    Ok(s.into_bytes())
+}
+
+/// Samples the bed and the SPH water depth (E3 at each cell centre) on a raster covering
+/// `region` = [xmin, ymin, xmax, ymax] with about `cells` cells on its longer side.
+pub fn sample_fields(sim: &Simulation, region: [f64; 4], cells: usize) -> (Field, Field) {
+    let (w, h) = (region[2] - region[0], region[3] - region[1]);
+    let cell = w.max(h) / cells.max(1) as f64;
+    let nx = ((w / cell).round() as usize).max(1);
+    let ny = ((h / cell).round() as usize).max(1);
+    let origin = [region[0], region[1]];
+    let mut bed = Field::new(nx, ny, origin, cell, 0.0);
+    let mut depth = Field::new(nx, ny, origin, cell, 0.0);
+    let centre = |k: usize| {
+        let (i, j) = (k % nx, k / nx);
+        (
+            origin[0] + (i as f64 + 0.5) * cell,
+            origin[1] + (j as f64 + 0.5) * cell,
+        )
+    };
+    bed.values.par_iter_mut().enumerate().for_each(|(k, b)| {
+        let (x, y) = centre(k);
+        *b = sim.terrain().elevation(x, y);
+    });
+    depth.values.par_iter_mut().enumerate().for_each(|(k, d)| {
+        let (x, y) = centre(k);
+        *d = sim.height_at(x, y);
+    });
+    (bed, depth)
+}

@@ -46,9 +46,9 @@ pub struct SupportBounds {
     pub max: f64,
 }
 
-/// Adaptive support: one damped Newton step on F(l) = h(l) l² − η² V_i = 0 per particle
-/// from its previous l_i, then h_i = η² V_i / l_i² (the relation the step solves) and the
-/// grad-h factor Ω_i = 1 + (l_i / 2h_i) ∂h_i/∂l_i.
+/// Adaptive support: one damped Newton step on F(l) = h(l) l^D − η^D V_i = 0 per particle
+/// from its previous l_i (D = 1 or 2 dimensions), then h_i = η^D V_i / l_i^D (the relation
+/// the step solves) and the grad-h factor Ω_i = 1 + (l_i / D h_i) ∂h_i/∂l_i.
 pub fn adapt_support(
     grid: &CellGrid,
     kernel: &Kernel,
@@ -57,7 +57,9 @@ pub fn adapt_support(
     p: &mut Particles,
 ) {
     let (x, y, vol) = (&p.x, &p.y, &p.vol);
-    let eta2 = eta * eta;
+    let dim = kernel.dim() as f64;
+    let eta_d = eta.powi(kernel.dim() as i32);
+    let pow_d = |l: f64| if kernel.dim() == 1 { l } else { l * l };
     p.h.par_iter_mut()
         .zip(p.l.par_iter_mut())
         .zip(p.omega.par_iter_mut())
@@ -65,24 +67,24 @@ pub fn adapt_support(
         .for_each(|(i, ((h, l), omega))| {
             let l0 = *l;
             let k = kernel.with_support(l0);
-            // s = Σ V W, d = Σ V (2W + r W') so that ∂h/∂l = −d / l for a 2D kernel.
+            // s = Σ V W, d = Σ V (D W + r W') so that ∂h/∂l = −d / l, as W = f(r/l) / l^D.
             let (mut s, mut d) = (0.0, 0.0);
             grid.for_each_neighbour(x[i], y[i], l0, x, y, |j, _, _, r2| {
                 let r = r2.sqrt();
                 let w = k.w(r);
                 s += vol[j] * w;
-                d += vol[j] * (2.0 * w + r * k.dw(r));
+                d += vol[j] * (dim * w + r * k.dw(r));
             });
-            let f = s * l0 * l0 - eta2 * vol[i];
-            let df = l0 * (2.0 * s - d);
+            let f = s * pow_d(l0) - eta_d * vol[i];
+            let df = pow_d(l0) / l0 * (dim * s - d);
             // Newton where it is well posed; damped to ±25 % a step so a particle that lost
             // its neighbours grows its support gradually instead of jumping.
             let step = if df > 0.0 { -f / df } else if f < 0.0 { 0.25 * l0 } else { -0.2 * l0 };
             let ln = (l0 + step).clamp(0.8 * l0, 1.25 * l0).clamp(bounds.min, bounds.max);
             *l = ln;
-            *h = eta2 * vol[i] / (ln * ln);
+            *h = eta_d * vol[i] / pow_d(ln);
             // Ω → 0 for a lone particle (its h is scale free); bounded so forces stay finite.
-            *omega = (1.0 - d / (2.0 * s)).clamp(0.5, 2.0);
+            *omega = (1.0 - d / (dim * s)).clamp(0.5, 2.0);
         });
 }
 

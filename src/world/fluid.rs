@@ -8,8 +8,9 @@ use crate::scene::FluidSpec;
 use crate::world::particles::Particles;
 use crate::world::terrain::Terrain;
 
-/// Appends the particles of one fluid body; returns how many were added.
-pub fn fill(spec: &FluidSpec, dx: f64, terrain: &Terrain, out: &mut Particles) -> usize {
+/// Appends the particles of one fluid body; returns how many were added. In 1D
+/// (`dim` = 1) the body's x-extent is filled along y = 0 and V_i is a volume per unit width.
+pub fn fill(spec: &FluidSpec, dx: f64, dim: u8, terrain: &Terrain, out: &mut Particles) -> usize {
     let before = out.len();
     let (min, max) = match (&spec.rectangle, &spec.polygon) {
         (Some(r), _) => (r.min, r.max),
@@ -22,12 +23,12 @@ pub fn fill(spec: &FluidSpec, dx: f64, terrain: &Terrain, out: &mut Particles) -
         ((max[1] - min[1]) / dx).round().max(1.0) as usize,
     ];
     let s = [(max[0] - min[0]) / n[0] as f64, (max[1] - min[1]) / n[1] as f64];
-    let area = s[0] * s[1];
-    for j in 0..n[1] {
+    let (rows, area) = if dim == 1 { (1, s[0]) } else { (n[1], s[0] * s[1]) };
+    for j in 0..rows {
         for i in 0..n[0] {
             let p = [
                 min[0] + (i as f64 + 0.5) * s[0],
-                min[1] + (j as f64 + 0.5) * s[1],
+                if dim == 1 { 0.0 } else { min[1] + (j as f64 + 0.5) * s[1] },
             ];
             if let Some(poly) = &spec.polygon
                 && !inside(poly, p)
@@ -87,7 +88,7 @@ mod tests {
     fn rectangle_volume_is_exact() {
         let mut p = Particles::default();
         let r = Rect { min: [0.0, 0.0], max: [2.0, 0.7] };
-        let n = fill(&body(Some(r), None, Some(1.5), None), 0.03, &Terrain::Flat(0.0), &mut p);
+        let n = fill(&body(Some(r), None, Some(1.5), None), 0.03, 2, &Terrain::Flat(0.0), &mut p);
         assert_eq!(n, 67 * 23);
         assert!((p.total_volume() - 1.5 * 2.0 * 0.7).abs() < 1e-12);
     }
@@ -98,7 +99,7 @@ mod tests {
         let t = Terrain::Plane { z0: 0.0, slope: [1.0, 0.0] };
         let mut p = Particles::default();
         let r = Rect { min: [0.0, 0.0], max: [2.0, 1.0] };
-        fill(&body(Some(r), None, None, Some(1.0)), 0.01, &t, &mut p);
+        fill(&body(Some(r), None, None, Some(1.0)), 0.01, 2, &t, &mut p);
         assert!(p.x.iter().all(|&x| x < 1.0));
         // Midpoint rule on a linear depth: exact.
         assert!((p.total_volume() - 0.5).abs() < 1e-12);
@@ -108,7 +109,7 @@ mod tests {
     fn polygon_keeps_points_inside() {
         let tri = vec![[0.0f64, 0.0], [1.0, 0.0], [0.0, 1.0]];
         let mut p = Particles::default();
-        fill(&body(None, Some(tri), Some(1.0), None), 0.01, &Terrain::Flat(0.0), &mut p);
+        fill(&body(None, Some(tri), Some(1.0), None), 0.01, 2, &Terrain::Flat(0.0), &mut p);
         assert!(p.x.iter().zip(&p.y).all(|(x, y)| x + y < 1.0 + 1e-12));
         // Area 0.5 m² within one row of cells along the hypotenuse.
         assert!((p.total_volume() - 0.5).abs() < 0.01);

@@ -1,0 +1,103 @@
+//! The `shallows` command: a thin layer over the library.
+
+use clap::{Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+use shallows::Scene;
+use shallows::output::run::{self, Progress};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Particle-based (SPH) shallow water simulation for irregular and sparse domains.
+#[derive(Parser)]
+#[command(name = "shallows", version, about, long_about = None)]
+struct Cli {
+    /// Worker threads (default: all cores).
+    #[arg(long, global = true)]
+    threads: Option<usize>,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Runs a scene and writes PNG frames, particle CSVs and summary.json.
+    Run {
+        /// The scene file (TOML; see README.md, "Scene format").
+        scene: PathBuf,
+        /// Output folder (default: out/<scene name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Reads and checks a scene without running it; prints the particle count.
+    Check {
+        /// The scene file.
+        scene: PathBuf,
+    },
+}
+
+struct Bar(ProgressBar);
+
+impl Progress for Bar {
+    fn update(&mut self, time: f64, end: f64) {
+        self.0.set_position((1000.0 * time / end) as u64);
+        self.0.set_message(format!("t = {time:.4} s"));
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    if let Some(n) = cli.threads
+        && let Err(e) = rayon::ThreadPoolBuilder::new().num_threads(n).build_global()
+    {
+        eprintln!("error: cannot start {n} threads: {e}");
+        return ExitCode::FAILURE;
+    }
+    let result = match cli.command {
+        Command::Run { scene, out, quiet } => (|| {
+            let s = Scene::load(&scene)?;
+            let out = out.unwrap_or_else(|| run::default_out_dir(&scene));
+            let bar = if quiet { ProgressBar::hidden() } else { ProgressBar::new(1000) };
+            bar.set_style(
+                ProgressStyle::with_template("{bar:40} {percent:>3}% {msg} [{elapsed} < {eta}]")
+                    .expect("valid template"),
+            );
+            let mut bar = Bar(bar);
+            let summary = run::run(&s, &out, &mut bar)?;
+            bar.0.finish_and_clear();
+            println!(
+                "{}: {} particles, {} steps to t = {} s in {:.2} s ({:.3e} particle-steps/s), volume error {:.1e}; outputs in {}",
+                if s.name.is_empty() { "scene" } else { &s.name },
+                summary.particles,
+                summary.steps,
+                summary.time,
+                summary.wall_time,
+                summary.particle_steps_per_second,
+                summary.volume_relative_error,
+                out.display()
+            );
+            Ok(())
+        })(),
+        Command::Check { scene } => (|| {
+            let s = Scene::load(&scene)?;
+            let sim = shallows::Simulation::from_scene(&s)?;
+            println!(
+                "{}: ok, {} particles, support {:.4} m",
+                scene.display(),
+                sim.particles().len(),
+                sim.model().kernel.support()
+            );
+            Ok(())
+        })(),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            let e: shallows::Error = e;
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

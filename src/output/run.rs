@@ -1,0 +1,198 @@
+//! Running a scene from start to end and writing its outputs: the job behind
+//! `shallows run`.
+
+use super::render::{TopDown, render_top_down};
+use super::{particles_csv, sample_fields, write_atomic};
+use crate::error::{Error, Result};
+use crate::scene::Scene;
+use crate::sim::{DtStats, Simulation};
+use crate::step::{StageTimes, Terms};
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// What `summary.json` records about a run.
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    /// Scene name.
+    pub scene: String,
+    /// "completed", or "failed: <reason>" when the run was stopped early.
+    pub status: String,
+    /// Number of particles.
+    pub particles: usize,
+    /// Time steps taken.
+    pub steps: u64,
+    /// Simulated time reached (s).
+    pub time: f64,
+    /// Step sizes (s); absent if no step was taken.
+    pub dt: Option<DtStats>,
+    /// Wall-clock time of the whole run (s).
+    pub wall_time: f64,
+    /// Particles × steps / wall time spent stepping (outputs excluded).
+    pub particle_steps_per_second: f64,
+    /// Total volume at the start and at the end (m³), and their relative difference.
+    pub volume_start: f64,
+    /// Total volume at the end (m³).
+    pub volume_end: f64,
+    /// |V_end − V_start| / V_start.
+    pub volume_relative_error: f64,
+    /// The model terms this scene evaluates.
+    pub terms: Terms,
+    /// Time per stage (s).
+    pub stage_times: StageTimes,
+    /// Worker threads.
+    pub threads: usize,
+    /// Files written, relative to the output folder.
+    pub files: Vec<String>,
+}
+
+/// Receives progress as the run advances (simulated time, end time).
+pub trait Progress {
+    /// Called after every step.
+    fn update(&mut self, time: f64, end: f64);
+}
+
+impl Progress for () {
+    fn update(&mut self, _: f64, _: f64) {}
+}
+
+/// Runs `scene` to its end time and writes frames and `summary.json` into `out`.
+/// If the simulation fails part way, the frames written so far stay, `summary.json` says why
+/// it stopped, and the error is returned.
+pub fn run(scene: &Scene, out: &Path, progress: &mut dyn Progress) -> Result<Summary> {
+    let wall = Instant::now();
+    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+    let mut sim = Simulation::from_scene(scene)?;
+    let region = render_region(scene, &sim);
+    let depth_scale = scene
+        .output
+        .depth_scale
+        .unwrap_or_else(|| sim.particles().h.iter().cloned().fold(0.0, f64::max));
+    let mut files = Vec::new();
+    let frames = scene.time.frames;
+    let mut status = "completed".to_string();
+    let mut failure = None;
+    for k in 0..=frames {
+        let t = scene.time.end * k as f64 / frames as f64;
+        while sim.time() < t {
+            if let Err(e) = sim.step(t) {
+                status = format!("failed: {e}");
+                failure = Some(e);
+                break;
+            }
+            progress.update(sim.time(), scene.time.end);
+        }
+        if failure.is_some() {
+            break;
+        }
+        let t0 = Instant::now();
+        let written = write_frame(scene, &sim, out, k, region, depth_scale);
+        sim.add_output_time(t0.elapsed().as_secs_f64());
+        match written {
+            Ok(mut f) => files.append(&mut f),
+            Err(e) => {
+                status = format!("failed: {e}");
+                failure = Some(e);
+                break;
+            }
+        }
+    }
+    let times = sim.stage_times().clone();
+    let stepping = times.neighbours + times.height + times.forces + times.integrate;
+    let volume_end = sim.particles().total_volume();
+    let n = sim.particles().len();
+    let summary = Summary {
+        scene: scene.name.clone(),
+        status,
+        particles: n,
+        steps: sim.steps(),
+        time: sim.time(),
+        dt: sim.dt_stats(),
+        wall_time: wall.elapsed().as_secs_f64(),
+        particle_steps_per_second: if stepping > 0.0 {
+            n as f64 * sim.steps() as f64 / stepping
+        } else {
+            0.0
+        },
+        volume_start: sim.volume_start(),
+        volume_end,
+        volume_relative_error: ((volume_end - sim.volume_start()) / sim.volume_start()).abs(),
+        terms: sim.terms().clone(),
+        stage_times: times,
+        threads: rayon::current_num_threads(),
+        files,
+    };
+    let json = serde_json::to_vec_pretty(&summary).expect("summary serialises");
+    write_atomic(&out.join("summary.json"), &json)?;
+    match failure {
+        Some(e) => Err(e),
+        None => Ok(summary),
+    }
+}
+
+/// Writes frame `k`'s PNG and CSV; returns their names.
+fn write_frame(
+    scene: &Scene,
+    sim: &Simulation,
+    out: &Path,
+    k: u32,
+    region: [f64; 4],
+    depth_scale: f64,
+) -> Result<Vec<String>> {
+    let mut files = Vec::new();
+    if scene.output.csv {
+        let name = format!("particles_{k:04}.csv");
+        write_atomic(&out.join(&name), &particles_csv(sim)?)?;
+        files.push(name);
+    }
+    if scene.output.png && sim.model().kernel.dim() == 2 {
+        let name = format!("frame_{k:04}.png");
+        let cells = (scene.output.image_size as usize / 2).clamp(64, 1024);
+        let (bed, depth) = sample_fields(sim, region, cells);
+        let img = render_top_down(
+            &TopDown {
+                bed: &bed,
+                depth: &depth,
+                time: sim.time(),
+                depth_scale,
+                dry_depth: 1e-3 * depth_scale,
+                title: &scene.name,
+                points: &[],
+            },
+            scene.output.image_size,
+        );
+        let mut png = Vec::new();
+        img.write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+            .map_err(|e| Error::io(out.join(&name), std::io::Error::other(e)))?;
+        write_atomic(&out.join(&name), &png)?;
+        files.push(name);
+    }
+    Ok(files)
+}
+
+/// The scene's render region, else the terrain's extent, else the fluid's bounding box
+/// grown by half its size on every side.
+fn render_region(scene: &Scene, sim: &Simulation) -> [f64; 4] {
+    if let Some(r) = scene.output.region {
+        return r;
+    }
+    if let Some(e) = sim.terrain().extent() {
+        return e;
+    }
+    let p = sim.particles();
+    let mut b = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
+    for i in 0..p.len() {
+        b = [b[0].min(p.x[i]), b[1].min(p.y[i]), b[2].max(p.x[i]), b[3].max(p.y[i])];
+    }
+    if !b[0].is_finite() {
+        return [0.0, 0.0, 1.0, 1.0];
+    }
+    let (gx, gy) = (0.5 * (b[2] - b[0]).max(1e-3), 0.5 * (b[3] - b[1]).max(1e-3));
+    [b[0] - gx, b[1] - gy, b[2] + gx, b[3] + gy]
+}
+
+/// The default output folder for a scene file: `out/<scene file stem>`.
+pub fn default_out_dir(scene_path: &Path) -> PathBuf {
+    let stem = scene_path.file_stem().and_then(|s| s.to_str()).unwrap_or("run");
+    PathBuf::from("out").join(stem)
+}
