@@ -1,7 +1,13 @@
-//! Turning the scene's fluid bodies into particles on a square lattice of spacing Δx.
+//! Turning the scene's fluid bodies into particles on a lattice with one particle per Δx².
+//!
+//! The lattice is hexagonal (rows √3/2 apart, odd rows shifted by half a spacing). The
+//! pressure force E4 is the gradient of a repulsive pair potential g V_i V_j W_ij, and a
+//! square lattice of such particles is unstable: measured here, round-off grows by e¹⁰ a
+//! second in a lake at rest and the lattice shears into a hexagonal one. The hexagonal
+//! lattice is the stable arrangement, so still water starts and stays still.
 //!
 //! Each particle gets the volume of the water column above its lattice cell,
-//! V_i = (depth at p_i) · Δx_x Δx_y, so the total volume is exactly the body's volume on the
+//! V_i = (depth at p_i) · A_cell, so the total volume is exactly the body's volume on the
 //! lattice. (Generation to a flat level with iterated volumes, F1, refines this.)
 
 use crate::scene::FluidSpec;
@@ -17,17 +23,21 @@ pub fn fill(spec: &FluidSpec, dx: f64, dim: u8, terrain: &Terrain, out: &mut Par
         (None, Some(poly)) => bbox(poly),
         (None, None) => return 0,
     };
-    // Whole cells that tile the box exactly, so a rectangle's volume is exact.
+    // Hexagonal spacing a with the same particle density as a square lattice of side dx:
+    // a² √3/2 = dx². Whole cells tile the box exactly, so a rectangle's volume is exact, and
+    // the row count is even so the lattice also tiles a periodic box.
+    let a = if dim == 1 { dx } else { dx * (2.0 / 3f64.sqrt()).sqrt() };
     let n = [
-        ((max[0] - min[0]) / dx).round().max(1.0) as usize,
-        ((max[1] - min[1]) / dx).round().max(1.0) as usize,
+        ((max[0] - min[0]) / a).round().max(1.0) as usize,
+        (((max[1] - min[1]) / (0.5 * 3f64.sqrt() * a) / 2.0).round() * 2.0).max(1.0) as usize,
     ];
     let s = [(max[0] - min[0]) / n[0] as f64, (max[1] - min[1]) / n[1] as f64];
     let (rows, area) = if dim == 1 { (1, s[0]) } else { (n[1], s[0] * s[1]) };
     for j in 0..rows {
         for i in 0..n[0] {
+            let shift = if dim == 2 && j % 2 == 1 { 0.25 } else { -0.25 };
             let p = [
-                min[0] + (i as f64 + 0.5) * s[0],
+                min[0] + (i as f64 + 0.5 + if dim == 2 { shift } else { 0.0 }) * s[0],
                 if dim == 1 { 0.0 } else { min[1] + (j as f64 + 0.5) * s[1] },
             ];
             if let Some(poly) = &spec.polygon
@@ -89,7 +99,8 @@ mod tests {
         let mut p = Particles::default();
         let r = Rect { min: [0.0, 0.0], max: [2.0, 0.7] };
         let n = fill(&body(Some(r), None, Some(1.5), None), 0.03, 2, &Terrain::Flat(0.0), &mut p);
-        assert_eq!(n, 67 * 23);
+        // a = 0.03 · 1.0746 = 0.03224 m: 62 columns, rows 0.02792 m apart: 25 → 26 rows.
+        assert_eq!(n, 62 * 26);
         assert!((p.total_volume() - 1.5 * 2.0 * 0.7).abs() < 1e-12);
     }
 

@@ -1,0 +1,73 @@
+//! Scenes built in code for the behaviour tests.
+#![allow(dead_code)]
+
+use shallows::analytic::{ritter_depth, ritter_front, ritter_valid_from};
+use shallows::{Scene, Simulation};
+use std::path::Path;
+
+pub const G: f64 = 9.81;
+
+/// Parses a scene written inline.
+pub fn scene(text: &str) -> Scene {
+    Scene::parse(text, Path::new("inline.toml")).expect("test scene parses")
+}
+
+/// Ritter's dam break: a 2 m column of depth 1 m on [0, 2], dam at x = 2, dry bed.
+/// `dims` = 1 for a 1D channel, 2 for a periodic strip of width `width`.
+pub fn ritter(dims: u8, dx: f64, max_ratio: f64, width: f64) -> Simulation {
+    let periodic = if dims == 2 { format!("periodic_y = [0.0, {width}]") } else { String::new() };
+    scene(&format!(
+        r#"
+[terrain]
+kind = "flat"
+[model]
+dimensions = {dims}
+dx = {dx}
+smoothing = {{ kind = "adaptive", max_ratio = {max_ratio} }}
+{periodic}
+[time]
+end = 0.4
+[[fluid]]
+rectangle = {{ min = [0.0, 0.0], max = [2.0, {width}] }}
+depth = 1.0
+"#
+    ))
+    .pipe(|s| Simulation::from_scene(&s).expect("builds"))
+}
+
+/// Mean |h − h_Ritter| / h0 over 400 points between the point where the finite column's back
+/// wave has reached (left of it Ritter's infinite-reservoir solution no longer holds) and
+/// the analytic front, on the line y = `y`.
+pub fn ritter_error(sim: &Simulation, y: f64) -> f64 {
+    let t = sim.time();
+    let (x0, x1) = (ritter_valid_from(t, 1.0, 2.0, 2.0, G), ritter_front(t, 1.0, 2.0, G));
+    let n = 400;
+    (0..n)
+        .map(|k| {
+            let x = x0 + (x1 - x0) * (k as f64 + 0.5) / n as f64;
+            (sim.height_at(x, y) - ritter_depth(x, t, 1.0, 2.0, G)).abs()
+        })
+        .sum::<f64>()
+        / n as f64
+}
+
+/// The front: the largest x where the SPH height on y = `y` is at least `frac` · h0,
+/// scanned in steps of 1 mm; and Ritter's position of that same depth.
+pub fn ritter_front_at(sim: &Simulation, y: f64, frac: f64) -> (f64, f64) {
+    let t = sim.time();
+    let mut x = ritter_front(t, 1.0, 2.0, G) + 0.5;
+    while x > 2.0 && sim.height_at(x, y) < frac {
+        x -= 1e-3;
+    }
+    // h = (4/9g)(c0 − ξ/2)² = frac  ⇒  ξ = 2(c0 − √(9 g frac / 4)).
+    let c0 = G.sqrt();
+    let xi = 2.0 * (c0 - (9.0 * G * frac / 4.0).sqrt());
+    (x, 2.0 + xi * t)
+}
+
+pub trait Pipe: Sized {
+    fn pipe<T>(self, f: impl FnOnce(Self) -> T) -> T {
+        f(self)
+    }
+}
+impl<T> Pipe for T {}
