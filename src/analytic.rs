@@ -60,25 +60,27 @@ mod tests {
         assert!((ritter_front(1.0, 1.0, 0.0, 9.81) - 6.2642).abs() < 1e-4);
         // At the dam, depth is 4/9 h0 and velocity 2/3 c0 for all t.
         assert!((ritter_depth(0.0, 0.3, 1.0, 0.0, 9.81) - 4.0 / 9.0).abs() < 1e-14);
-        assert!((ritter_velocity(0.0, 0.3, 1.0, 0.0, 9.81) - 2.0 / 3.0 * 9.81f64.sqrt()).abs() < 1e-14);
+        assert!(
+            (ritter_velocity(0.0, 0.3, 1.0, 0.0, 9.81) - 2.0 / 3.0 * 9.81f64.sqrt()).abs() < 1e-14
+        );
     }
 
     #[test]
     fn validity_limit_is_continuous_and_is_a_characteristic() {
         let (h0, g, len): (f64, f64, f64) = (1.0, 9.81, 2.0);
-        let c0 = (g * h0).sqrt();
-        let t1 = len / (2.0 * c0);
+        let t1 = len / (2.0 * (g * h0).sqrt());
         let a = ritter_valid_from(t1 * (1.0 - 1e-9), h0, 0.0, len, g);
         let b = ritter_valid_from(t1 * (1.0 + 1e-9), h0, 0.0, len, g);
         assert!((a - b).abs() < 1e-8 && (a + 1.0).abs() < 1e-8);
         // dx/dt from finite differences equals u + c of the fan there.
         let t = 0.4;
         let e = 1e-6;
-        let dxdt = (ritter_valid_from(t + e, h0, 0.0, len, g) - ritter_valid_from(t - e, h0, 0.0, len, g)) / (2.0 * e);
+        let dxdt = (ritter_valid_from(t + e, h0, 0.0, len, g)
+            - ritter_valid_from(t - e, h0, 0.0, len, g))
+            / (2.0 * e);
         let x = ritter_valid_from(t, h0, 0.0, len, g);
         let u = ritter_velocity(x, t, h0, 0.0, g);
         let c = (g * ritter_depth(x, t, h0, 0.0, g)).sqrt();
         assert!((dxdt - (u + c)).abs() < 1e-6);
-        let _ = c0;
     }
 }

@@ -141,6 +141,24 @@ impl Kernel {
         }
     }
 
+    /// W(r) and dW/dr / r together, sharing the branch on q (the height pass needs both).
+    #[inline]
+    pub fn w_and_dw_over_r(&self, r: f64) -> (f64, f64) {
+        let q = r * self.inv_h;
+        if q >= 2.0 {
+            return (0.0, 0.0);
+        }
+        let s2 = self.sigma * self.inv_h * self.inv_h;
+        match (self.kind, self.dim) {
+            (KernelKind::Wendland, 2) => {
+                let t = 1.0 - 0.5 * q;
+                let t3 = t * t * t;
+                (self.sigma * t3 * t * (2.0 * q + 1.0), -5.0 * s2 * t3)
+            }
+            _ => (self.w(r), self.dw_over_r(r)),
+        }
+    }
+
     /// dW/dr divided by r, finite at r = 0 (both kernels have dW/dr ∝ r near 0).
     /// This is what a gradient needs: ∇_i W_ij = (dW/dr / r) (p_i − p_j).
     #[inline]
@@ -233,6 +251,19 @@ mod tests {
                 let fd = (k.w(r + e) - k.w(r - e)) / (2.0 * e);
                 assert!((k.dw(r) - fd).abs() < 1e-7, "{kind:?} r={r}");
                 assert_relative_eq!(k.dw_over_r(r) * r, k.dw(r), epsilon = 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn fused_evaluation_matches_separate_calls() {
+        for (kind, dim) in [(KINDS[0], 1), (KINDS[1], 1), (KINDS[0], 2), (KINDS[1], 2)] {
+            let k = Kernel::with_dim(kind, 0.4, dim);
+            for i in 0..=100 {
+                let r = i as f64 * 0.009;
+                let (w, d) = k.w_and_dw_over_r(r);
+                assert_relative_eq!(w, k.w(r), max_relative = 1e-14);
+                assert_relative_eq!(d, k.dw_over_r(r), max_relative = 1e-14);
             }
         }
     }

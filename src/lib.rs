@@ -37,6 +37,7 @@
 //! ```
 
 pub mod analytic;
+pub mod bench;
 pub mod error;
 pub mod kernel;
 pub mod output;

@@ -225,83 +225,178 @@ impl Scene {
         let m = &self.model;
         let positive = |v: f64| v.is_finite() && v > 0.0;
         if !positive(m.dx) {
-            return Err(bad("model", "dx", format!("dx = {} must be a positive length in metres", m.dx), "set the particle spacing, e.g. dx = 0.05"));
+            return Err(bad(
+                "model",
+                "dx",
+                format!("dx = {} must be a positive length in metres", m.dx),
+                "set the particle spacing, e.g. dx = 0.05",
+            ));
         }
         if m.dimensions != 1 && m.dimensions != 2 {
-            return Err(bad("model", "dimensions", format!("dimensions = {} must be 1 or 2", m.dimensions), "use 2 for a map, 1 for a channel along x"));
+            return Err(bad(
+                "model",
+                "dimensions",
+                format!("dimensions = {} must be 1 or 2", m.dimensions),
+                "use 2 for a map, 1 for a channel along x",
+            ));
         }
         if m.dimensions == 1 && m.periodic_y.is_some() {
-            return Err(bad("model", "periodic_y", "a 1D scene has no y axis to wrap".into(), "remove periodic_y"));
+            return Err(bad(
+                "model",
+                "periodic_y",
+                "a 1D scene has no y axis to wrap".into(),
+                "remove periodic_y",
+            ));
         }
         if !(m.g.is_finite() && m.g >= 0.0) {
-            return Err(bad("model", "g", format!("g = {} must be ≥ 0 (m/s²)", m.g), "use g = 9.81"));
+            return Err(bad(
+                "model",
+                "g",
+                format!("g = {} must be ≥ 0 (m/s²)", m.g),
+                "use g = 9.81",
+            ));
         }
         if !(m.viscosity.is_finite() && m.viscosity >= 0.0) {
-            return Err(bad("model", "viscosity", format!("viscosity = {} must be ≥ 0 (m²/s)", m.viscosity), "use 0 for inviscid flow"));
+            return Err(bad(
+                "model",
+                "viscosity",
+                format!("viscosity = {} must be ≥ 0 (m²/s)", m.viscosity),
+                "use 0 for inviscid flow",
+            ));
         }
         if !(m.smoothing_ratio.is_finite() && (0.8..=4.0).contains(&m.smoothing_ratio)) {
-            return Err(bad("model", "smoothing_ratio", format!("smoothing_ratio = {} is outside [0.8, 4]", m.smoothing_ratio), "h/Δx between 1.2 and 2 is usual; default 1.3"));
+            return Err(bad(
+                "model",
+                "smoothing_ratio",
+                format!(
+                    "smoothing_ratio = {} is outside [0.8, 4]",
+                    m.smoothing_ratio
+                ),
+                "h/Δx between 1.2 and 2 is usual; default 1.3",
+            ));
         }
         if !(m.cfl.is_finite() && m.cfl > 0.0 && m.cfl <= 1.0) {
-            return Err(bad("model", "cfl", format!("cfl = {} must be in (0, 1]", m.cfl), "0.25 is safe"));
+            return Err(bad(
+                "model",
+                "cfl",
+                format!("cfl = {} must be in (0, 1]", m.cfl),
+                "0.25 is safe",
+            ));
         }
         if let Smoothing::Adaptive { max_ratio } = m.smoothing
             && !(max_ratio.is_finite() && (1.0..=64.0).contains(&max_ratio))
         {
-            return Err(bad("model", "smoothing", format!("max_ratio = {max_ratio} is outside [1, 64]"), "4 lets a front thin to 1/16 of its lone-particle height"));
+            return Err(bad(
+                "model",
+                "smoothing",
+                format!("max_ratio = {max_ratio} is outside [1, 64]"),
+                "4 lets a front thin to 1/16 of its lone-particle height",
+            ));
         }
         let l = m.kernel().support();
         for (key, per) in [("periodic_x", m.periodic_x), ("periodic_y", m.periodic_y)] {
             if let Some([a, b]) = per
                 && !(a.is_finite() && b.is_finite() && b - a >= 3.0 * l)
             {
-                return Err(bad("model", key, format!("{key} = [{a}, {b}] must span at least three kernel supports (3 × {l} m)"), "widen the interval or lower dx"));
+                return Err(bad(
+                    "model",
+                    key,
+                    format!(
+                        "{key} = [{a}, {b}] must span at least three kernel supports (3 × {l} m)"
+                    ),
+                    "widen the interval or lower dx",
+                ));
             }
         }
         if !positive(self.time.end) {
-            return Err(bad("time", "end", format!("end = {} must be a positive time in seconds", self.time.end), "e.g. end = 1.0"));
+            return Err(bad(
+                "time",
+                "end",
+                format!("end = {} must be a positive time in seconds", self.time.end),
+                "e.g. end = 1.0",
+            ));
         }
         if self.time.frames == 0 {
-            return Err(bad("time", "frames", "frames must be at least 1".into(), "e.g. frames = 10"));
+            return Err(bad(
+                "time",
+                "frames",
+                "frames must be at least 1".into(),
+                "e.g. frames = 10",
+            ));
         }
         for (k, f) in self.fluid.iter().enumerate() {
             let place = format!("[[fluid]] number {}", k + 1);
             let err = |msg: String, fix: &str| Error::input(path, place.clone(), msg, fix);
             match (&f.rectangle, &f.polygon) {
                 (Some(_), Some(_)) | (None, None) => {
-                    return Err(err("give exactly one of `rectangle` or `polygon`".into(), "e.g. rectangle = { min = [0, 0], max = [2, 1] }"));
+                    return Err(err(
+                        "give exactly one of `rectangle` or `polygon`".into(),
+                        "e.g. rectangle = { min = [0, 0], max = [2, 1] }",
+                    ));
                 }
                 (Some(r), None) => {
                     if !(r.min.iter().chain(&r.max).all(|v| v.is_finite())
                         && r.max[0] > r.min[0]
                         && r.max[1] > r.min[1])
                     {
-                        return Err(err(format!("rectangle min {:?} must be below max {:?}", r.min, r.max), "swap the corners"));
+                        return Err(err(
+                            format!("rectangle min {:?} must be below max {:?}", r.min, r.max),
+                            "swap the corners",
+                        ));
                     }
                 }
                 (None, Some(poly)) => {
                     if poly.len() < 3 || poly.iter().flatten().any(|v| !v.is_finite()) {
-                        return Err(err("polygon needs at least 3 finite vertices".into(), "list the vertices as [[x, y], ...]"));
+                        return Err(err(
+                            "polygon needs at least 3 finite vertices".into(),
+                            "list the vertices as [[x, y], ...]",
+                        ));
                     }
                 }
             }
             match (f.depth, f.level) {
                 (Some(d), None) if positive(d) => {}
-                (Some(d), None) => return Err(err(format!("depth = {d} must be positive (m)"), "e.g. depth = 1.0")),
+                (Some(d), None) => {
+                    return Err(err(
+                        format!("depth = {d} must be positive (m)"),
+                        "e.g. depth = 1.0",
+                    ));
+                }
                 (None, Some(l)) if l.is_finite() => {}
-                _ => return Err(err("give exactly one of `depth` (m) or `level` (surface elevation, m)".into(), "e.g. depth = 1.0")),
+                _ => {
+                    return Err(err(
+                        "give exactly one of `depth` (m) or `level` (surface elevation, m)".into(),
+                        "e.g. depth = 1.0",
+                    ));
+                }
             }
             if f.velocity.iter().any(|v| !v.is_finite()) {
-                return Err(err("velocity must be finite".into(), "e.g. velocity = [0, 0]"));
+                return Err(err(
+                    "velocity must be finite".into(),
+                    "e.g. velocity = [0, 0]",
+                ));
             }
         }
         if let Some(r) = self.output.region
             && !(r.iter().all(|v| v.is_finite()) && r[2] > r[0] && r[3] > r[1])
         {
-            return Err(bad("output", "region", format!("region {r:?} must be [xmin, ymin, xmax, ymax] with min < max"), "e.g. region = [0, 0, 10, 5]"));
+            return Err(bad(
+                "output",
+                "region",
+                format!("region {r:?} must be [xmin, ymin, xmax, ymax] with min < max"),
+                "e.g. region = [0, 0, 10, 5]",
+            ));
         }
         if !(16..=8192).contains(&self.output.image_size) {
-            return Err(bad("output", "image_size", format!("image_size = {} is outside [16, 8192]", self.output.image_size), "e.g. image_size = 800"));
+            return Err(bad(
+                "output",
+                "image_size",
+                format!(
+                    "image_size = {} is outside [16, 8192]",
+                    self.output.image_size
+                ),
+                "e.g. image_size = 800",
+            ));
         }
         Ok(())
     }
@@ -318,7 +413,10 @@ fn place_of(text: &str, table: &str, key: &str) -> String {
     for (n, line) in text.lines().enumerate() {
         let t = line.trim();
         if let Some(rest) = t.strip_prefix('[') {
-            current = rest.trim_matches(|c| c == '[' || c == ']').trim().to_string();
+            current = rest
+                .trim_matches(|c| c == '[' || c == ']')
+                .trim()
+                .to_string();
             continue;
         }
         if current == table
@@ -349,7 +447,9 @@ depth = 1.0
 "#;
 
     fn err_of(text: &str) -> String {
-        Scene::parse(text, Path::new("s.toml")).unwrap_err().to_string()
+        Scene::parse(text, Path::new("s.toml"))
+            .unwrap_err()
+            .to_string()
     }
 
     #[test]
@@ -364,7 +464,10 @@ depth = 1.0
     #[test]
     fn unknown_key_names_file_line_and_key() {
         let e = err_of(&RITTER.replace("dx = 0.1", "dx = 0.1\nviscosty = 0.1"));
-        assert!(e.contains("s.toml") && e.contains("line 7") && e.contains("viscosty"), "{e}");
+        assert!(
+            e.contains("s.toml") && e.contains("line 7") && e.contains("viscosty"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -69,7 +69,14 @@ impl Simulation {
         let terrain = scene.terrain.build_for_scene(&scene.path)?;
         let mut particles = Particles::default();
         for (k, body) in scene.fluid.iter().enumerate() {
-            if fluid::fill(body, scene.model.dx, scene.model.dimensions, &terrain, &mut particles) == 0 {
+            if fluid::fill(
+                body,
+                scene.model.dx,
+                scene.model.dimensions,
+                &terrain,
+                &mut particles,
+            ) == 0
+            {
                 return Err(Error::input(
                     &scene.path,
                     format!("[[fluid]] number {}", k + 1),
@@ -154,12 +161,16 @@ impl Simulation {
         if lim.dt < remaining && remaining < 1.5 * lim.dt {
             dt = 0.5 * remaining;
         }
-        if !(dt > 0.0) {
+        if dt.is_nan() || dt <= 0.0 {
             return Ok(0.0);
         }
         self.stepper.step(&mut self.particles, &self.terrain, dt);
         self.steps += 1;
-        self.time = if dt == remaining { t_max } else { self.time + dt };
+        self.time = if dt == remaining {
+            t_max
+        } else {
+            self.time + dt
+        };
         self.dt_min = self.dt_min.min(dt);
         self.dt_max = self.dt_max.max(dt);
         self.check_health()?;

@@ -33,20 +33,30 @@ depth = 1.0
             p.u[i] = swirl * (2.0 * std::f64::consts::PI * y / len).sin();
             p.v[i] = swirl * (2.0 * std::f64::consts::PI * x / len).cos();
         }
-        sim = Simulation::new(shallows::world::terrain::Terrain::Flat(0.0), p, s.model.model()).unwrap();
+        sim = Simulation::new(
+            shallows::world::terrain::Terrain::Flat(0.0),
+            p,
+            s.model.model(),
+        )
+        .unwrap();
     }
     sim
 }
 
 #[test]
 fn still_water_on_a_flat_bed_stays_at_rest() {
-    for smoothing in [r#"{ kind = "fixed" }"#, r#"{ kind = "adaptive", max_ratio = 4 }"#] {
+    for smoothing in [
+        r#"{ kind = "fixed" }"#,
+        r#"{ kind = "adaptive", max_ratio = 4 }"#,
+    ] {
         let mut sim = periodic_lake(24, smoothing, 0.0);
         for _ in 0..1000 {
             sim.step(f64::INFINITY).unwrap();
         }
         let p = sim.particles();
-        let umax = (0..p.len()).map(|i| p.u[i].hypot(p.v[i])).fold(0.0, f64::max);
+        let umax = (0..p.len())
+            .map(|i| p.u[i].hypot(p.v[i]))
+            .fold(0.0, f64::max);
         let c = (G * 1.0f64).sqrt();
         println!("{smoothing}: max |u| after 1000 steps = {umax:.3e} m/s");
         assert!(umax < 1e-6 * c, "{smoothing}: {umax}");
@@ -73,7 +83,10 @@ fn volume_and_momentum_are_conserved() {
     let (mx, my, _) = momentum(&sim);
     let dv = (sim.particles().total_volume() - v0).abs() / v0;
     let dm = (mx - mx0).hypot(my - my0) / scale;
-    println!("volume rel. change {dv:.2e}, momentum change / Σ V|u| = {dm:.2e} over {} steps", sim.steps());
+    println!(
+        "volume rel. change {dv:.2e}, momentum change / Σ V|u| = {dm:.2e} over {} steps",
+        sim.steps()
+    );
     assert!(dv < 1e-12);
     // Pressure (variational form) and viscosity (symmetrised) forces cancel pairwise, so
     // total momentum changes only by round-off, ~1e-16 per pair and step.
@@ -84,7 +97,10 @@ fn volume_and_momentum_are_conserved() {
 fn dam_break_volume_is_exact() {
     let mut sim = ritter(2, 0.05, 4.0, 0.5);
     let v0 = sim.particles().total_volume();
-    assert!((v0 - 1.0).abs() < 1e-12, "the column holds 2 m × 0.5 m × 1 m");
+    assert!(
+        (v0 - 1.0).abs() < 1e-12,
+        "the column holds 2 m × 0.5 m × 1 m"
+    );
     let n0 = sim.particles().len();
     sim.advance_to(0.4).unwrap();
     let v = sim.particles().total_volume();

@@ -11,12 +11,17 @@ fn ritter_1d_depth_and_front() {
     sim.advance_to(0.4).unwrap();
     let e4 = ritter_error(&sim, 0.0);
     let (f4, a4) = ritter_front_at(&sim, 0.0, 0.01);
-    println!("1D dx=0.01: err(0.1) = {e1:.5}, err(0.4) = {e4:.5}; front(1 % h0) {f1:.3} vs {a1:.3}, {f4:.3} vs {a4:.3}");
+    println!(
+        "1D dx=0.01: err(0.1) = {e1:.5}, err(0.4) = {e4:.5}; front(1 % h0) {f1:.3} vs {a1:.3}, {f4:.3} vs {a4:.3}"
+    );
     // PySPH's SWE-SPH reaches 1.4 % on this case; we require to do better than it.
     assert!(e1 < 0.010 && e4 < 0.010, "{e1} {e4}");
     // The 1 %-depth contour within 4 smoothing lengths (2 supports) of Ritter's.
     let l = 2.0 * 1.3 * 0.01;
-    assert!((f1 - a1).abs() < 2.0 * l && (f4 - a4).abs() < 2.0 * l, "{f1} {a1} {f4} {a4}");
+    assert!(
+        (f1 - a1).abs() < 2.0 * l && (f4 - a4).abs() < 2.0 * l,
+        "{f1} {a1} {f4} {a4}"
+    );
 }
 
 #[test]
@@ -44,7 +49,9 @@ fn ritter_2d_strip_depth_and_front() {
     sim.advance_to(0.4).unwrap();
     let e4 = ritter_error(&sim, 0.25);
     let (f4, a4) = ritter_front_at(&sim, 0.25, 0.05);
-    println!("2D dx=0.025: err(0.1) = {e1:.5}, err(0.4) = {e4:.5}; front(5 % h0) {f4:.3} vs {a4:.3}");
+    println!(
+        "2D dx=0.025: err(0.1) = {e1:.5}, err(0.4) = {e4:.5}; front(5 % h0) {f4:.3} vs {a4:.3}"
+    );
     // PySPH's SWE-SPH reaches 1.4 % on this case; we require to do better than it
     // (measured: 0.75 % and 0.79 %).
     assert!(e1 < 0.010 && e4 < 0.010, "{e1} {e4}");

@@ -31,6 +31,21 @@ enum Command {
         #[arg(long)]
         quiet: bool,
     },
+    /// Measures particle-steps per second on a periodic lake, for each size and thread count.
+    Bench {
+        /// Particle counts.
+        #[arg(long, value_delimiter = ',', default_values_t = [10_000usize, 100_000, 1_000_000])]
+        sizes: Vec<usize>,
+        /// Thread counts.
+        #[arg(long = "thread-counts", value_delimiter = ',', default_values_t = [1usize, 2])]
+        thread_counts: Vec<usize>,
+        /// Particle-steps to time per measurement (steps = this / particles, at least 3).
+        #[arg(long, default_value_t = 20_000_000)]
+        work: u64,
+        /// Write the measurements as JSON here.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
     /// Reads and checks a scene without running it; prints the particle count.
     Check {
         /// The scene file.
@@ -50,7 +65,9 @@ impl Progress for Bar {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     if let Some(n) = cli.threads
-        && let Err(e) = rayon::ThreadPoolBuilder::new().num_threads(n).build_global()
+        && let Err(e) = rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
     {
         eprintln!("error: cannot start {n} threads: {e}");
         return ExitCode::FAILURE;
@@ -59,7 +76,11 @@ fn main() -> ExitCode {
         Command::Run { scene, out, quiet } => (|| {
             let s = Scene::load(&scene)?;
             let out = out.unwrap_or_else(|| run::default_out_dir(&scene));
-            let bar = if quiet { ProgressBar::hidden() } else { ProgressBar::new(1000) };
+            let bar = if quiet {
+                ProgressBar::hidden()
+            } else {
+                ProgressBar::new(1000)
+            };
             bar.set_style(
                 ProgressStyle::with_template("{bar:40} {percent:>3}% {msg} [{elapsed} < {eta}]")
                     .expect("valid template"),
@@ -78,6 +99,49 @@ fn main() -> ExitCode {
                 summary.volume_relative_error,
                 out.display()
             );
+            Ok(())
+        })(),
+        Command::Bench {
+            sizes,
+            thread_counts,
+            work,
+            json,
+        } => (|| {
+            use shallows::bench::throughput;
+            use shallows::step::Smoothing;
+            let mut all = Vec::new();
+            println!(
+                "{:>9} {:>7} {:>26} {:>7} {:>14} {:>10}  stages (neigh/height/forces/integ, % of step)",
+                "particles", "threads", "smoothing", "steps", "p-steps/s", "ms/step"
+            );
+            for &n in &sizes {
+                for smoothing in [Smoothing::Fixed, Smoothing::Adaptive { max_ratio: 4.0 }] {
+                    for &t in &thread_counts {
+                        let steps = (work / n as u64).max(3);
+                        let r = throughput(n, t, steps, smoothing);
+                        let s = &r.stages;
+                        let tot = s.neighbours + s.height + s.forces + s.integrate;
+                        println!(
+                            "{:>9} {:>7} {:>26} {:>7} {:>14.3e} {:>10.2}  {:.0}/{:.0}/{:.0}/{:.0}",
+                            r.particles,
+                            t,
+                            r.smoothing,
+                            r.steps,
+                            r.particle_steps_per_second,
+                            1e3 * r.seconds_per_step,
+                            100.0 * s.neighbours / tot,
+                            100.0 * s.height / tot,
+                            100.0 * s.forces / tot,
+                            100.0 * s.integrate / tot
+                        );
+                        all.push(r);
+                    }
+                }
+            }
+            if let Some(path) = json {
+                let bytes = serde_json::to_vec_pretty(&all).expect("serialises");
+                shallows::output::write_atomic(&path, &bytes)?;
+            }
             Ok(())
         })(),
         Command::Check { scene } => (|| {

@@ -8,8 +8,8 @@ pub mod run;
 
 use crate::error::{Error, Result};
 use crate::sim::Simulation;
-use render::Field;
 use rayon::prelude::*;
+use render::Field;
 use std::io::Write;
 use std::path::Path;
 

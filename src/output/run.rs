@@ -180,9 +180,19 @@ fn render_region(scene: &Scene, sim: &Simulation) -> [f64; 4] {
         return e;
     }
     let p = sim.particles();
-    let mut b = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
+    let mut b = [
+        f64::INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::NEG_INFINITY,
+    ];
     for i in 0..p.len() {
-        b = [b[0].min(p.x[i]), b[1].min(p.y[i]), b[2].max(p.x[i]), b[3].max(p.y[i])];
+        b = [
+            b[0].min(p.x[i]),
+            b[1].min(p.y[i]),
+            b[2].max(p.x[i]),
+            b[3].max(p.y[i]),
+        ];
     }
     if !b[0].is_finite() {
         return [0.0, 0.0, 1.0, 1.0];
@@ -193,6 +203,9 @@ fn render_region(scene: &Scene, sim: &Simulation) -> [f64; 4] {
 
 /// The default output folder for a scene file: `out/<scene file stem>`.
 pub fn default_out_dir(scene_path: &Path) -> PathBuf {
-    let stem = scene_path.file_stem().and_then(|s| s.to_str()).unwrap_or("run");
+    let stem = scene_path
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or("run");
     PathBuf::from("out").join(stem)
 }

@@ -26,9 +26,9 @@ pub fn height_and_gradient(
         .for_each(|(i, (h, g))| {
             let (mut hs, mut gx, mut gy) = (0.0, 0.0, 0.0);
             grid.for_each_neighbour(x[i], y[i], l, x, y, |j, dx, dy, r2| {
-                let r = r2.sqrt();
-                hs += vol[j] * kernel.w(r);
-                let f = vol[j] * kernel.dw_over_r(r);
+                let (w, dw) = kernel.w_and_dw_over_r(r2.sqrt());
+                hs += vol[j] * w;
+                let f = vol[j] * dw;
                 gx += f * dx;
                 gy += f * dy;
             });
@@ -79,8 +79,16 @@ pub fn adapt_support(
             let df = pow_d(l0) / l0 * (dim * s - d);
             // Newton where it is well posed; damped to ±25 % a step so a particle that lost
             // its neighbours grows its support gradually instead of jumping.
-            let step = if df > 0.0 { -f / df } else if f < 0.0 { 0.25 * l0 } else { -0.2 * l0 };
-            let ln = (l0 + step).clamp(0.8 * l0, 1.25 * l0).clamp(bounds.min, bounds.max);
+            let step = if df > 0.0 {
+                -f / df
+            } else if f < 0.0 {
+                0.25 * l0
+            } else {
+                -0.2 * l0
+            };
+            let ln = (l0 + step)
+                .clamp(0.8 * l0, 1.25 * l0)
+                .clamp(bounds.min, bounds.max);
             *l = ln;
             *h = eta_d * vol[i] / pow_d(ln);
             // Ω → 0 for a lone particle (its h is scale free); bounded so forces stay finite.

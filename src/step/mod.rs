@@ -142,7 +142,10 @@ impl Stepper {
     fn adapt(&mut self, p: &mut Particles) {
         if let Smoothing::Adaptive { max_ratio } = self.model.smoothing {
             let l0 = self.model.kernel.support();
-            let bounds = height::SupportBounds { min: 0.5 * l0, max: max_ratio * l0 };
+            let bounds = height::SupportBounds {
+                min: 0.5 * l0,
+                max: max_ratio * l0,
+            };
             let eta = l0 / self.model.dx;
             height::adapt_support(&self.grid, &self.model.kernel, eta, bounds, p);
             self.grid.set_reach(&p.l);

@@ -173,7 +173,12 @@ impl CellGrid {
     /// at the last rebuild). A support of 0 counts as the grid's base support.
     pub fn set_reach(&mut self, l: &[f64]) {
         let base = self.support;
-        let run_max = |lo: usize, hi: usize| l[lo..hi].iter().fold(0.0f64, |m, &v| m.max(v)).max(if hi > lo { base } else { 0.0 });
+        let run_max = |lo: usize, hi: usize| {
+            l[lo..hi]
+                .iter()
+                .fold(0.0f64, |m, &v| m.max(v))
+                .max(if hi > lo { base } else { 0.0 })
+        };
         if self.dense {
             let starts = &self.cell_start;
             self.cell_lmax.resize(starts.len() - 1, 0.0);
@@ -197,7 +202,11 @@ impl CellGrid {
     fn cell(&self, key: u64) -> (usize, usize, f64) {
         if self.dense {
             let k = key as usize;
-            (self.cell_start[k] as usize, self.cell_start[k + 1] as usize, self.cell_lmax[k])
+            (
+                self.cell_start[k] as usize,
+                self.cell_start[k + 1] as usize,
+                self.cell_lmax[k],
+            )
         } else {
             let c = self.occupied.partition_point(|&(k, _)| k < key);
             if self.occupied[c].0 == key {
@@ -242,13 +251,26 @@ impl CellGrid {
                 *r = (*r).min((self.dims[axis] - 1) / 2);
             }
         }
+        let periodic = self.period[0].is_some() || self.period[1].is_some();
         let mut visit = |lo: usize, hi: usize, lim: f64| {
             let l2 = lim * lim;
-            for j in lo..hi {
-                let (dx, dy) = self.min_image(px - x[j], py - y[j]);
-                let r2 = dx * dx + dy * dy;
-                if r2 < l2 {
-                    f(j, dx, dy, r2);
+            // Slices and zip let the compiler drop the bounds checks of the hot loop.
+            let (xs, ys) = (&x[lo..hi], &y[lo..hi]);
+            if periodic {
+                for (k, (&xj, &yj)) in xs.iter().zip(ys).enumerate() {
+                    let (dx, dy) = self.min_image(px - xj, py - yj);
+                    let r2 = dx * dx + dy * dy;
+                    if r2 < l2 {
+                        f(lo + k, dx, dy, r2);
+                    }
+                }
+            } else {
+                for (k, (&xj, &yj)) in xs.iter().zip(ys).enumerate() {
+                    let (dx, dy) = (px - xj, py - yj);
+                    let r2 = dx * dx + dy * dy;
+                    if r2 < l2 {
+                        f(lo + k, dx, dy, r2);
+                    }
                 }
             }
         };
@@ -378,7 +400,9 @@ mod tests {
         g.rebuild(p);
         for i in 0..p.len() {
             let mut found = Vec::new();
-            g.for_each_neighbour(p.x[i], p.y[i], l, &p.x, &p.y, |j, _, _, _| found.push(p.id[j]));
+            g.for_each_neighbour(p.x[i], p.y[i], l, &p.x, &p.y, |j, _, _, _| {
+                found.push(p.id[j])
+            });
             found.sort();
             assert_eq!(found, brute(p, i, l, &g), "particle {i}");
         }

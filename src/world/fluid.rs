@@ -26,19 +26,34 @@ pub fn fill(spec: &FluidSpec, dx: f64, dim: u8, terrain: &Terrain, out: &mut Par
     // Hexagonal spacing a with the same particle density as a square lattice of side dx:
     // a² √3/2 = dx². Whole cells tile the box exactly, so a rectangle's volume is exact, and
     // the row count is even so the lattice also tiles a periodic box.
-    let a = if dim == 1 { dx } else { dx * (2.0 / 3f64.sqrt()).sqrt() };
+    let a = if dim == 1 {
+        dx
+    } else {
+        dx * (2.0 / 3f64.sqrt()).sqrt()
+    };
     let n = [
         ((max[0] - min[0]) / a).round().max(1.0) as usize,
         (((max[1] - min[1]) / (0.5 * 3f64.sqrt() * a) / 2.0).round() * 2.0).max(1.0) as usize,
     ];
-    let s = [(max[0] - min[0]) / n[0] as f64, (max[1] - min[1]) / n[1] as f64];
-    let (rows, area) = if dim == 1 { (1, s[0]) } else { (n[1], s[0] * s[1]) };
+    let s = [
+        (max[0] - min[0]) / n[0] as f64,
+        (max[1] - min[1]) / n[1] as f64,
+    ];
+    let (rows, area) = if dim == 1 {
+        (1, s[0])
+    } else {
+        (n[1], s[0] * s[1])
+    };
     for j in 0..rows {
         for i in 0..n[0] {
             let shift = if dim == 2 && j % 2 == 1 { 0.25 } else { -0.25 };
             let p = [
                 min[0] + (i as f64 + 0.5 + if dim == 2 { shift } else { 0.0 }) * s[0],
-                if dim == 1 { 0.0 } else { min[1] + (j as f64 + 0.5) * s[1] },
+                if dim == 1 {
+                    0.0
+                } else {
+                    min[1] + (j as f64 + 0.5) * s[1]
+                },
             ];
             if let Some(poly) = &spec.polygon
                 && !inside(poly, p)
@@ -76,7 +91,8 @@ pub fn inside(poly: &[[f64; 2]], p: [f64; 2]) -> bool {
     let mut j = poly.len() - 1;
     for i in 0..poly.len() {
         let (a, b) = (poly[i], poly[j]);
-        if (a[1] > p[1]) != (b[1] > p[1]) && p[0] < (b[0] - a[0]) * (p[1] - a[1]) / (b[1] - a[1]) + a[0]
+        if (a[1] > p[1]) != (b[1] > p[1])
+            && p[0] < (b[0] - a[0]) * (p[1] - a[1]) / (b[1] - a[1]) + a[0]
         {
             c = !c;
         }
@@ -90,15 +106,35 @@ mod tests {
     use super::*;
     use crate::scene::Rect;
 
-    fn body(rect: Option<Rect>, polygon: Option<Vec<[f64; 2]>>, depth: Option<f64>, level: Option<f64>) -> FluidSpec {
-        FluidSpec { rectangle: rect, polygon, depth, level, velocity: [0.0; 2] }
+    fn body(
+        rect: Option<Rect>,
+        polygon: Option<Vec<[f64; 2]>>,
+        depth: Option<f64>,
+        level: Option<f64>,
+    ) -> FluidSpec {
+        FluidSpec {
+            rectangle: rect,
+            polygon,
+            depth,
+            level,
+            velocity: [0.0; 2],
+        }
     }
 
     #[test]
     fn rectangle_volume_is_exact() {
         let mut p = Particles::default();
-        let r = Rect { min: [0.0, 0.0], max: [2.0, 0.7] };
-        let n = fill(&body(Some(r), None, Some(1.5), None), 0.03, 2, &Terrain::Flat(0.0), &mut p);
+        let r = Rect {
+            min: [0.0, 0.0],
+            max: [2.0, 0.7],
+        };
+        let n = fill(
+            &body(Some(r), None, Some(1.5), None),
+            0.03,
+            2,
+            &Terrain::Flat(0.0),
+            &mut p,
+        );
         // a = 0.03 · 1.0746 = 0.03224 m: 62 columns, rows 0.02792 m apart: 25 → 26 rows.
         assert_eq!(n, 62 * 26);
         assert!((p.total_volume() - 1.5 * 2.0 * 0.7).abs() < 1e-12);
@@ -107,9 +143,15 @@ mod tests {
     #[test]
     fn level_fills_only_below_the_surface() {
         // Bed rising from 0 to 2 m across x in [0, 2]; level 1 m wets x < 1, volume 0.5 m³/m.
-        let t = Terrain::Plane { z0: 0.0, slope: [1.0, 0.0] };
+        let t = Terrain::Plane {
+            z0: 0.0,
+            slope: [1.0, 0.0],
+        };
         let mut p = Particles::default();
-        let r = Rect { min: [0.0, 0.0], max: [2.0, 1.0] };
+        let r = Rect {
+            min: [0.0, 0.0],
+            max: [2.0, 1.0],
+        };
         fill(&body(Some(r), None, None, Some(1.0)), 0.01, 2, &t, &mut p);
         assert!(p.x.iter().all(|&x| x < 1.0));
         // Midpoint rule on a linear depth: exact.
@@ -120,7 +162,13 @@ mod tests {
     fn polygon_keeps_points_inside() {
         let tri = vec![[0.0f64, 0.0], [1.0, 0.0], [0.0, 1.0]];
         let mut p = Particles::default();
-        fill(&body(None, Some(tri), Some(1.0), None), 0.01, 2, &Terrain::Flat(0.0), &mut p);
+        fill(
+            &body(None, Some(tri), Some(1.0), None),
+            0.01,
+            2,
+            &Terrain::Flat(0.0),
+            &mut p,
+        );
         assert!(p.x.iter().zip(&p.y).all(|(x, y)| x + y < 1.0 + 1e-12));
         // Area 0.5 m² within one row of cells along the hypotenuse.
         assert!((p.total_volume() - 0.5).abs() < 0.01);

@@ -15,7 +15,11 @@ pub fn scene(text: &str) -> Scene {
 /// Ritter's dam break: a 2 m column of depth 1 m on [0, 2], dam at x = 2, dry bed.
 /// `dims` = 1 for a 1D channel, 2 for a periodic strip of width `width`.
 pub fn ritter(dims: u8, dx: f64, max_ratio: f64, width: f64) -> Simulation {
-    let periodic = if dims == 2 { format!("periodic_y = [0.0, {width}]") } else { String::new() };
+    let periodic = if dims == 2 {
+        format!("periodic_y = [0.0, {width}]")
+    } else {
+        String::new()
+    };
     scene(&format!(
         r#"
 [terrain]
@@ -40,7 +44,10 @@ depth = 1.0
 /// the analytic front, on the line y = `y`.
 pub fn ritter_error(sim: &Simulation, y: f64) -> f64 {
     let t = sim.time();
-    let (x0, x1) = (ritter_valid_from(t, 1.0, 2.0, 2.0, G), ritter_front(t, 1.0, 2.0, G));
+    let (x0, x1) = (
+        ritter_valid_from(t, 1.0, 2.0, 2.0, G),
+        ritter_front(t, 1.0, 2.0, G),
+    );
     let n = 400;
     (0..n)
         .map(|k| {

@@ -1,0 +1,105 @@
+//! Throughput benchmark behind `shallows bench`: particle-steps per second on a periodic
+//! lake with a swirling velocity field, so neighbour lists change every step as in a real
+//! flow. Timing lives here, never in tests.
+
+use crate::kernel::{Kernel, KernelKind};
+use crate::scene::{FluidSpec, Rect};
+use crate::sim::Simulation;
+use crate::step::{Model, Smoothing, StageTimes};
+use crate::world::{fluid, particles::Particles, terrain::Terrain};
+use serde::Serialize;
+use std::time::Instant;
+
+/// One measurement.
+#[derive(Debug, Clone, Serialize)]
+pub struct Throughput {
+    /// Particles.
+    pub particles: usize,
+    /// Worker threads.
+    pub threads: usize,
+    /// Smoothing mode.
+    pub smoothing: String,
+    /// Steps timed.
+    pub steps: u64,
+    /// Particle-steps per second.
+    pub particle_steps_per_second: f64,
+    /// Seconds per step.
+    pub seconds_per_step: f64,
+    /// Time per stage over the timed steps (s).
+    pub stages: StageTimes,
+}
+
+/// Builds a periodic lake of about `n` particles (Δx = 0.05 m, depth 1 m).
+pub fn lake(n: usize, smoothing: Smoothing) -> Simulation {
+    let dx = 0.05;
+    let side = (n as f64).sqrt() * dx;
+    let mut p = Particles::default();
+    let body = FluidSpec {
+        rectangle: Some(Rect {
+            min: [0.0, 0.0],
+            max: [side, side],
+        }),
+        polygon: None,
+        depth: Some(1.0),
+        level: None,
+        velocity: [0.0, 0.0],
+    };
+    fluid::fill(&body, dx, 2, &Terrain::Flat(0.0), &mut p);
+    let k = 2.0 * std::f64::consts::PI / side;
+    for i in 0..p.len() {
+        p.u[i] = 0.3 * (k * p.y[i]).sin();
+        p.v[i] = 0.3 * (k * p.x[i]).cos();
+    }
+    let model = Model {
+        g: 9.81,
+        viscosity: 0.0,
+        kernel: Kernel::new(KernelKind::Wendland, 1.3 * dx),
+        cfl: 0.25,
+        dx,
+        period: [Some([0.0, side]), Some([0.0, side])],
+        smoothing,
+    };
+    Simulation::new(Terrain::Flat(0.0), p, model).expect("benchmark lake is valid")
+}
+
+/// Times `steps` steps of a lake of about `n` particles on `threads` threads.
+pub fn throughput(n: usize, threads: usize, steps: u64, smoothing: Smoothing) -> Throughput {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("thread pool");
+    pool.install(|| {
+        let mut sim = lake(n, smoothing);
+        // Warm-up: buffers reach their size, caches fill.
+        for _ in 0..2 {
+            sim.step(f64::INFINITY).expect("benchmark step");
+        }
+        let before = sim.stage_times().clone();
+        let t0 = Instant::now();
+        for _ in 0..steps {
+            sim.step(f64::INFINITY).expect("benchmark step");
+        }
+        let secs = t0.elapsed().as_secs_f64();
+        let after = sim.stage_times();
+        let stages = StageTimes {
+            neighbours: after.neighbours - before.neighbours,
+            height: after.height - before.height,
+            forces: after.forces - before.forces,
+            integrate: after.integrate - before.integrate,
+            output: 0.0,
+        };
+        let particles = sim.particles().len();
+        Throughput {
+            particles,
+            threads,
+            smoothing: match smoothing {
+                Smoothing::Fixed => "fixed".into(),
+                Smoothing::Adaptive { max_ratio } => format!("adaptive(max_ratio={max_ratio})"),
+            },
+            steps,
+            particle_steps_per_second: particles as f64 * steps as f64 / secs,
+            seconds_per_step: secs / steps as f64,
+            stages,
+        }
+    })
+}
