@@ -141,21 +141,24 @@ impl Kernel {
         }
     }
 
-    /// W(r) and dW/dr / r together, sharing the branch on q (the height pass needs both).
-    #[inline]
+    /// W(r) and dW/dr / r together, 0 beyond the support. For the Wendland kernel this is
+    /// branch-free (t = max(1 − q/2, 0) vanishes outside), so loops over neighbours that call
+    /// it vectorise and need no distance test.
+    #[inline(always)]
     pub fn w_and_dw_over_r(&self, r: f64) -> (f64, f64) {
         let q = r * self.inv_h;
-        if q >= 2.0 {
-            return (0.0, 0.0);
-        }
-        let s2 = self.sigma * self.inv_h * self.inv_h;
-        match (self.kind, self.dim) {
-            (KernelKind::Wendland, 2) => {
-                let t = 1.0 - 0.5 * q;
-                let t3 = t * t * t;
-                (self.sigma * t3 * t * (2.0 * q + 1.0), -5.0 * s2 * t3)
+        match self.kind {
+            KernelKind::Wendland => {
+                let s2 = self.sigma * self.inv_h * self.inv_h;
+                let t = (1.0 - 0.5 * q).max(0.0);
+                let t2 = t * t;
+                if self.dim == 1 {
+                    (self.sigma * t2 * t * (1.5 * q + 1.0), -3.0 * s2 * t2)
+                } else {
+                    (self.sigma * t2 * t2 * (2.0 * q + 1.0), -5.0 * s2 * t2 * t)
+                }
             }
-            _ => (self.w(r), self.dw_over_r(r)),
+            KernelKind::CubicSpline => (self.w(r), self.dw_over_r(r)),
         }
     }
 

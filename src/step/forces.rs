@@ -43,7 +43,7 @@ pub fn viscosity(grid: &CellGrid, kernel: &Kernel, mu: f64, p: &mut Particles) {
         .enumerate()
         .for_each(|(i, (ax, ay))| {
             let (mut sx, mut sy) = (0.0, 0.0);
-            grid.for_each_neighbour(x[i], y[i], l[i], x, y, |j, _, _, r2| {
+            grid.for_each_neighbour(x[i], y[i], l[i], x, y, l, |j, _, _, r2| {
                 if j == i {
                     return;
                 }

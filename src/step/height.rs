@@ -20,17 +20,26 @@ pub fn height_and_gradient(
 ) {
     let (x, y, vol) = (&p.x, &p.y, &p.vol);
     let l = kernel.support();
+    let l2 = l * l;
     p.h.par_iter_mut()
         .zip(grad.par_iter_mut())
         .enumerate()
         .for_each(|(i, (h, g))| {
+            let (xi, yi) = (x[i], y[i]);
             let (mut hs, mut gx, mut gy) = (0.0, 0.0, 0.0);
-            grid.for_each_neighbour(x[i], y[i], l, x, y, |j, dx, dy, r2| {
-                let (w, dw) = kernel.w_and_dw_over_r(r2.sqrt());
-                hs += vol[j] * w;
-                let f = vol[j] * dw;
-                gx += f * dx;
-                gy += f * dy;
+            grid.for_each_run(xi, yi, l, |lo, hi| {
+                for ((&xj, &yj), &vj) in x[lo..hi].iter().zip(&y[lo..hi]).zip(&vol[lo..hi]) {
+                    let (dx, dy) = grid.min_image(xi - xj, yi - yj);
+                    let r2 = dx * dx + dy * dy;
+                    // Two thirds of the candidates lie outside the support: skip their sqrt.
+                    if r2 >= l2 {
+                        continue;
+                    }
+                    let (w, dw) = kernel.w_and_dw_over_r(r2.sqrt());
+                    hs += vj * w;
+                    gx += vj * dw * dx;
+                    gy += vj * dw * dy;
+                }
             });
             *h = hs;
             *g = [gx, gy];
@@ -68,12 +77,19 @@ pub fn adapt_support(
             let l0 = *l;
             let k = kernel.with_support(l0);
             // s = Σ V W, d = Σ V (D W + r W') so that ∂h/∂l = −d / l, as W = f(r/l) / l^D.
+            let (xi, yi) = (x[i], y[i]);
             let (mut s, mut d) = (0.0, 0.0);
-            grid.for_each_neighbour(x[i], y[i], l0, x, y, |j, _, _, r2| {
-                let r = r2.sqrt();
-                let w = k.w(r);
-                s += vol[j] * w;
-                d += vol[j] * (dim * w + r * k.dw(r));
+            grid.for_each_run(xi, yi, l0, |lo, hi| {
+                for ((&xj, &yj), &vj) in x[lo..hi].iter().zip(&y[lo..hi]).zip(&vol[lo..hi]) {
+                    let (dx, dy) = grid.min_image(xi - xj, yi - yj);
+                    let r2 = dx * dx + dy * dy;
+                    if r2 >= l0 * l0 {
+                        continue;
+                    }
+                    let (w, dw_r) = k.w_and_dw_over_r(r2.sqrt());
+                    s += vj * w;
+                    d += vj * (dim * w + r2 * dw_r);
+                }
             });
             let f = s * pow_d(l0) - eta_d * vol[i];
             let df = pow_d(l0) / l0 * (dim * s - d);
@@ -103,13 +119,25 @@ pub fn gradient_adaptive(grid: &CellGrid, kernel: &Kernel, p: &Particles, grad: 
     let (x, y, vol, l, om) = (&p.x, &p.y, &p.vol, &p.l, &p.omega);
     grad.par_iter_mut().enumerate().for_each(|(i, g)| {
         let ki = kernel.with_support(l[i]);
+        let inv_om_i = 1.0 / om[i];
+        let (xi, yi) = (x[i], y[i]);
         let (mut gx, mut gy) = (0.0, 0.0);
-        grid.for_each_neighbour(x[i], y[i], l[i], x, y, |j, dx, dy, r2| {
-            let r = r2.sqrt();
-            let kj = kernel.with_support(l[j]);
-            let f = 0.5 * vol[j] * (ki.dw_over_r(r) / om[i] + kj.dw_over_r(r) / om[j]);
-            gx += f * dx;
-            gy += f * dy;
+        grid.for_each_run(xi, yi, l[i], |lo, hi| {
+            for j in lo..hi {
+                let (dx, dy) = grid.min_image(xi - x[j], yi - y[j]);
+                let r2 = dx * dx + dy * dy;
+                let reach = l[i].max(l[j]);
+                if r2 >= reach * reach {
+                    continue;
+                }
+                let r = r2.sqrt();
+                let kj = kernel.with_support(l[j]);
+                let f = 0.5
+                    * vol[j]
+                    * (ki.w_and_dw_over_r(r).1 * inv_om_i + kj.w_and_dw_over_r(r).1 / om[j]);
+                gx += f * dx;
+                gy += f * dy;
+            }
         });
         *g = [gx, gy];
     });
@@ -119,7 +147,7 @@ pub fn gradient_adaptive(grid: &CellGrid, kernel: &Kernel, p: &Particles, grad: 
 /// (m), each particle spreading its volume over its own support.
 pub fn height_at(grid: &CellGrid, kernel: &Kernel, p: &Particles, at: [f64; 2]) -> f64 {
     let mut h = 0.0;
-    grid.for_each_neighbour(at[0], at[1], 0.0, &p.x, &p.y, |j, _, _, r2| {
+    grid.for_each_neighbour(at[0], at[1], 0.0, &p.x, &p.y, &p.l, |j, _, _, r2| {
         h += p.vol[j] * kernel.with_support(p.l[j]).w(r2.sqrt());
     });
     h

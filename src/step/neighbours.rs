@@ -21,6 +21,8 @@ pub struct CellGrid {
     support: f64,
     /// Per axis: the periodic interval [a, b), if the axis wraps.
     period: [Option<[f64; 2]>; 2],
+    /// Per axis: the period b − a, or +∞ on an open axis (so minimum-image is a no-op).
+    period_len: [f64; 2],
     origin: [f64; 2],
     inv_cell: [f64; 2],
     dims: [i64; 2],
@@ -45,9 +47,11 @@ impl CellGrid {
     /// `period[axis] = Some([a, b])` makes that axis periodic with period b − a, which must
     /// hold at least three cells.
     pub fn new(support: f64, period: [Option<[f64; 2]>; 2]) -> Self {
+        let len = |p: Option<[f64; 2]>| p.map_or(f64::INFINITY, |[a, b]| b - a);
         CellGrid {
             support,
             period,
+            period_len: [len(period[0]), len(period[1])],
             ..Default::default()
         }
     }
@@ -218,28 +222,18 @@ impl CellGrid {
         }
     }
 
-    /// Calls `f(j, dx, dy, r²)` for every particle j with r = |p − p_j| < `reach` (m), where
-    /// (dx, dy) = p − p_j (minimum image on periodic axes). Includes a particle at p itself.
-    /// Some particles farther than `reach` but within their own support l_j are passed too
-    /// (all those with r < l_j are): symmetric passes need them, gather passes get W = 0.
-    /// `x`, `y` must be the positions of the particles the grid was last rebuilt with.
+    /// Calls `run(lo, hi)` for runs of particles lo..hi (in the current order) that together
+    /// hold every particle j with |p − p_j| < max(`reach`, l_j), among others farther away.
+    /// Passes scan the runs themselves, so their inner loop is one function the compiler can
+    /// keep in registers; kernels vanish beyond their support, so no distance test is needed.
     #[inline]
-    pub fn for_each_neighbour(
-        &self,
-        px: f64,
-        py: f64,
-        reach: f64,
-        x: &[f64],
-        y: &[f64],
-        mut f: impl FnMut(usize, f64, f64, f64),
-    ) {
-        if x.is_empty() {
+    pub fn for_each_run(&self, px: f64, py: f64, reach: f64, mut run: impl FnMut(usize, usize)) {
+        if self.cell_start.len() < 2 && self.occupied.len() < 2 {
             return;
         }
         let cell = [1.0 / self.inv_cell[0], 1.0 / self.inv_cell[1]];
-        let fx = (px - self.origin[0]) * self.inv_cell[0];
-        let fy = (py - self.origin[1]) * self.inv_cell[1];
-        let (ix, iy) = (fx.floor() as i64, fy.floor() as i64);
+        let ix = ((px - self.origin[0]) * self.inv_cell[0]).floor() as i64;
+        let iy = ((py - self.origin[1]) * self.inv_cell[1]).floor() as i64;
         let [nx, ny] = self.dims;
         let far = reach.max(self.lmax);
         let mut rings = [
@@ -251,29 +245,6 @@ impl CellGrid {
                 *r = (*r).min((self.dims[axis] - 1) / 2);
             }
         }
-        let periodic = self.period[0].is_some() || self.period[1].is_some();
-        let mut visit = |lo: usize, hi: usize, lim: f64| {
-            let l2 = lim * lim;
-            // Slices and zip let the compiler drop the bounds checks of the hot loop.
-            let (xs, ys) = (&x[lo..hi], &y[lo..hi]);
-            if periodic {
-                for (k, (&xj, &yj)) in xs.iter().zip(ys).enumerate() {
-                    let (dx, dy) = self.min_image(px - xj, py - yj);
-                    let r2 = dx * dx + dy * dy;
-                    if r2 < l2 {
-                        f(lo + k, dx, dy, r2);
-                    }
-                }
-            } else {
-                for (k, (&xj, &yj)) in xs.iter().zip(ys).enumerate() {
-                    let (dx, dy) = (px - xj, py - yj);
-                    let r2 = dx * dx + dy * dy;
-                    if r2 < l2 {
-                        f(lo + k, dx, dy, r2);
-                    }
-                }
-            }
-        };
         for dr in -rings[1]..=rings[1] {
             let row_u = iy + dr;
             let y_lo = self.origin[1] + row_u as f64 * cell[1];
@@ -289,8 +260,8 @@ impl CellGrid {
                 row_u
             };
             let base = row as u64 * nx as u64;
-            // Merge neighbouring cells of a row into one run of memory.
-            let mut run: Option<(usize, usize, f64)> = None;
+            // Neighbouring cells of a row merge into one run of memory.
+            let mut open: Option<(usize, usize)> = None;
             for dc in -rings[0]..=rings[0] {
                 let col_u = ix + dc;
                 let col = if self.period[0].is_some() {
@@ -307,40 +278,68 @@ impl CellGrid {
                 if s == e || gap_x * gap_x + gap_y * gap_y >= lim * lim {
                     continue;
                 }
-                match run {
-                    Some((lo, hi, l)) if hi == s => run = Some((lo, e, l.max(lim))),
-                    Some((lo, hi, l)) => {
-                        visit(lo, hi, l);
-                        run = Some((s, e, lim));
+                match open {
+                    Some((lo, hi)) if hi == s => open = Some((lo, e)),
+                    Some((lo, hi)) => {
+                        run(lo, hi);
+                        open = Some((s, e));
                     }
-                    None => run = Some((s, e, lim)),
+                    None => open = Some((s, e)),
                 }
             }
-            if let Some((lo, hi, l)) = run {
-                visit(lo, hi, l);
+            if let Some((lo, hi)) = open {
+                run(lo, hi);
             }
         }
     }
 
-    /// The shortest displacement between two points on the periodic axes.
-    #[inline]
-    pub fn min_image(&self, mut dx: f64, mut dy: f64) -> (f64, f64) {
-        if let Some([a, b]) = self.period[0] {
-            let p = b - a;
-            if dx > 0.5 * p {
-                dx -= p;
-            } else if dx < -0.5 * p {
-                dx += p;
+    /// Calls `f(j, dx, dy, r²)` for every particle j with r = |p − p_j| < max(`reach`, l_j),
+    /// where (dx, dy) = p − p_j (minimum image on periodic axes). Includes a particle at p
+    /// itself. `x`, `y` must be the positions of the particles the grid was last rebuilt
+    /// with, `l` their supports. For passes off the hot path; hot passes use
+    /// [`CellGrid::for_each_run`].
+    pub fn for_each_neighbour(
+        &self,
+        px: f64,
+        py: f64,
+        reach: f64,
+        x: &[f64],
+        y: &[f64],
+        l: &[f64],
+        mut f: impl FnMut(usize, f64, f64, f64),
+    ) {
+        self.for_each_run(px, py, reach, |lo, hi| {
+            for j in lo..hi {
+                let (dx, dy) = self.min_image(px - x[j], py - y[j]);
+                let r2 = dx * dx + dy * dy;
+                let lim = reach.max(if l[j] > 0.0 { l[j] } else { self.support });
+                if r2 < lim * lim {
+                    f(j, dx, dy, r2);
+                }
             }
-        }
-        if let Some([a, b]) = self.period[1] {
-            let p = b - a;
-            if dy > 0.5 * p {
-                dy -= p;
-            } else if dy < -0.5 * p {
-                dy += p;
-            }
-        }
+        });
+    }
+
+    /// The shortest displacement between two points on the periodic axes. Written with
+    /// selects rather than branches so that it vectorises inside the passes' loops.
+    #[inline(always)]
+    pub fn min_image(&self, dx: f64, dy: f64) -> (f64, f64) {
+        let [px, py] = self.period_len;
+        let (hx, hy) = (0.5 * px, 0.5 * py);
+        let dx = if dx > hx {
+            dx - px
+        } else if dx < -hx {
+            dx + px
+        } else {
+            dx
+        };
+        let dy = if dy > hy {
+            dy - py
+        } else if dy < -hy {
+            dy + py
+        } else {
+            dy
+        };
         (dx, dy)
     }
 }
@@ -400,7 +399,7 @@ mod tests {
         g.rebuild(p);
         for i in 0..p.len() {
             let mut found = Vec::new();
-            g.for_each_neighbour(p.x[i], p.y[i], l, &p.x, &p.y, |j, _, _, _| {
+            g.for_each_neighbour(p.x[i], p.y[i], l, &p.x, &p.y, &p.l, |j, _, _, _| {
                 found.push(p.id[j])
             });
             found.sort();
@@ -432,6 +431,42 @@ mod tests {
         check(&mut p, 0.9, [Some([0.0, 6.0]), None]);
         check(&mut p, 0.9, [None, Some([0.0, 6.0])]);
         check(&mut p, 1.9, [Some([0.0, 6.0]), Some([0.0, 6.0])]);
+    }
+
+    /// With per-particle supports, a query of reach r must find every j with
+    /// |p − p_j| < max(r, l_j): the pairs a symmetric force pass needs.
+    #[test]
+    fn variable_supports_match_brute_force() {
+        for period in [[None, None], [Some([0.0, 12.0]), Some([0.0, 12.0])]] {
+            let mut p = scattered(700, 12.0, 21);
+            let mut s = 99u64;
+            for l in p.l.iter_mut() {
+                s = s
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                *l = 0.5 + 2.0 * ((s >> 11) as f64 / (1u64 << 53) as f64);
+            }
+            let mut g = CellGrid::new(0.5, period);
+            g.rebuild(&mut p);
+            for i in 0..p.len() {
+                let reach = p.l[i];
+                let mut found = Vec::new();
+                g.for_each_neighbour(p.x[i], p.y[i], reach, &p.x, &p.y, &p.l, |j, _, _, _| {
+                    found.push(p.id[j])
+                });
+                found.sort();
+                let mut want: Vec<u32> = (0..p.len())
+                    .filter(|&j| {
+                        let (dx, dy) = g.min_image(p.x[i] - p.x[j], p.y[i] - p.y[j]);
+                        let lim = reach.max(p.l[j]);
+                        dx * dx + dy * dy < lim * lim
+                    })
+                    .map(|j| p.id[j])
+                    .collect();
+                want.sort();
+                assert_eq!(found, want, "particle {i}");
+            }
+        }
     }
 
     #[test]

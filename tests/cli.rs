@@ -1,0 +1,131 @@
+//! The `shallows` command end to end: outputs of a run, and errors on bad input.
+use std::path::PathBuf;
+use std::process::Command;
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("shallows-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+const SCENE: &str = r#"
+name = "cli test"
+[terrain]
+kind = "plane"
+slope = [0.01, 0.0]
+[model]
+dx = 0.1
+viscosity = 0.001
+[time]
+end = 0.2
+frames = 2
+[[fluid]]
+rectangle = { min = [0, 0], max = [1, 1] }
+depth = 0.5
+[output]
+image_size = 200
+"#;
+
+#[test]
+fn run_writes_frames_csv_and_summary() {
+    let dir = tmp("run");
+    std::fs::write(dir.join("s.toml"), SCENE).unwrap();
+    let out = dir.join("out");
+    let st = Command::new(env!("CARGO_BIN_EXE_shallows"))
+        .args(["run", "s.toml", "--quiet", "--out"])
+        .arg(&out)
+        .current_dir(&dir)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    for f in [
+        "frame_0000.png",
+        "frame_0002.png",
+        "particles_0002.csv",
+        "summary.json",
+    ] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+    let csv = std::fs::read_to_string(out.join("particles_0002.csv")).unwrap();
+    let mut lines = csv.lines();
+    assert_eq!(lines.next(), Some("x,y,u,v,h,V"));
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["particles"].as_u64().unwrap() as usize, rows.len());
+    // The CSV's volumes add up to the 1 m² × 0.5 m body, and so does the summary.
+    let vol: f64 = rows.iter().map(|r| r[5]).sum();
+    assert!((vol - 0.5).abs() < 1e-12, "{vol}");
+    assert!((summary["volume_end"].as_f64().unwrap() - 0.5).abs() < 1e-12);
+    assert_eq!(summary["status"], "completed");
+    // Slope on, viscosity on: the scene asked for both.
+    assert_eq!(summary["terms"]["terrain_slope"], true);
+    assert_eq!(summary["terms"]["viscosity"], true);
+    assert!((summary["time"].as_f64().unwrap() - 0.2).abs() < 1e-15);
+    let img = image::open(out.join("frame_0002.png")).unwrap();
+    assert!(img.width() >= 200 && img.height() >= 200);
+    // No temporary files left behind.
+    assert!(
+        std::fs::read_dir(&out).unwrap().all(|e| !e
+            .unwrap()
+            .file_name()
+            .to_string_lossy()
+            .ends_with(".part"))
+    );
+}
+
+#[test]
+fn flat_bed_without_viscosity_skips_those_terms() {
+    let dir = tmp("terms");
+    let scene = SCENE
+        .replace("kind = \"plane\"\nslope = [0.01, 0.0]", "kind = \"flat\"")
+        .replace("viscosity = 0.001\n", "");
+    std::fs::write(dir.join("s.toml"), scene).unwrap();
+    let st = Command::new(env!("CARGO_BIN_EXE_shallows"))
+        .args(["run", "s.toml", "--quiet", "--out", "o"])
+        .current_dir(&dir)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("o/summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(summary["terms"]["terrain_slope"], false);
+    assert_eq!(summary["terms"]["viscosity"], false);
+}
+
+#[test]
+fn bad_scene_fails_with_file_line_and_key() {
+    let dir = tmp("bad");
+    std::fs::write(
+        dir.join("bad.toml"),
+        SCENE.replace("dx = 0.1", "dx = 0.1\ncfl_number = 0.3"),
+    )
+    .unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_shallows"))
+        .args(["run", "bad.toml", "--out", "o"])
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("bad.toml") && err.contains("line 8") && err.contains("cfl_number"),
+        "{err}"
+    );
+    assert!(
+        !dir.join("o").exists(),
+        "no output folder for a scene that never ran"
+    );
+
+    let out = Command::new(env!("CARGO_BIN_EXE_shallows"))
+        .args(["run", "missing.toml"])
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("missing.toml"));
+}
