@@ -43,14 +43,19 @@ pub fn viscosity(grid: &CellGrid, kernel: &Kernel, mu: f64, p: &mut Particles) {
         .enumerate()
         .for_each(|(i, (ax, ay))| {
             let (mut sx, mut sy) = (0.0, 0.0);
-            grid.for_each_neighbour(x[i], y[i], l[i], x, y, l, |j, _, _, r2| {
-                if j == i {
-                    return;
+            grid.for_each_run(x[i], y[i], l[i], |lo, hi| {
+                for j in lo..hi {
+                    let (dx, dy) = grid.min_image(x[i] - x[j], y[i] - y[j]);
+                    let r2 = dx * dx + dy * dy;
+                    let lij = 0.5 * (l[i] + l[j]);
+                    if j == i || r2 >= lij * lij {
+                        continue;
+                    }
+                    let k = kernel.with_support(lij);
+                    let f = -2.0 * k.dw_over_r(r2.sqrt()) * 2.0 * vol[j] / (h[i] + h[j]);
+                    sx += f * (u[j] - u[i]);
+                    sy += f * (v[j] - v[i]);
                 }
-                let k = kernel.with_support(0.5 * (l[i] + l[j]));
-                let f = -2.0 * k.dw_over_r(r2.sqrt()) * 2.0 * vol[j] / (h[i] + h[j]);
-                sx += f * (u[j] - u[i]);
-                sy += f * (v[j] - v[i]);
             });
             *ax += mu * sx;
             *ay += mu * sy;

@@ -147,7 +147,7 @@ pub fn gradient_adaptive(grid: &CellGrid, kernel: &Kernel, p: &Particles, grad: 
 /// (m), each particle spreading its volume over its own support.
 pub fn height_at(grid: &CellGrid, kernel: &Kernel, p: &Particles, at: [f64; 2]) -> f64 {
     let mut h = 0.0;
-    grid.for_each_neighbour(at[0], at[1], 0.0, &p.x, &p.y, &p.l, |j, _, _, r2| {
+    grid.for_each_neighbour(at[0], at[1], 0.0, p, |j, _, _, r2| {
         h += p.vol[j] * kernel.with_support(p.l[j]).w(r2.sqrt());
     });
     h

@@ -295,19 +295,17 @@ impl CellGrid {
 
     /// Calls `f(j, dx, dy, r²)` for every particle j with r = |p − p_j| < max(`reach`, l_j),
     /// where (dx, dy) = p − p_j (minimum image on periodic axes). Includes a particle at p
-    /// itself. `x`, `y` must be the positions of the particles the grid was last rebuilt
-    /// with, `l` their supports. For passes off the hot path; hot passes use
-    /// [`CellGrid::for_each_run`].
+    /// itself. `p` must hold the particles the grid was last rebuilt with. For passes off
+    /// the hot path; hot passes use [`CellGrid::for_each_run`].
     pub fn for_each_neighbour(
         &self,
         px: f64,
         py: f64,
         reach: f64,
-        x: &[f64],
-        y: &[f64],
-        l: &[f64],
+        p: &Particles,
         mut f: impl FnMut(usize, f64, f64, f64),
     ) {
+        let (x, y, l) = (&p.x, &p.y, &p.l);
         self.for_each_run(px, py, reach, |lo, hi| {
             for j in lo..hi {
                 let (dx, dy) = self.min_image(px - x[j], py - y[j]);
@@ -399,7 +397,7 @@ mod tests {
         g.rebuild(p);
         for i in 0..p.len() {
             let mut found = Vec::new();
-            g.for_each_neighbour(p.x[i], p.y[i], l, &p.x, &p.y, &p.l, |j, _, _, _| {
+            g.for_each_neighbour(p.x[i], p.y[i], l, p, |j, _, _, _| {
                 found.push(p.id[j])
             });
             found.sort();
@@ -451,7 +449,7 @@ mod tests {
             for i in 0..p.len() {
                 let reach = p.l[i];
                 let mut found = Vec::new();
-                g.for_each_neighbour(p.x[i], p.y[i], reach, &p.x, &p.y, &p.l, |j, _, _, _| {
+                g.for_each_neighbour(p.x[i], p.y[i], reach, &p, |j, _, _, _| {
                     found.push(p.id[j])
                 });
                 found.sort();
