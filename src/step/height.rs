@@ -28,18 +28,12 @@ pub fn height_and_gradient(
             let (xi, yi) = (x[i], y[i]);
             let (mut hs, mut gx, mut gy) = (0.0, 0.0, 0.0);
             grid.for_each_run(xi, yi, l, |lo, hi| {
-                for ((&xj, &yj), &vj) in x[lo..hi].iter().zip(&y[lo..hi]).zip(&vol[lo..hi]) {
-                    let (dx, dy) = grid.min_image(xi - xj, yi - yj);
-                    let r2 = dx * dx + dy * dy;
-                    // Two thirds of the candidates lie outside the support: skip their sqrt.
-                    if r2 >= l2 {
-                        continue;
-                    }
+                grid.scan(xi, yi, x, y, lo, hi, l2, |j, dx, dy, r2| {
                     let (w, dw) = kernel.w_and_dw_over_r(r2.sqrt());
-                    hs += vj * w;
-                    gx += vj * dw * dx;
-                    gy += vj * dw * dy;
-                }
+                    hs += vol[j] * w;
+                    gx += vol[j] * dw * dx;
+                    gy += vol[j] * dw * dy;
+                });
             });
             *h = hs;
             *g = [gx, gy];
@@ -80,16 +74,11 @@ pub fn adapt_support(
             let (xi, yi) = (x[i], y[i]);
             let (mut s, mut d) = (0.0, 0.0);
             grid.for_each_run(xi, yi, l0, |lo, hi| {
-                for ((&xj, &yj), &vj) in x[lo..hi].iter().zip(&y[lo..hi]).zip(&vol[lo..hi]) {
-                    let (dx, dy) = grid.min_image(xi - xj, yi - yj);
-                    let r2 = dx * dx + dy * dy;
-                    if r2 >= l0 * l0 {
-                        continue;
-                    }
+                grid.scan(xi, yi, x, y, lo, hi, l0 * l0, |j, _, _, r2| {
                     let (w, dw_r) = k.w_and_dw_over_r(r2.sqrt());
-                    s += vj * w;
-                    d += vj * (dim * w + r2 * dw_r);
-                }
+                    s += vol[j] * w;
+                    d += vol[j] * (dim * w + r2 * dw_r);
+                });
             });
             let f = s * pow_d(l0) - eta_d * vol[i];
             let df = pow_d(l0) / l0 * (dim * s - d);

@@ -56,6 +56,12 @@ impl CellGrid {
         }
     }
 
+    /// Side of a cell (m): the base support. (Half-support cells scan 5.25 l² of candidates
+    /// instead of 9 l², but their per-cell overhead made the height pass 10 % slower.)
+    fn cell_side(&self) -> f64 {
+        self.support
+    }
+
     /// Kernel support radius the grid was built for (m).
     pub fn support(&self) -> f64 {
         self.support
@@ -104,14 +110,14 @@ impl CellGrid {
         for axis in 0..2 {
             match self.period[axis] {
                 Some([a, b]) => {
-                    let cells = ((b - a) / self.support).floor().max(1.0);
+                    let cells = ((b - a) / self.cell_side()).floor().max(1.0);
                     self.origin[axis] = a;
                     self.dims[axis] = cells as i64;
                     self.inv_cell[axis] = cells / (b - a);
                 }
                 None => {
                     self.origin[axis] = bbox[axis];
-                    self.inv_cell[axis] = 1.0 / self.support;
+                    self.inv_cell[axis] = 1.0 / self.cell_side();
                     let span = bbox[axis + 2] - bbox[axis];
                     self.dims[axis] = (span * self.inv_cell[axis]).floor() as i64 + 1;
                 }
@@ -236,6 +242,30 @@ impl CellGrid {
         let iy = ((py - self.origin[1]) * self.inv_cell[1]).floor() as i64;
         let [nx, ny] = self.dims;
         let far = reach.max(self.lmax);
+        // Fast path, all supports equal and x not wrapping here: three rows of three cells,
+        // each row one run of memory, with no per-cell tests.
+        if far <= self.support && self.dense && (self.period[0].is_none() || (ix > 0 && ix < nx - 1)) {
+            let c0 = (ix - 1).max(0);
+            let c1 = (ix + 1).min(nx - 1);
+            if c0 > c1 {
+                return;
+            }
+            for dr in -1..=1 {
+                let mut row = iy + dr;
+                if self.period[1].is_some() {
+                    row = row.rem_euclid(ny);
+                } else if row < 0 || row >= ny {
+                    continue;
+                }
+                let base = (row * nx) as usize;
+                let lo = self.cell_start[base + c0 as usize] as usize;
+                let hi = self.cell_start[base + c1 as usize + 1] as usize;
+                if lo < hi {
+                    run(lo, hi);
+                }
+            }
+            return;
+        }
         let mut rings = [
             (far * self.inv_cell[0]).ceil() as i64,
             (far * self.inv_cell[1]).ceil() as i64,
@@ -289,6 +319,31 @@ impl CellGrid {
             }
             if let Some((lo, hi)) = open {
                 run(lo, hi);
+            }
+        }
+    }
+
+    /// Calls `f(j, dx, dy, r²)` for the particles j in `lo..hi` with r² = |p − p_j|² < `lim2`.
+    /// (A branch-free variant that first compacts the survivors into a buffer measured no
+    /// faster: the filter's branch is not the bottleneck.)
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    pub fn scan(
+        &self,
+        px: f64,
+        py: f64,
+        x: &[f64],
+        y: &[f64],
+        lo: usize,
+        hi: usize,
+        lim2: f64,
+        mut f: impl FnMut(usize, f64, f64, f64),
+    ) {
+        for ((j, &xj), &yj) in (lo..hi).zip(&x[lo..hi]).zip(&y[lo..hi]) {
+            let (dx, dy) = self.min_image(px - xj, py - yj);
+            let r2 = dx * dx + dy * dy;
+            if r2 < lim2 {
+                f(j, dx, dy, r2);
             }
         }
     }
