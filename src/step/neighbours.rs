@@ -244,7 +244,10 @@ impl CellGrid {
         let far = reach.max(self.lmax);
         // Fast path, all supports equal and x not wrapping here: three rows of three cells,
         // each row one run of memory, with no per-cell tests.
-        if far <= self.support && self.dense && (self.period[0].is_none() || (ix > 0 && ix < nx - 1)) {
+        if far <= self.support
+            && self.dense
+            && (self.period[0].is_none() || (ix > 0 && ix < nx - 1))
+        {
             let c0 = (ix - 1).max(0);
             let c1 = (ix + 1).min(nx - 1);
             if c0 > c1 {
@@ -452,9 +455,7 @@ mod tests {
         g.rebuild(p);
         for i in 0..p.len() {
             let mut found = Vec::new();
-            g.for_each_neighbour(p.x[i], p.y[i], l, p, |j, _, _, _| {
-                found.push(p.id[j])
-            });
+            g.for_each_neighbour(p.x[i], p.y[i], l, p, |j, _, _, _| found.push(p.id[j]));
             found.sort();
             assert_eq!(found, brute(p, i, l, &g), "particle {i}");
         }
@@ -476,6 +477,15 @@ mod tests {
             p.push([far.x[k] + 1e5, far.y[k] + 3e4], [0.0; 2], 1.0, 1.0);
         }
         assert!(!check(&mut p, 1.0, [None, None]));
+        // Memory follows the particles, not the 10⁵ × 3·10⁴ m box they span.
+        let mut g = CellGrid::new(1.0, [None, None]);
+        g.rebuild(&mut p);
+        assert!(
+            g.heap_bytes() < 100 * p.len(),
+            "{} B for {} particles",
+            g.heap_bytes(),
+            p.len()
+        );
     }
 
     #[test]
@@ -504,9 +514,7 @@ mod tests {
             for i in 0..p.len() {
                 let reach = p.l[i];
                 let mut found = Vec::new();
-                g.for_each_neighbour(p.x[i], p.y[i], reach, &p, |j, _, _, _| {
-                    found.push(p.id[j])
-                });
+                g.for_each_neighbour(p.x[i], p.y[i], reach, &p, |j, _, _, _| found.push(p.id[j]));
                 found.sort();
                 let mut want: Vec<u32> = (0..p.len())
                     .filter(|&j| {
