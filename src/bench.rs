@@ -5,6 +5,7 @@
 use crate::kernel::{Kernel, KernelKind};
 use crate::scene::{FluidSpec, Rect};
 use crate::sim::Simulation;
+use crate::step::correction::Corrections;
 use crate::step::{Model, Smoothing, StageTimes};
 use crate::world::{fluid, particles::Particles, terrain::Terrain};
 use serde::Serialize;
@@ -19,6 +20,8 @@ pub struct Throughput {
     pub threads: usize,
     /// Smoothing mode.
     pub smoothing: String,
+    /// Corrections.
+    pub corrections: Corrections,
     /// Steps timed.
     pub steps: u64,
     /// Particle-steps per second.
@@ -30,7 +33,7 @@ pub struct Throughput {
 }
 
 /// Builds a periodic lake of about `n` particles (Δx = 0.05 m, depth 1 m).
-pub fn lake(n: usize, smoothing: Smoothing) -> Simulation {
+pub fn lake(n: usize, smoothing: Smoothing, corrections: Corrections) -> Simulation {
     let dx = 0.05;
     let side = (n as f64).sqrt() * dx;
     let mut p = Particles::default();
@@ -58,18 +61,25 @@ pub fn lake(n: usize, smoothing: Smoothing) -> Simulation {
         dx,
         period: [Some([0.0, side]), Some([0.0, side])],
         smoothing,
+        corrections,
     };
     Simulation::new(Terrain::Flat(0.0), p, model).expect("benchmark lake is valid")
 }
 
 /// Times `steps` steps of a lake of about `n` particles on `threads` threads.
-pub fn throughput(n: usize, threads: usize, steps: u64, smoothing: Smoothing) -> Throughput {
+pub fn throughput(
+    n: usize,
+    threads: usize,
+    steps: u64,
+    smoothing: Smoothing,
+    corrections: Corrections,
+) -> Throughput {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
         .expect("thread pool");
     pool.install(|| {
-        let mut sim = lake(n, smoothing);
+        let mut sim = lake(n, smoothing, corrections);
         // Warm-up: buffers reach their size, caches fill.
         for _ in 0..2 {
             sim.step(f64::INFINITY).expect("benchmark step");
@@ -96,6 +106,7 @@ pub fn throughput(n: usize, threads: usize, steps: u64, smoothing: Smoothing) ->
                 Smoothing::Fixed => "fixed".into(),
                 Smoothing::Adaptive { max_ratio } => format!("adaptive(max_ratio={max_ratio})"),
             },
+            corrections,
             steps,
             particle_steps_per_second: particles as f64 * steps as f64 / secs,
             seconds_per_step: secs / steps as f64,

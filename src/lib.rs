@@ -30,6 +30,7 @@
 //!     dx: 0.05,
 //!     period: [None, None],
 //!     smoothing: shallows::step::Smoothing::Fixed,
+//!     corrections: shallows::step::correction::Corrections::LEE_HAN,
 //! };
 //! let mut sim = Simulation::new(Terrain::Flat(0.0), p, model).unwrap();
 //! sim.advance_to(0.05).unwrap();

@@ -6,6 +6,7 @@
 
 use crate::error::{Error, Result};
 use crate::kernel::{Kernel, KernelKind};
+use crate::step::correction::Corrections;
 use crate::step::{Model, Smoothing};
 use crate::world::terrain::TerrainSpec;
 use serde::{Deserialize, Serialize};
@@ -57,6 +58,9 @@ pub struct ModelSpec {
     pub cfl: f64,
     /// `{ kind = "fixed" }` or `{ kind = "adaptive", max_ratio = 4 }` (default).
     pub smoothing: Smoothing,
+    /// The corrected kernels: `{ height = "sum" | "shepard", gradient = "plain" |
+    /// "corrected", pressure = "non_difference" | "difference" }`.
+    pub corrections: Corrections,
     /// 2 (default) or 1: a 1D channel along x, particles on y = 0, volumes per unit width.
     pub dimensions: u8,
     /// Make x periodic over [a, b) (m).
@@ -75,6 +79,7 @@ impl Default for ModelSpec {
             smoothing_ratio: 1.3,
             cfl: 0.25,
             smoothing: Smoothing::Adaptive { max_ratio: 4.0 },
+            corrections: Corrections::default(),
             dimensions: 2,
             periodic_x: None,
             periodic_y: None,
@@ -98,6 +103,7 @@ impl ModelSpec {
             dx: self.dx,
             period: [self.periodic_x, self.periodic_y],
             smoothing: self.smoothing,
+            corrections: self.corrections,
         }
     }
 }

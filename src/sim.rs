@@ -68,7 +68,10 @@ impl Simulation {
     pub fn from_scene(scene: &Scene) -> Result<Simulation> {
         let terrain = scene.terrain.build_for_scene(&scene.path)?;
         let mut particles = Particles::default();
+        // Target depths of particles filled to a level (F1), NaN for fixed-depth bodies.
+        let mut targets = Vec::new();
         for (k, body) in scene.fluid.iter().enumerate() {
+            let before = particles.len();
             if fluid::fill(
                 body,
                 scene.model.dx,
@@ -84,8 +87,44 @@ impl Simulation {
                     "enlarge the region, raise the level, or lower dx",
                 ));
             }
+            let by_level = body.level.is_some();
+            targets.extend(
+                particles.h[before..]
+                    .iter()
+                    .map(|&d| if by_level { d } else { f64::NAN }),
+            );
         }
-        Simulation::new(terrain, particles, scene.model.model())
+        let mut sim = Simulation::new(terrain, particles, scene.model.model())?;
+        if targets.iter().any(|t| t.is_finite()) {
+            sim.settle_volumes(&targets);
+        }
+        Ok(sim)
+    }
+
+    /// Generation to a level (F1, design.md §5): iterates V_i ← V_i · d_i / h_i until every
+    /// computed height h_i matches its target depth d_i (relative change < 1e-4, at most 100
+    /// sweeps), so still water starts flat. `targets` is indexed by particle id; NaN leaves a
+    /// particle's volume alone. Returns the largest relative height mismatch left.
+    pub fn settle_volumes(&mut self, targets: &[f64]) -> f64 {
+        let mut worst = f64::INFINITY;
+        for _ in 0..100 {
+            worst = 0.0;
+            let p = &mut self.particles;
+            for i in 0..p.len() {
+                let d = targets[p.id[i] as usize];
+                if d.is_finite() && p.h[i] > 0.0 {
+                    let ratio = d / p.h[i];
+                    worst = worst.max((ratio - 1.0).abs());
+                    p.vol[i] *= ratio;
+                }
+            }
+            self.stepper.initialise(&mut self.particles, &self.terrain);
+            if worst < 1e-4 {
+                break;
+            }
+        }
+        self.volume_start = self.particles.total_volume();
+        worst
     }
 
     /// Simulated time (s).
@@ -126,6 +165,12 @@ impl Simulation {
     /// Adds output time to the stage report.
     pub fn add_output_time(&mut self, seconds: f64) {
         self.stepper.times.output += seconds;
+    }
+
+    /// Particle-evaluations whose correction matrix was singular and fell back to the
+    /// uncorrected kernel (design.md §3, pitfall 4).
+    pub fn singular_fallbacks(&self) -> u64 {
+        self.stepper.singular_fallbacks
     }
 
     /// Total volume at the start (m³).

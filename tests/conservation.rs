@@ -24,6 +24,11 @@ depth = 1.0
 "#
     ));
     s.fluid[0].velocity = [0.0, 0.0];
+    if swirl != 0.0 {
+        // Momentum is conserved pairwise by the variational E4 only; corrected forms trade
+        // that for consistency.
+        s.model.corrections = shallows::step::correction::Corrections::LEE_HAN;
+    }
     let mut sim = Simulation::from_scene(&s).unwrap();
     if swirl != 0.0 {
         // Rebuild with a non-uniform velocity so the pair forces are exercised.

@@ -1,10 +1,31 @@
 //! Dam break over a dry bed against Ritter's analytic solution (design.md §7).
 mod common;
 use common::*;
+use shallows::Simulation;
+use shallows::step::correction::Corrections;
+
+/// Ritter's case with the uncorrected Lee & Han model (E3, non-difference E4).
+fn ritter_lee_han(dims: u8, dx: f64, max_ratio: f64, width: f64) -> Simulation {
+    let mut s = ritter_scene(dims, dx, max_ratio, width);
+    s.model.corrections = Corrections::LEE_HAN;
+    Simulation::from_scene(&s).unwrap()
+}
+
+#[test]
+fn ritter_2d_default_corrections() {
+    let mut sim = ritter(2, 0.025, 4.0, 0.5);
+    sim.advance_to(0.1).unwrap();
+    let e1 = ritter_error(&sim, 0.25);
+    sim.advance_to(0.4).unwrap();
+    let e4 = ritter_error(&sim, 0.25);
+    println!("default (corrected difference) 2D dx=0.025: {e1:.5}, {e4:.5}");
+    // Still better than PySPH's 1.4 % (measured 1.25 % and 1.00 %).
+    assert!(e1 < 0.014 && e4 < 0.014, "{e1} {e4}");
+}
 
 #[test]
 fn ritter_1d_depth_and_front() {
-    let mut sim = ritter(1, 0.01, 32.0, 1.0);
+    let mut sim = ritter_lee_han(1, 0.01, 32.0, 1.0);
     sim.advance_to(0.1).unwrap();
     let e1 = ritter_error(&sim, 0.0);
     let (f1, a1) = ritter_front_at(&sim, 0.0, 0.01);
@@ -29,7 +50,7 @@ fn ritter_1d_error_falls_with_resolution() {
     let errs: Vec<f64> = [0.02, 0.01, 0.005]
         .iter()
         .map(|&dx| {
-            let mut sim = ritter(1, dx, 32.0, 1.0);
+            let mut sim = ritter_lee_han(1, dx, 32.0, 1.0);
             sim.advance_to(0.1).unwrap();
             ritter_error(&sim, 0.0)
         })
@@ -43,7 +64,7 @@ fn ritter_1d_error_falls_with_resolution() {
 
 #[test]
 fn ritter_2d_strip_depth_and_front() {
-    let mut sim = ritter(2, 0.025, 4.0, 0.5);
+    let mut sim = ritter_lee_han(2, 0.025, 4.0, 0.5);
     sim.advance_to(0.1).unwrap();
     let e1 = ritter_error(&sim, 0.25);
     sim.advance_to(0.4).unwrap();
@@ -58,4 +79,52 @@ fn ritter_2d_strip_depth_and_front() {
     // The 5 % contour runs 0.16 m ahead of Ritter's at t = 0.4 s: the support has grown to
     // l ≈ 4 × 0.065 m there and smears the tip forward by about one support. Bound: 0.26 m.
     assert!((f4 - a4).abs() < 0.26, "{f4} {a4}");
+}
+
+#[test]
+fn ritter_error_for_each_correction_mode() {
+    use shallows::step::correction::{
+        Corrections, GradientModel as G_, HeightModel as H, PressureForm as P,
+    };
+    let c = |height, gradient, pressure| Corrections {
+        height,
+        gradient,
+        pressure,
+    };
+    let modes = [
+        ("plain E3 + E4", c(H::Sum, G_::Plain, P::NonDifference)),
+        (
+            "E4 corrected (E8)",
+            c(H::Sum, G_::Corrected, P::NonDifference),
+        ),
+        ("difference", c(H::Sum, G_::Plain, P::Difference)),
+        (
+            "difference corrected",
+            c(H::Sum, G_::Corrected, P::Difference),
+        ),
+        (
+            "Shepard + difference corrected",
+            c(H::Shepard, G_::Corrected, P::Difference),
+        ),
+        (
+            "Shepard + plain E4",
+            c(H::Shepard, G_::Plain, P::NonDifference),
+        ),
+    ];
+    for (name, m) in modes {
+        let mut s = ritter_scene(2, 0.025, 4.0, 0.5);
+        s.model.corrections = m;
+        let mut sim = Simulation::from_scene(&s).unwrap();
+        let r = sim.advance_to(0.1).map(|_| ritter_error(&sim, 0.25));
+        let r4 = r.and_then(|e1| sim.advance_to(0.4).map(|_| (e1, ritter_error(&sim, 0.25))));
+        match r4 {
+            Ok((e1, e4)) => println!(
+                "{name:32} Ritter 2D: {:.3} % at 0.1 s, {:.3} % at 0.4 s, {} fallbacks",
+                100.0 * e1,
+                100.0 * e4,
+                sim.singular_fallbacks()
+            ),
+            Err(e) => println!("{name:32} Ritter 2D: failed: {e}"),
+        }
+    }
 }

@@ -42,6 +42,10 @@ enum Command {
         /// Particle-steps to time per measurement (steps = this / particles, at least 3).
         #[arg(long, default_value_t = 20_000_000)]
         work: u64,
+        /// Compare the correction modes (at the given sizes, adaptive support) instead of
+        /// the two smoothing modes.
+        #[arg(long)]
+        modes: bool,
         /// Write the measurements as JSON here.
         #[arg(long)]
         json: Option<PathBuf>,
@@ -105,27 +109,56 @@ fn main() -> ExitCode {
             sizes,
             thread_counts,
             work,
+            modes,
             json,
         } => (|| {
             use shallows::bench::throughput;
             use shallows::step::Smoothing;
+            use shallows::step::correction::{
+                Corrections, GradientModel as G, HeightModel as H, PressureForm as P,
+            };
+            let c = |height, gradient, pressure| Corrections {
+                height,
+                gradient,
+                pressure,
+            };
+            let adaptive = Smoothing::Adaptive { max_ratio: 4.0 };
+            let runs: Vec<(Smoothing, Corrections)> = if modes {
+                vec![
+                    (adaptive, Corrections::LEE_HAN),
+                    (adaptive, c(H::Sum, G::Corrected, P::NonDifference)),
+                    (adaptive, c(H::Sum, G::Plain, P::Difference)),
+                    (adaptive, c(H::Sum, G::Corrected, P::Difference)),
+                    (adaptive, c(H::Shepard, G::Corrected, P::Difference)),
+                    (adaptive, c(H::Shepard, G::Plain, P::NonDifference)),
+                ]
+            } else {
+                vec![
+                    (Smoothing::Fixed, Corrections::default()),
+                    (adaptive, Corrections::default()),
+                ]
+            };
             let mut all = Vec::new();
             println!(
-                "{:>9} {:>7} {:>26} {:>7} {:>14} {:>10}  stages (neigh/height/forces/integ, % of step)",
-                "particles", "threads", "smoothing", "steps", "p-steps/s", "ms/step"
+                "{:>9} {:>7} {:>56} {:>7} {:>14} {:>10}  stages (neigh/height/forces/integ, % of step)",
+                "particles", "threads", "smoothing, corrections", "steps", "p-steps/s", "ms/step"
             );
             for &n in &sizes {
-                for smoothing in [Smoothing::Fixed, Smoothing::Adaptive { max_ratio: 4.0 }] {
+                for &(smoothing, corr) in &runs {
                     for &t in &thread_counts {
                         let steps = (work / n as u64).max(3);
-                        let r = throughput(n, t, steps, smoothing);
+                        let r = throughput(n, t, steps, smoothing, corr);
                         let s = &r.stages;
                         let tot = s.neighbours + s.height + s.forces + s.integrate;
+                        let mode = format!(
+                            "{} {:?}/{:?}/{:?}",
+                            r.smoothing, corr.height, corr.gradient, corr.pressure
+                        );
                         println!(
-                            "{:>9} {:>7} {:>26} {:>7} {:>14.3e} {:>10.2}  {:.0}/{:.0}/{:.0}/{:.0}",
+                            "{:>9} {:>7} {:>56} {:>7} {:>14.3e} {:>10.2}  {:.0}/{:.0}/{:.0}/{:.0}",
                             r.particles,
                             t,
-                            r.smoothing,
+                            mode,
                             r.steps,
                             r.particle_steps_per_second,
                             1e3 * r.seconds_per_step,

@@ -40,6 +40,9 @@ pub struct Summary {
     pub terms: Terms,
     /// Time per stage (s).
     pub stage_times: StageTimes,
+    /// Particle-evaluations whose gradient-correction matrix M was singular and used the
+    /// uncorrected kernel instead.
+    pub singular_fallbacks: u64,
     /// Worker threads.
     pub threads: usize,
     /// Files written, relative to the output folder.
@@ -119,6 +122,7 @@ pub fn run(scene: &Scene, out: &Path, progress: &mut dyn Progress) -> Result<Sum
         volume_relative_error: ((volume_end - sim.volume_start()) / sim.volume_start()).abs(),
         terms: sim.terms().clone(),
         stage_times: times,
+        singular_fallbacks: sim.singular_fallbacks(),
         threads: rayon::current_num_threads(),
         files,
     };

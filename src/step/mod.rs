@@ -4,6 +4,7 @@
 //! Each pass lives in its own module. A pass that a scene does not need (the slope term on a
 //! flat bed, viscosity at μ = 0) is not run at all.
 
+pub mod correction;
 pub mod forces;
 pub mod height;
 pub mod integrate;
@@ -12,7 +13,9 @@ pub mod neighbours;
 use crate::kernel::Kernel;
 use crate::world::particles::Particles;
 use crate::world::terrain::Terrain;
+use correction::{Corrections, HeightModel, PressureForm};
 use neighbours::CellGrid;
+use rayon::prelude::*;
 use serde::Serialize;
 use std::time::Instant;
 
@@ -33,6 +36,8 @@ pub struct Model {
     pub period: [Option<[f64; 2]>; 2],
     /// Fixed or adaptive support radius.
     pub smoothing: Smoothing,
+    /// The corrected kernels (design.md §3); the default is plain E3/E4.
+    pub corrections: Corrections,
 }
 
 /// How the kernel support l_i is chosen.
@@ -61,6 +66,8 @@ pub struct Terms {
     pub terrain_slope: bool,
     /// E5: off when μ = 0.
     pub viscosity: bool,
+    /// The height model, kernel gradient and pressure form in use.
+    pub corrections: Corrections,
 }
 
 /// Wall-clock seconds spent in each stage, summed over the run.
@@ -86,8 +93,13 @@ pub struct Stepper {
     terms: Terms,
     grid: CellGrid,
     grad_h: Vec<[f64; 2]>,
+    /// Bed elevation at each particle, for the difference form on η.
+    bed: Vec<f64>,
     /// Time per stage so far.
     pub times: StageTimes,
+    /// Particle-evaluations whose correction matrix M was singular and fell back to the
+    /// uncorrected kernel, summed over the run.
+    pub singular_fallbacks: u64,
 }
 
 impl Stepper {
@@ -97,6 +109,7 @@ impl Stepper {
             pressure: true,
             terrain_slope: !terrain.is_flat(),
             viscosity: model.viscosity > 0.0,
+            corrections: model.corrections,
         };
         let grid = CellGrid::new(model.kernel.support(), model.period);
         Stepper {
@@ -104,7 +117,9 @@ impl Stepper {
             terms,
             grid,
             grad_h: Vec::new(),
+            bed: Vec::new(),
             times: StageTimes::default(),
+            singular_fallbacks: 0,
         }
     }
 
@@ -137,6 +152,26 @@ impl Stepper {
             }
         }
         self.evaluate(p, terrain);
+        if self.model.corrections.height == HeightModel::Shepard {
+            // E7's areas start from the summed height at t = 0, then follow continuity.
+            // (The first evaluation divided by Σ A W with areas V/depth; redo it.)
+            self.grid.rebuild(p);
+            self.raw_height(p);
+            for i in 0..p.len() {
+                p.area[i] = p.vol[i] / p.h[i];
+            }
+            self.evaluate(p, terrain);
+        }
+    }
+
+    fn raw_height(&mut self, p: &mut Particles) {
+        self.grad_h.resize(p.len(), [0.0; 2]);
+        match self.model.smoothing {
+            Smoothing::Fixed => {
+                height::height_and_gradient(&self.grid, &self.model.kernel, p, &mut self.grad_h)
+            }
+            Smoothing::Adaptive { .. } => self.adapt(p),
+        }
     }
 
     fn adapt(&mut self, p: &mut Particles) {
@@ -157,18 +192,44 @@ impl Stepper {
         let t0 = Instant::now();
         self.grid.rebuild(p);
         let t1 = Instant::now();
-        self.grad_h.resize(p.len(), [0.0; 2]);
-        match self.model.smoothing {
-            Smoothing::Fixed => {
-                height::height_and_gradient(&self.grid, &self.model.kernel, p, &mut self.grad_h)
-            }
-            Smoothing::Adaptive { .. } => {
-                self.adapt(p);
-                height::gradient_adaptive(&self.grid, &self.model.kernel, p, &mut self.grad_h);
-            }
+        let c = self.model.corrections;
+        // Plain E4 with a fixed support comes out of the height pass itself.
+        self.raw_height(p);
+        let kernel = &self.model.kernel;
+        let shepard = c.height == HeightModel::Shepard;
+        if shepard {
+            correction::shepard(&self.grid, kernel, p);
+        }
+        let plain = c.plain_pressure();
+        if plain && matches!(self.model.smoothing, Smoothing::Adaptive { .. }) {
+            height::gradient_adaptive(&self.grid, kernel, p, &mut self.grad_h);
+        }
+        let difference = c.pressure == PressureForm::Difference;
+        let bed_in_sph = difference && self.terms.terrain_slope;
+        if bed_in_sph {
+            self.bed.resize(p.len(), 0.0);
+            self.bed
+                .par_iter_mut()
+                .zip(p.x.par_iter().zip(p.y.par_iter()))
+                .for_each(|(b, (&x, &y))| *b = terrain.elevation(x, y));
+        }
+        if !plain || shepard {
+            let bed = bed_in_sph.then_some(&self.bed[..]);
+            let n = correction::gradient(
+                &self.grid,
+                kernel,
+                c,
+                !plain,
+                shepard,
+                bed,
+                p,
+                &mut self.grad_h,
+            );
+            self.singular_fallbacks += n as u64;
         }
         let t2 = Instant::now();
-        let slope = self.terms.terrain_slope.then_some(terrain);
+        // The difference form already holds the bed (∇η); otherwise add E4b analytically.
+        let slope = (self.terms.terrain_slope && !bed_in_sph).then_some(terrain);
         forces::pressure_and_slope(self.model.g, &self.grad_h, slope, p);
         if self.terms.viscosity {
             forces::viscosity(&self.grid, &self.model.kernel, self.model.viscosity, p);
@@ -185,6 +246,9 @@ impl Stepper {
         let t0 = Instant::now();
         integrate::kick(p, 0.5 * dt);
         integrate::drift(p, dt);
+        if self.model.corrections.height == HeightModel::Shepard {
+            correction::evolve_area(p, dt);
+        }
         self.times.integrate += t0.elapsed().as_secs_f64();
         self.evaluate(p, terrain);
         let t1 = Instant::now();

@@ -24,6 +24,10 @@ pub struct Particles {
     pub l: Vec<f64>,
     /// Grad-h correction Ω_i of the variable-smoothing model (1 when l is fixed).
     pub omega: Vec<f64>,
+    /// Area A_i (m²) evolved by continuity, for the Shepard height E7 (else unused).
+    pub area: Vec<f64>,
+    /// Velocity divergence ∇·u_i (1/s), for the continuity of `area`.
+    pub div: Vec<f64>,
     /// Acceleration, x (m/s²).
     pub ax: Vec<f64>,
     /// Acceleration, y (m/s²).
@@ -47,6 +51,8 @@ impl Particles {
     pub fn push(&mut self, p: [f64; 2], vel: [f64; 2], vol: f64, h: f64) {
         self.l.push(0.0);
         self.omega.push(1.0);
+        self.area.push(if h > 0.0 { vol / h } else { 0.0 });
+        self.div.push(0.0);
         self.id.push(self.x.len() as u32);
         self.x.push(p[0]);
         self.y.push(p[1]);
@@ -87,6 +93,8 @@ impl Particles {
             &mut self.h,
             &mut self.l,
             &mut self.omega,
+            &mut self.area,
+            &mut self.div,
             &mut self.ax,
             &mut self.ay,
         ] {

@@ -15,6 +15,11 @@ pub fn scene(text: &str) -> Scene {
 /// Ritter's dam break: a 2 m column of depth 1 m on [0, 2], dam at x = 2, dry bed.
 /// `dims` = 1 for a 1D channel, 2 for a periodic strip of width `width`.
 pub fn ritter(dims: u8, dx: f64, max_ratio: f64, width: f64) -> Simulation {
+    Simulation::from_scene(&ritter_scene(dims, dx, max_ratio, width)).expect("builds")
+}
+
+/// The scene of [`ritter`].
+pub fn ritter_scene(dims: u8, dx: f64, max_ratio: f64, width: f64) -> Scene {
     let periodic = if dims == 2 {
         format!("periodic_y = [0.0, {width}]")
     } else {
@@ -36,7 +41,6 @@ rectangle = {{ min = [0.0, 0.0], max = [2.0, {width}] }}
 depth = 1.0
 "#
     ))
-    .pipe(|s| Simulation::from_scene(&s).expect("builds"))
 }
 
 /// Mean |h − h_Ritter| / h0 over 400 points between the point where the finite column's back
@@ -71,10 +75,3 @@ pub fn ritter_front_at(sim: &Simulation, y: f64, frac: f64) -> (f64, f64) {
     let xi = 2.0 * (c0 - (9.0 * G * frac / 4.0).sqrt());
     (x, 2.0 + xi * t)
 }
-
-pub trait Pipe: Sized {
-    fn pipe<T>(self, f: impl FnOnce(Self) -> T) -> T {
-        f(self)
-    }
-}
-impl<T> Pipe for T {}
