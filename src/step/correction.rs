@@ -107,7 +107,8 @@ pub fn shepard(grid: &CellGrid, kernel: &Kernel, p: &mut Particles) {
     });
 }
 
-/// The corrected or difference-form height gradient, into `grad` when `want_grad`; with
+/// The corrected or difference-form height gradient, into `grad` when `want_grad` (the first
+/// of the two flags); with
 /// `bed` (b at each particle) the difference form differentiates η = b + h. Also ∇·u
 /// (uncorrected) into `p.div` when `want_div`, for the continuity-evolved areas of E7.
 /// Returns how many particles fell back to the uncorrected kernel because their M was
@@ -116,8 +117,7 @@ pub fn gradient(
     grid: &CellGrid,
     kernel: &Kernel,
     c: Corrections,
-    want_grad: bool,
-    want_div: bool,
+    (want_grad, want_div): (bool, bool),
     bed: Option<&[f64]>,
     p: &mut Particles,
     grad: &mut [[f64; 2]],
@@ -208,7 +208,11 @@ pub fn matrix(grid: &CellGrid, kernel: &Kernel, p: &Particles, i: usize) -> [f64
 pub fn invert(m: [f64; 4]) -> Option<[f64; 4]> {
     let det = m[0] * m[3] - m[1] * m[2];
     let half_tr = 0.5 * (m[0] + m[3]);
-    if !(half_tr > 0.0) || det < MIN_CONDITION * half_tr * half_tr || !det.is_finite() {
+    if half_tr.is_nan()
+        || half_tr <= 0.0
+        || det < MIN_CONDITION * half_tr * half_tr
+        || !det.is_finite()
+    {
         return None;
     }
     let inv = 1.0 / det;
@@ -273,13 +277,15 @@ mod tests {
             pressure: PressureForm::Difference,
         };
         let mut g = vec![[0.0; 2]; p.len()];
-        let n = gradient(&grid, &kernel, c, true, false, None, &mut p, &mut g);
+        let n = gradient(&grid, &kernel, c, (true, false), None, &mut p, &mut g);
         (p, g, n)
     }
 
     #[test]
+    #[allow(clippy::needless_range_loop)]
     fn corrected_gradient_of_a_linear_field_is_exact() {
-        let cases: [(&str, Box<dyn Fn(f64, f64) -> bool>); 3] = [
+        type Keep = Box<dyn Fn(f64, f64) -> bool>;
+        let cases: [(&str, Keep); 3] = [
             ("jittered interior", Box::new(|_, _| true)),
             ("next to a free edge", Box::new(|x, _| x < 2.0)),
             (
