@@ -34,6 +34,7 @@ fn main() -> Result<()> {
             level: None,
             velocity: [0.0, 0.0],
         }],
+        wall: Vec::new(),
         output: OutputSpec::default(),
         base_dir: ".".into(),
         path: "quickstart (in code)".into(),

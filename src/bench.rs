@@ -114,3 +114,58 @@ pub fn throughput(
         }
     })
 }
+
+/// Step time (s) of a round lake of about `n` particles, without walls and inside a circular
+/// wall of `segments` segments: the cost of wall handling, for the same particles.
+pub fn wall_overhead(n: usize, segments: usize, threads: usize, steps: u64) -> (f64, f64) {
+    use crate::world::walls::{Interior, Walls, clean};
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("thread pool");
+    pool.install(|| {
+        let dx = 0.05;
+        let radius = (n as f64 / std::f64::consts::PI).sqrt() * dx;
+        let ring = |r: f64, k: usize| -> Vec<[f64; 2]> {
+            (0..k)
+                .map(|i| {
+                    let a = 2.0 * std::f64::consts::PI * i as f64 / k as f64;
+                    [r * a.cos(), r * a.sin()]
+                })
+                .collect()
+        };
+        let body = FluidSpec {
+            rectangle: None,
+            polygon: Some(ring(radius, 720)),
+            depth: Some(1.0),
+            level: None,
+            velocity: [0.0, 0.0],
+        };
+        let mut p = Particles::default();
+        fluid::fill(&body, dx, 2, &Terrain::Flat(0.0), &mut p);
+        let model = Model {
+            g: 9.81,
+            viscosity: 0.0,
+            kernel: Kernel::new(KernelKind::Wendland, 1.3 * dx),
+            cfl: 0.25,
+            dx,
+            period: [None, None],
+            smoothing: Smoothing::Adaptive { max_ratio: 4.0 },
+            corrections: Corrections::default(),
+        };
+        let time = |walls: Option<Walls>| {
+            let mut sim =
+                Simulation::with_walls(Terrain::Flat(0.0), walls, p.clone(), model.clone())
+                    .expect("valid lake");
+            sim.step(f64::INFINITY).expect("step");
+            let t0 = Instant::now();
+            for _ in 0..steps {
+                sim.step(f64::INFINITY).expect("step");
+            }
+            t0.elapsed().as_secs_f64() / steps as f64
+        };
+        let wall =
+            clean(&ring(radius + 0.6 * dx, segments), true, Interior::Water).expect("circle");
+        (time(None), time(Some(Walls::new(vec![wall]))))
+    })
+}

@@ -9,6 +9,7 @@ use crate::kernel::{Kernel, KernelKind};
 use crate::step::correction::Corrections;
 use crate::step::{Model, Smoothing};
 use crate::world::terrain::TerrainSpec;
+use crate::world::walls::WallSpec;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -29,6 +30,9 @@ pub struct Scene {
     /// Initial water bodies.
     #[serde(default)]
     pub fluid: Vec<FluidSpec>,
+    /// Walls: domain outlines, islands, obstacles and thin walls.
+    #[serde(default)]
+    pub wall: Vec<WallSpec>,
     /// What to write.
     #[serde(default)]
     pub output: OutputSpec,

@@ -3,8 +3,9 @@
 
 use crate::error::{Error, Result};
 use crate::scene::Scene;
-use crate::step::{Model, StageTimes, Stepper, Terms, height};
+use crate::step::{Domain, Model, StageTimes, Stepper, Terms, height};
 use crate::world::particles::Particles;
+use crate::world::walls::Walls;
 use crate::world::{fluid, terrain::Terrain};
 use serde::Serialize;
 
@@ -22,6 +23,7 @@ pub struct DtStats {
 /// A simulation in progress.
 pub struct Simulation {
     terrain: Terrain,
+    walls: Option<Walls>,
     particles: Particles,
     stepper: Stepper,
     time: f64,
@@ -36,9 +38,44 @@ pub struct Simulation {
 impl Simulation {
     /// Builds a simulation from particles already placed, and evaluates heights and forces.
     pub fn new(terrain: Terrain, particles: Particles, model: Model) -> Result<Simulation> {
-        let mut stepper = Stepper::new(model, &terrain);
+        Simulation::with_walls(terrain, None, particles, model)
+    }
+
+    /// Like [`Simulation::new`], with walls. Particles outside the walls, or closer to one
+    /// than half a spacing, are dropped first: they would start inside the wall's
+    /// non-penetration layer.
+    pub fn with_walls(
+        terrain: Terrain,
+        walls: Option<Walls>,
+        particles: Particles,
+        model: Model,
+    ) -> Result<Simulation> {
         let mut particles = particles;
-        stepper.initialise(&mut particles, &terrain);
+        if let Some(w) = &walls {
+            let keep: Vec<bool> = (0..particles.len())
+                .map(|i| {
+                    let p = [particles.x[i], particles.y[i]];
+                    w.contains(p) && w.nearest(p, 0.5 * model.dx).is_none()
+                })
+                .collect();
+            if keep.iter().any(|k| !k) {
+                let old = std::mem::take(&mut particles);
+                for i in (0..old.len()).filter(|&i| keep[i]) {
+                    particles.push(
+                        [old.x[i], old.y[i]],
+                        [old.u[i], old.v[i]],
+                        old.vol[i],
+                        old.h[i],
+                    );
+                }
+            }
+        }
+        let domain = Domain {
+            terrain: &terrain,
+            walls: walls.as_ref(),
+        };
+        let mut stepper = Stepper::new(model, domain);
+        stepper.initialise(&mut particles, domain);
         let lim = stepper.stable_dt(&particles);
         if !lim.finite {
             return Err(Error::Numerical(format!(
@@ -53,6 +90,7 @@ impl Simulation {
         let volume_start = particles.total_volume();
         Ok(Simulation {
             terrain,
+            walls,
             particles,
             stepper,
             time: 0.0,
@@ -94,7 +132,35 @@ impl Simulation {
                     .map(|&d| if by_level { d } else { f64::NAN }),
             );
         }
-        let mut sim = Simulation::new(terrain, particles, scene.model.model())?;
+        let walls = if scene.wall.is_empty() {
+            None
+        } else {
+            Some(Walls::from_specs(
+                &scene.wall,
+                &scene.base_dir,
+                &scene.path,
+            )?)
+        };
+        // Targets by id: particles dropped at the walls are renumbered, so filter alike.
+        if let Some(w) = &walls {
+            let keep = |i: usize| {
+                let p = [particles.x[i], particles.y[i]];
+                w.contains(p) && w.nearest(p, 0.5 * scene.model.dx).is_none()
+            };
+            targets = (0..particles.len())
+                .filter(|&i| keep(i))
+                .map(|i| targets[i])
+                .collect();
+        }
+        let mut sim = Simulation::with_walls(terrain, walls, particles, scene.model.model())?;
+        if sim.particles.is_empty() {
+            return Err(Error::input(
+                &scene.path,
+                "[[fluid]]",
+                "no fluid lies inside the walls",
+                "move the fluid bodies inside the domain outline and outside islands",
+            ));
+        }
         if targets.iter().any(|t| t.is_finite()) {
             sim.settle_volumes(&targets);
         }
@@ -118,7 +184,11 @@ impl Simulation {
                     p.vol[i] *= ratio;
                 }
             }
-            self.stepper.initialise(&mut self.particles, &self.terrain);
+            let domain = Domain {
+                terrain: &self.terrain,
+                walls: self.walls.as_ref(),
+            };
+            self.stepper.initialise(&mut self.particles, domain);
             if worst < 1e-4 {
                 break;
             }
@@ -145,6 +215,16 @@ impl Simulation {
     /// The terrain.
     pub fn terrain(&self) -> &Terrain {
         &self.terrain
+    }
+
+    /// The walls, if any.
+    pub fn walls(&self) -> Option<&Walls> {
+        self.walls.as_ref()
+    }
+
+    /// Particle-steps in which non-penetration moved a particle back from a wall.
+    pub fn wall_corrections(&self) -> u64 {
+        self.stepper.wall_corrections
     }
 
     /// The model.
@@ -209,7 +289,11 @@ impl Simulation {
         if dt.is_nan() || dt <= 0.0 {
             return Ok(0.0);
         }
-        self.stepper.step(&mut self.particles, &self.terrain, dt);
+        let domain = Domain {
+            terrain: &self.terrain,
+            walls: self.walls.as_ref(),
+        };
+        self.stepper.step(&mut self.particles, domain, dt);
         self.steps += 1;
         self.time = if dt == remaining {
             t_max

@@ -46,6 +46,10 @@ enum Command {
         /// the two smoothing modes.
         #[arg(long)]
         modes: bool,
+        /// Measure the wall-handling overhead instead: a round lake of each size, without
+        /// walls and inside a circular wall of this many segments.
+        #[arg(long)]
+        walls: Option<usize>,
         /// Write the measurements as JSON here.
         #[arg(long)]
         json: Option<PathBuf>,
@@ -110,8 +114,24 @@ fn main() -> ExitCode {
             thread_counts,
             work,
             modes,
+            walls,
             json,
         } => (|| {
+            if let Some(segments) = walls {
+                for &n in &sizes {
+                    for &t in &thread_counts {
+                        let steps = (work / n as u64).max(3);
+                        let (a, b) = shallows::bench::wall_overhead(n, segments, t, steps);
+                        println!(
+                            "{n:>9} particles, {t} threads, {segments} wall segments: {:.2} ms/step without walls, {:.2} ms/step with, overhead {:+.1} %",
+                            1e3 * a,
+                            1e3 * b,
+                            100.0 * (b / a - 1.0)
+                        );
+                    }
+                }
+                return Ok(());
+            }
             use shallows::bench::throughput;
             use shallows::step::Smoothing;
             use shallows::step::correction::{

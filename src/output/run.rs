@@ -43,6 +43,10 @@ pub struct Summary {
     /// Particle-evaluations whose gradient-correction matrix M was singular and used the
     /// uncorrected kernel instead.
     pub singular_fallbacks: u64,
+    /// Wall segments in the scene.
+    pub wall_segments: usize,
+    /// Particle-steps in which non-penetration moved a particle back from a wall.
+    pub wall_corrections: u64,
     /// Worker threads.
     pub threads: usize,
     /// Files written, relative to the output folder.
@@ -123,6 +127,8 @@ pub fn run(scene: &Scene, out: &Path, progress: &mut dyn Progress) -> Result<Sum
         terms: sim.terms().clone(),
         stage_times: times,
         singular_fallbacks: sim.singular_fallbacks(),
+        wall_segments: sim.walls().map_or(0, |w| w.segments()),
+        wall_corrections: sim.wall_corrections(),
         threads: rayon::current_num_threads(),
         files,
     };

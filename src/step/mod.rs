@@ -4,6 +4,7 @@
 //! Each pass lives in its own module. A pass that a scene does not need (the slope term on a
 //! flat bed, viscosity at μ = 0) is not run at all.
 
+pub mod boundary;
 pub mod correction;
 pub mod forces;
 pub mod height;
@@ -13,6 +14,8 @@ pub mod neighbours;
 use crate::kernel::Kernel;
 use crate::world::particles::Particles;
 use crate::world::terrain::Terrain;
+use crate::world::walls::Walls;
+use boundary::WallTables;
 use correction::{Corrections, HeightModel, PressureForm};
 use neighbours::CellGrid;
 use rayon::prelude::*;
@@ -57,6 +60,15 @@ pub enum Smoothing {
     },
 }
 
+/// What the fluid moves over and between: the bed and the walls.
+#[derive(Clone, Copy)]
+pub struct Domain<'a> {
+    /// The bed b(x, y).
+    pub terrain: &'a Terrain,
+    /// The walls, if the scene has any.
+    pub walls: Option<&'a Walls>,
+}
+
 /// The terms a scene switched on, as reported in `summary.json`.
 #[derive(Debug, Clone, Serialize, PartialEq, Eq)]
 pub struct Terms {
@@ -68,6 +80,8 @@ pub struct Terms {
     pub viscosity: bool,
     /// The height model, kernel gradient and pressure form in use.
     pub corrections: Corrections,
+    /// Wall handling (B1, B2 for the non-difference form, non-penetration).
+    pub walls: bool,
 }
 
 /// Wall-clock seconds spent in each stage, summed over the run.
@@ -95,6 +109,15 @@ pub struct Stepper {
     grad_h: Vec<[f64; 2]>,
     /// Bed elevation at each particle, for the difference form on η.
     bed: Vec<f64>,
+    /// Straight-wall integrals Γ, Λ (when the scene has walls).
+    tables: Option<WallTables>,
+    /// Per particle: distance to the nearest wall within its support (∞ if none), normal.
+    wall_d: Vec<f64>,
+    wall_n: Vec<[f64; 2]>,
+    /// Positions before the drift, for the wall-crossing test.
+    old: Vec<[f64; 2]>,
+    /// Particle-steps in which non-penetration moved a particle, summed over the run.
+    pub wall_corrections: u64,
     /// Time per stage so far.
     pub times: StageTimes,
     /// Particle-evaluations whose correction matrix M was singular and fell back to the
@@ -104,20 +127,29 @@ pub struct Stepper {
 
 impl Stepper {
     /// A stepper for `model` over `terrain`; decides once which terms the scene needs.
-    pub fn new(model: Model, terrain: &Terrain) -> Self {
+    pub fn new(model: Model, domain: Domain) -> Self {
+        let terrain = domain.terrain;
+        let has_walls = domain.walls.is_some_and(|w| !w.is_empty());
         let terms = Terms {
             pressure: true,
             terrain_slope: !terrain.is_flat(),
             viscosity: model.viscosity > 0.0,
             corrections: model.corrections,
+            walls: has_walls,
         };
         let grid = CellGrid::new(model.kernel.support(), model.period);
+        let tables = has_walls.then(|| WallTables::new(&model.kernel));
         Stepper {
             model,
             terms,
             grid,
             grad_h: Vec::new(),
             bed: Vec::new(),
+            tables,
+            wall_d: Vec::new(),
+            wall_n: Vec::new(),
+            old: Vec::new(),
+            wall_corrections: 0,
             times: StageTimes::default(),
             singular_fallbacks: 0,
         }
@@ -140,7 +172,7 @@ impl Stepper {
 
     /// Sets every support to the base support and, for adaptive supports, iterates the
     /// support update to convergence at the initial positions; then evaluates forces.
-    pub fn initialise(&mut self, p: &mut Particles, terrain: &Terrain) {
+    pub fn initialise(&mut self, p: &mut Particles, domain: Domain) {
         let l0 = self.model.kernel.support();
         p.l.iter_mut().for_each(|l| *l = l0);
         p.omega.iter_mut().for_each(|o| *o = 1.0);
@@ -151,7 +183,7 @@ impl Stepper {
                 self.adapt(p);
             }
         }
-        self.evaluate(p, terrain);
+        self.evaluate(p, domain);
         if self.model.corrections.height == HeightModel::Shepard {
             // E7's areas start from the summed height at t = 0, then follow continuity.
             // (The first evaluation divided by Σ A W with areas V/depth; redo it.)
@@ -160,7 +192,7 @@ impl Stepper {
             for i in 0..p.len() {
                 p.area[i] = p.vol[i] / p.h[i];
             }
-            self.evaluate(p, terrain);
+            self.evaluate(p, domain);
         }
     }
 
@@ -188,9 +220,14 @@ impl Stepper {
     }
 
     /// Recomputes neighbours, heights and accelerations at the current positions.
-    pub fn evaluate(&mut self, p: &mut Particles, terrain: &Terrain) {
+    pub fn evaluate(&mut self, p: &mut Particles, domain: Domain) {
+        let terrain = domain.terrain;
         let t0 = Instant::now();
         self.grid.rebuild(p);
+        let walls = domain.walls.filter(|_| self.terms.walls);
+        if let Some(w) = walls {
+            boundary::distances(w, p, &mut self.wall_d, &mut self.wall_n);
+        }
         let t1 = Instant::now();
         let c = self.model.corrections;
         // Plain E4 with a fixed support comes out of the height pass itself.
@@ -199,6 +236,9 @@ impl Stepper {
         let shepard = c.height == HeightModel::Shepard;
         if shepard {
             correction::shepard(&self.grid, kernel, p);
+        }
+        if let (Some(_), Some(t)) = (walls, &self.tables) {
+            boundary::compensate_height(t, &self.wall_d, p);
         }
         let plain = c.plain_pressure();
         if plain && matches!(self.model.smoothing, Smoothing::Adaptive { .. }) {
@@ -230,6 +270,9 @@ impl Stepper {
         // The difference form already holds the bed (∇η); otherwise add E4b analytically.
         let slope = (self.terms.terrain_slope && !bed_in_sph).then_some(terrain);
         forces::pressure_and_slope(self.model.g, &self.grad_h, slope, p);
+        if let (Some(_), Some(t), false) = (walls, &self.tables, difference) {
+            boundary::pressure_term(t, self.model.g, &self.wall_d, &self.wall_n, p);
+        }
         if self.terms.viscosity {
             forces::viscosity(&self.grid, &self.model.kernel, self.model.viscosity, p);
         }
@@ -241,15 +284,27 @@ impl Stepper {
 
     /// One kick-drift-kick step of length `dt` (s). Accelerations must be current
     /// (from [`Stepper::evaluate`] or the previous step).
-    pub fn step(&mut self, p: &mut Particles, terrain: &Terrain, dt: f64) {
+    pub fn step(&mut self, p: &mut Particles, domain: Domain, dt: f64) {
         let t0 = Instant::now();
         integrate::kick(p, 0.5 * dt);
+        let walls = domain.walls.filter(|_| self.terms.walls);
+        if walls.is_some() {
+            self.old.resize(p.len(), [0.0; 2]);
+            self.old
+                .par_iter_mut()
+                .zip(p.x.par_iter().zip(p.y.par_iter()))
+                .for_each(|(o, (&x, &y))| *o = [x, y]);
+        }
         integrate::drift(p, dt);
+        if let Some(w) = walls {
+            let n = boundary::enforce(w, 0.5 * self.model.dx, &self.old, p);
+            self.wall_corrections += n as u64;
+        }
         if self.model.corrections.height == HeightModel::Shepard {
             correction::evolve_area(p, dt);
         }
         self.times.integrate += t0.elapsed().as_secs_f64();
-        self.evaluate(p, terrain);
+        self.evaluate(p, domain);
         let t1 = Instant::now();
         integrate::kick(p, 0.5 * dt);
         self.times.integrate += t1.elapsed().as_secs_f64();

@@ -4,3 +4,4 @@
 pub mod fluid;
 pub mod particles;
 pub mod terrain;
+pub mod walls;

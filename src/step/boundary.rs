@@ -1,0 +1,220 @@
+//! The wall handler (design.md §4): per particle near a wall, the distance d and the normal n
+//! (into the fluid) from parry, then
+//! - B1, height compensation: h_i ← h_i / (1 − Γ(d)), Γ the kernel mass behind a straight
+//!   wall at distance d, since the region behind the wall is treated as fluid at the
+//!   particle's own height;
+//! - B2, the boundary term of the divergence theorem for the non-difference pressure form:
+//!   a_i += g h_i Λ(d) n with Λ(d) = ∫ W dS along the wall, which cancels E4's push into the
+//!   wall for constant h. The difference form needs no such term: it is zero for a flat
+//!   surface whatever the neighbourhood;
+//! - non-penetration: a particle whose step crossed a wall is stopped short of it along its
+//!   own path (so it cannot be pushed through a second wall at an acute corner), one closer
+//!   than d_min is pushed out to d_min, and either loses its velocity into the wall (free
+//!   slip).
+//!
+//! Γ and Λ are tabulated once, in units of the support l, so one table serves every
+//! particle's own support.
+
+use crate::kernel::Kernel;
+use crate::world::particles::Particles;
+use crate::world::walls::Walls;
+use rayon::prelude::*;
+
+const TABLE: usize = 256;
+
+/// Γ(d) and l·Λ(d) for a straight wall, at d/l = k/(TABLE − 1).
+#[derive(Debug, Clone)]
+pub struct WallTables {
+    gamma: Vec<f64>,
+    lambda: Vec<f64>,
+}
+
+impl WallTables {
+    /// Integrates the kernel once: l·Λ(q) = 2 ∫₀^√(1−q²) W(√(q² + s²)) ds and
+    /// Γ(q) = ∫_q^1 l·Λ(x) dx, with the kernel scaled to support 1.
+    pub fn new(kernel: &Kernel) -> Self {
+        let k = kernel.with_support(1.0);
+        let lam = |q: f64| {
+            let smax = (1.0 - q * q).max(0.0).sqrt();
+            let n = 400;
+            let ds = smax / n as f64;
+            2.0 * (0..n)
+                .map(|i| k.w((q * q + ((i as f64 + 0.5) * ds).powi(2)).sqrt()))
+                .sum::<f64>()
+                * ds
+        };
+        let lambda: Vec<f64> = (0..TABLE)
+            .map(|i| lam(i as f64 / (TABLE - 1) as f64))
+            .collect();
+        let mut gamma = vec![0.0; TABLE];
+        // Γ by Simpson-like trapezoids on a fine grid between table points.
+        for i in (0..TABLE - 1).rev() {
+            let (a, b) = (
+                i as f64 / (TABLE - 1) as f64,
+                (i + 1) as f64 / (TABLE - 1) as f64,
+            );
+            let m = 16;
+            let h = (b - a) / m as f64;
+            let seg: f64 = (0..m).map(|j| lam(a + (j as f64 + 0.5) * h)).sum::<f64>() * h;
+            gamma[i] = gamma[i + 1] + seg;
+        }
+        WallTables { gamma, lambda }
+    }
+
+    fn lookup(t: &[f64], q: f64) -> f64 {
+        let x = q.clamp(0.0, 1.0) * (TABLE - 1) as f64;
+        let i = (x as usize).min(TABLE - 2);
+        let f = x - i as f64;
+        t[i] * (1.0 - f) + t[i + 1] * f
+    }
+
+    /// Kernel mass behind a straight wall at distance `d` for support `l`.
+    pub fn gamma(&self, d: f64, l: f64) -> f64 {
+        Self::lookup(&self.gamma, d / l)
+    }
+
+    /// Λ(d) = ∫ W dS along a straight wall at distance `d` for support `l` (1/m).
+    pub fn lambda(&self, d: f64, l: f64) -> f64 {
+        Self::lookup(&self.lambda, d / l) / l
+    }
+}
+
+/// Stops particles at walls (see the module docs); `old` holds the positions before the
+/// drift. Returns the number of particles corrected.
+pub fn enforce(walls: &Walls, d_min: f64, old: &[[f64; 2]], p: &mut Particles) -> usize {
+    let Particles { x, y, u, v, .. } = p;
+    x.par_iter_mut()
+        .zip(y.par_iter_mut())
+        .zip(u.par_iter_mut().zip(v.par_iter_mut()))
+        .zip(old.par_iter())
+        .map(|(((x, y), (u, v)), &o)| {
+            let new = [*x, *y];
+            let disp = (new[0] - o[0]).hypot(new[1] - o[1]);
+            let Some(hit) = walls.nearest(new, disp + d_min) else {
+                return 0;
+            };
+            let slip = |u: &mut f64, v: &mut f64, n: [f64; 2]| {
+                let vn = *u * n[0] + *v * n[1];
+                if vn < 0.0 {
+                    *u -= vn * n[0];
+                    *v -= vn * n[1];
+                }
+            };
+            if disp > 0.0
+                && let Some((t, n)) = walls.crossing(o, new)
+            {
+                let back = (d_min / disp).min(t);
+                let s = t - back;
+                *x = o[0] + s * (new[0] - o[0]);
+                *y = o[1] + s * (new[1] - o[1]);
+                slip(u, v, n);
+                return 1;
+            }
+            if hit.outside {
+                *x = hit.point[0] + d_min * hit.n[0];
+                *y = hit.point[1] + d_min * hit.n[1];
+                slip(u, v, hit.n);
+                return 1;
+            }
+            if hit.d < d_min {
+                let to = [
+                    new[0] + (d_min - hit.d) * hit.n[0],
+                    new[1] + (d_min - hit.d) * hit.n[1],
+                ];
+                // Never push across another wall (acute corners, thin walls).
+                if walls.crossing(new, to).is_none() {
+                    *x = to[0];
+                    *y = to[1];
+                }
+                slip(u, v, hit.n);
+                return 1;
+            }
+            0
+        })
+        .sum()
+}
+
+/// Distance and inward normal of the nearest wall within each particle's support;
+/// d = ∞ where there is none.
+pub fn distances(walls: &Walls, p: &Particles, d: &mut Vec<f64>, n: &mut Vec<[f64; 2]>) {
+    d.resize(p.len(), f64::INFINITY);
+    n.resize(p.len(), [0.0; 2]);
+    d.par_iter_mut()
+        .zip(n.par_iter_mut())
+        .enumerate()
+        .for_each(
+            |(i, (d, n))| match walls.nearest([p.x[i], p.y[i]], p.l[i]) {
+                Some(h) => {
+                    *d = if h.outside { 0.0 } else { h.d };
+                    *n = h.n;
+                }
+                None => *d = f64::INFINITY,
+            },
+        );
+}
+
+/// B1: h_i ← h_i / (1 − Γ(d_i)), Γ capped at 0.75 so a corner cannot blow a height up.
+pub fn compensate_height(t: &WallTables, d: &[f64], p: &mut Particles) {
+    let l = &p.l;
+    p.h.par_iter_mut().enumerate().for_each(|(i, h)| {
+        if d[i].is_finite() {
+            *h /= 1.0 - t.gamma(d[i], l[i]).min(0.75);
+        }
+    });
+}
+
+/// B2: a_i += g h_i Λ(d_i) n_i, for the non-difference pressure form.
+pub fn pressure_term(t: &WallTables, g: f64, d: &[f64], n: &[[f64; 2]], p: &mut Particles) {
+    let (h, l) = (&p.h, &p.l);
+    p.ax.par_iter_mut()
+        .zip(p.ay.par_iter_mut())
+        .enumerate()
+        .for_each(|(i, (ax, ay))| {
+            if d[i].is_finite() {
+                let f = g * h[i] * t.lambda(d[i], l[i]);
+                *ax += f * n[i][0];
+                *ay += f * n[i][1];
+            }
+        });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kernel::KernelKind;
+
+    /// design.md §4's checked values, support 2h: Λh and Γ at d/h = 0, 0.5, 1, 1.5.
+    #[test]
+    fn straight_wall_tables_match_design_values() {
+        let cases = [
+            (
+                KernelKind::CubicSpline,
+                [0.68209, 0.48393, 0.15862, 0.01635],
+                [0.5, 0.19420, 0.03744, 0.00186],
+            ),
+            (
+                KernelKind::Wendland,
+                [0.74272, 0.48373, 0.13633, 0.00907],
+                [0.5, 0.17650, 0.02851, 0.00087],
+            ),
+        ];
+        for (kind, lam_h, gam) in cases {
+            let h = 0.37;
+            let t = WallTables::new(&Kernel::new(kind, h));
+            for (k, dh) in [0.0, 0.5, 1.0, 1.5].iter().enumerate() {
+                let d = dh * h;
+                let l = 2.0 * h;
+                assert!(
+                    (t.lambda(d, l) * h - lam_h[k]).abs() < 2e-4,
+                    "{kind:?} Λh at d/h={dh}: {}",
+                    t.lambda(d, l) * h
+                );
+                assert!(
+                    (t.gamma(d, l) - gam[k]).abs() < 2e-4,
+                    "{kind:?} Γ at d/h={dh}: {}",
+                    t.gamma(d, l)
+                );
+            }
+        }
+    }
+}

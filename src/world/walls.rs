@@ -1,0 +1,710 @@
+//! Walls: the boundaries of arbitrary domains (design.md §4), as parry2d polylines.
+//!
+//! A wall is a closed loop (the domain's outline, an island, an obstacle) or an open chain
+//! (a thin wall). Loops are stored with a normalised winding: the outline counter-clockwise,
+//! islands clockwise, so that the fluid is always on the left of each segment. parry's
+//! `PolylineFlags::ORIENTED` then answers "is this point in the fluid?" with pseudo-normals,
+//! and its BVH-pruned nearest-point query with a maximum distance skips the many particles
+//! far from any wall. Chains have no inside; a particle's normal is the direction from the
+//! nearest point to it.
+
+use crate::error::{Error, Result};
+use parry2d_f64::math::Vector;
+use parry2d_f64::query::{PointQuery, PointQueryWithLocation, Ray, RayCast};
+use parry2d_f64::shape::{Polyline, PolylineFlags};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// What the inside of a closed loop is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Interior {
+    /// The loop encloses the water: a domain outline.
+    Water,
+    /// The loop encloses land: an island or obstacle inside the water.
+    Land,
+}
+
+/// `[[wall]]` in a scene: exactly one of `loop`, `chain` or `file`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WallSpec {
+    /// A closed loop of vertices [x, y] (m), not repeating the first.
+    #[serde(default, rename = "loop")]
+    pub loop_: Option<Vec<[f64; 2]>>,
+    /// An open chain of vertices: a thin wall, water on both sides.
+    #[serde(default)]
+    pub chain: Option<Vec<[f64; 2]>>,
+    /// A file of rings (`{"rings": [...], "interior_is": "land ..."}`) or GeoJSON (Polygon,
+    /// MultiPolygon, LineString, Feature, FeatureCollection), relative to the scene.
+    #[serde(default)]
+    pub file: Option<PathBuf>,
+    /// What a loop encloses. Default: water for `loop`; for files, what the file says
+    /// (`interior_is`), else water.
+    #[serde(default)]
+    pub interior: Option<Interior>,
+    /// Added to every vertex (m).
+    #[serde(default)]
+    pub offset: [f64; 2],
+    /// Vertices are multiplied by this before the offset.
+    #[serde(default = "one")]
+    pub scale: f64,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+/// One cleaned wall.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Wall {
+    /// Vertices (m). For a loop, the fluid is on the left of each segment.
+    pub points: Vec<[f64; 2]>,
+    /// Closed loop or open chain.
+    pub closed: bool,
+}
+
+/// The nearest wall point seen from a particle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WallHit {
+    /// Distance to the wall (m), ≥ 0.
+    pub d: f64,
+    /// Unit normal pointing into the fluid, at the particle's side.
+    pub n: [f64; 2],
+    /// The nearest point on the wall (m).
+    pub point: [f64; 2],
+    /// True when the particle is on the land side of a loop (it leaked).
+    pub outside: bool,
+}
+
+/// All walls of a scene, ready for queries.
+pub struct Walls {
+    walls: Vec<Wall>,
+    loops: Option<Polyline>,
+    chains: Option<Polyline>,
+    segments: usize,
+}
+
+impl std::fmt::Debug for Walls {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "Walls({} walls, {} segments)",
+            self.walls.len(),
+            self.segments
+        )
+    }
+}
+
+impl Walls {
+    /// Builds walls from already cleaned loops and chains (see [`clean`]).
+    pub fn new(walls: Vec<Wall>) -> Walls {
+        let build = |closed: bool| {
+            let mut verts = Vec::new();
+            let mut idx = Vec::new();
+            for w in walls.iter().filter(|w| w.closed == closed) {
+                let base = verts.len() as u32;
+                let n = w.points.len() as u32;
+                verts.extend(w.points.iter().map(|p| Vector::new(p[0], p[1])));
+                let segs = if closed { n } else { n - 1 };
+                for k in 0..segs {
+                    idx.push([base + k, base + (k + 1) % n]);
+                }
+            }
+            (!idx.is_empty()).then(|| {
+                let flags = if closed {
+                    PolylineFlags::ORIENTED
+                } else {
+                    PolylineFlags::empty()
+                };
+                Polyline::with_flags(verts, Some(idx), flags)
+            })
+        };
+        let (loops, chains) = (build(true), build(false));
+        let segments = loops.as_ref().map_or(0, |p| p.num_segments())
+            + chains.as_ref().map_or(0, |p| p.num_segments());
+        Walls {
+            walls,
+            loops,
+            chains,
+            segments,
+        }
+    }
+
+    /// Reads every `[[wall]]` of a scene; `base` is the scene's folder and `scene` its path.
+    pub fn from_specs(specs: &[WallSpec], base: &Path, scene: &Path) -> Result<Walls> {
+        let mut walls = Vec::new();
+        for (k, s) in specs.iter().enumerate() {
+            let place = format!("[[wall]] number {}", k + 1);
+            let raw = read_spec(s, base, scene, &place)?;
+            for (pts, closed, interior) in raw {
+                let pts: Vec<[f64; 2]> = pts
+                    .iter()
+                    .map(|p| [p[0] * s.scale + s.offset[0], p[1] * s.scale + s.offset[1]])
+                    .collect();
+                let file = s
+                    .file
+                    .as_ref()
+                    .map(|f| base.join(f))
+                    .unwrap_or(scene.to_path_buf());
+                walls.push(clean(&pts, closed, interior).map_err(|m| {
+                    Error::input(&file, &place, m, "fix or drop the offending vertices")
+                })?);
+            }
+        }
+        check_intersections(&walls).map_err(|m| {
+            Error::input(
+                scene,
+                "[[wall]]",
+                m,
+                "walls must not cross themselves or each other; split or move them",
+            )
+        })?;
+        Ok(Walls::new(walls))
+    }
+
+    /// The cleaned walls.
+    pub fn walls(&self) -> &[Wall] {
+        &self.walls
+    }
+
+    /// Number of segments.
+    pub fn segments(&self) -> usize {
+        self.segments
+    }
+
+    /// True when there are no walls.
+    pub fn is_empty(&self) -> bool {
+        self.segments == 0
+    }
+
+    /// The nearest wall within `max_dist` (m) of `p`, or `None`: the BVH-pruned query, so a
+    /// particle far from every wall costs a few box tests.
+    pub fn nearest(&self, p: [f64; 2], max_dist: f64) -> Option<WallHit> {
+        let q = Vector::new(p[0], p[1]);
+        let mut best: Option<WallHit> = None;
+        if let Some(pl) = &self.loops
+            && let Some((proj, (seg, _))) =
+                pl.project_local_point_and_get_location_with_max_dist(q, false, max_dist)
+        {
+            let d = (q - proj.point).length();
+            let outside = !proj.is_inside;
+            let n = if d > 1e-12 * (1.0 + q.length()) {
+                let v = (q - proj.point) / d;
+                if outside { -v } else { v }
+            } else {
+                // On the wall: the left normal of the segment points into the fluid.
+                let s = pl.segment(seg);
+                let t = (s.b - s.a).normalize_or_zero();
+                Vector::new(-t.y, t.x)
+            };
+            best = Some(WallHit {
+                d,
+                n: [n.x, n.y],
+                point: [proj.point.x, proj.point.y],
+                outside,
+            });
+        }
+        if let Some(pl) = &self.chains {
+            let lim = best.map_or(max_dist, |b| b.d.min(max_dist));
+            if let Some(proj) = pl.project_local_point_with_max_dist(q, false, lim) {
+                let d = (q - proj.point).length();
+                if best.is_none_or(|b| d < b.d) {
+                    let v = if d > 0.0 {
+                        (q - proj.point) / d
+                    } else {
+                        Vector::new(0.0, 1.0)
+                    };
+                    best = Some(WallHit {
+                        d,
+                        n: [v.x, v.y],
+                        point: [proj.point.x, proj.point.y],
+                        outside: false,
+                    });
+                }
+            }
+        }
+        best
+    }
+
+    /// The first wall crossed going straight from `a` to `b`: the fraction t ∈ [0, 1] of the
+    /// way and the unit normal facing `a`'s side.
+    pub fn crossing(&self, a: [f64; 2], b: [f64; 2]) -> Option<(f64, [f64; 2])> {
+        let o = Vector::new(a[0], a[1]);
+        let dir = Vector::new(b[0] - a[0], b[1] - a[1]);
+        if dir.length_squared() == 0.0 {
+            return None;
+        }
+        let ray = Ray::new(o, dir);
+        let mut best: Option<(f64, [f64; 2])> = None;
+        for pl in [&self.loops, &self.chains].into_iter().flatten() {
+            if let Some(hit) = pl.cast_local_ray_and_get_normal(&ray, 1.0, false)
+                && best.is_none_or(|(t, _)| hit.time_of_impact < t)
+            {
+                let mut n = hit.normal.normalize_or_zero();
+                if n.dot(dir) > 0.0 {
+                    n = -n;
+                }
+                best = Some((hit.time_of_impact, [n.x, n.y]));
+            }
+        }
+        best
+    }
+
+    /// True when `p` is in the water: inside the outline (if any) and outside every island.
+    pub fn contains(&self, p: [f64; 2]) -> bool {
+        match &self.loops {
+            None => true,
+            Some(pl) => {
+                pl.project_local_point(Vector::new(p[0], p[1]), false)
+                    .is_inside
+            }
+        }
+    }
+}
+
+/// Drops repeated and degenerate vertices, normalises the winding so the fluid is on the left
+/// (outline counter-clockwise, land clockwise). Errors say which vertex is at fault.
+pub fn clean(
+    points: &[[f64; 2]],
+    closed: bool,
+    interior: Interior,
+) -> std::result::Result<Wall, String> {
+    if let Some(k) = points
+        .iter()
+        .position(|p| !(p[0].is_finite() && p[1].is_finite()))
+    {
+        return Err(format!("vertex {} is not finite: {:?}", k + 1, points[k]));
+    }
+    let scale = points
+        .iter()
+        .fold(0.0f64, |m, p| m.max(p[0].abs()).max(p[1].abs()))
+        .max(1.0);
+    let tol = 1e-9 * scale;
+    let mut pts: Vec<[f64; 2]> = Vec::with_capacity(points.len());
+    for &p in points {
+        if pts
+            .last()
+            .is_none_or(|q: &[f64; 2]| (q[0] - p[0]).hypot(q[1] - p[1]) > tol)
+        {
+            pts.push(p);
+        }
+    }
+    if closed {
+        while pts.len() > 1 && {
+            let (a, b) = (pts[0], pts[pts.len() - 1]);
+            (a[0] - b[0]).hypot(a[1] - b[1]) <= tol
+        } {
+            pts.pop();
+        }
+        if pts.len() < 3 {
+            return Err(format!(
+                "a loop needs at least 3 distinct vertices, found {}",
+                pts.len()
+            ));
+        }
+        let area2: f64 = (0..pts.len())
+            .map(|i| {
+                let (a, b) = (pts[i], pts[(i + 1) % pts.len()]);
+                a[0] * b[1] - b[0] * a[1]
+            })
+            .sum();
+        if area2.abs() <= tol * tol {
+            return Err("the loop encloses no area (all vertices collinear)".into());
+        }
+        let ccw = area2 > 0.0;
+        if ccw != (interior == Interior::Water) {
+            pts.reverse();
+        }
+    } else if pts.len() < 2 {
+        return Err("a chain needs at least 2 distinct vertices".into());
+    }
+    Ok(Wall {
+        points: pts,
+        closed,
+    })
+}
+
+/// Segments of all walls, with (wall, index) labels.
+fn all_segments(walls: &[Wall]) -> Vec<([f64; 2], [f64; 2], usize, usize)> {
+    let mut v = Vec::new();
+    for (w, wall) in walls.iter().enumerate() {
+        let n = wall.points.len();
+        let segs = if wall.closed { n } else { n - 1 };
+        for k in 0..segs {
+            v.push((wall.points[k], wall.points[(k + 1) % n], w, k));
+        }
+    }
+    v
+}
+
+/// Finds a crossing between any two segments that are not neighbours on the same wall, by a
+/// sweep over x; O(n log n) plus the pairs that overlap in x.
+pub fn check_intersections(walls: &[Wall]) -> std::result::Result<(), String> {
+    let mut segs = all_segments(walls);
+    segs.sort_by(|a, b| a.0[0].min(a.1[0]).total_cmp(&b.0[0].min(b.1[0])));
+    for i in 0..segs.len() {
+        let (a, b, wi, ki) = segs[i];
+        let xmax = a[0].max(b[0]);
+        for &(c, d, wj, kj) in &segs[i + 1..] {
+            if c[0].min(d[0]) > xmax {
+                break;
+            }
+            if wi == wj {
+                let n = walls[wi].points.len();
+                let adjacent =
+                    ki.abs_diff(kj) == 1 || (walls[wi].closed && ki.abs_diff(kj) == n - 1);
+                if adjacent {
+                    continue;
+                }
+            }
+            if let Some(p) = segment_intersection(a, b, c, d) {
+                return Err(format!(
+                    "wall {} segment {} crosses wall {} segment {} at ({:.6}, {:.6})",
+                    wi + 1,
+                    ki + 1,
+                    wj + 1,
+                    kj + 1,
+                    p[0],
+                    p[1]
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The intersection point of segments ab and cd, if they touch (including collinear overlap).
+fn segment_intersection(a: [f64; 2], b: [f64; 2], c: [f64; 2], d: [f64; 2]) -> Option<[f64; 2]> {
+    let cross = |o: [f64; 2], p: [f64; 2], q: [f64; 2]| {
+        (p[0] - o[0]) * (q[1] - o[1]) - (p[1] - o[1]) * (q[0] - o[0])
+    };
+    let (d1, d2, d3, d4) = (
+        cross(c, d, a),
+        cross(c, d, b),
+        cross(a, b, c),
+        cross(a, b, d),
+    );
+    if ((d1 > 0.0 && d2 < 0.0) || (d1 < 0.0 && d2 > 0.0))
+        && ((d3 > 0.0 && d4 < 0.0) || (d3 < 0.0 && d4 > 0.0))
+    {
+        let t = d1 / (d1 - d2);
+        return Some([a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]);
+    }
+    let on = |o: [f64; 2], p: [f64; 2], q: [f64; 2], cr: f64| {
+        cr == 0.0
+            && q[0] >= o[0].min(p[0])
+            && q[0] <= o[0].max(p[0])
+            && q[1] >= o[1].min(p[1])
+            && q[1] <= o[1].max(p[1])
+    };
+    if on(c, d, a, d1) {
+        return Some(a);
+    }
+    if on(c, d, b, d2) {
+        return Some(b);
+    }
+    if on(a, b, c, d3) {
+        return Some(c);
+    }
+    if on(a, b, d, d4) {
+        return Some(d);
+    }
+    None
+}
+
+type RawWall = (Vec<[f64; 2]>, bool, Interior);
+
+fn read_spec(s: &WallSpec, base: &Path, scene: &Path, place: &str) -> Result<Vec<RawWall>> {
+    let given = [s.loop_.is_some(), s.chain.is_some(), s.file.is_some()]
+        .iter()
+        .filter(|&&b| b)
+        .count();
+    if given != 1 {
+        return Err(Error::input(
+            scene,
+            place,
+            "give exactly one of `loop`, `chain` or `file`",
+            "e.g. loop = [[0, 0], [4, 0], [4, 2], [0, 2]]",
+        ));
+    }
+    if !(s.scale.is_finite() && s.scale > 0.0) {
+        return Err(Error::input(
+            scene,
+            place,
+            format!("scale = {} must be positive", s.scale),
+            "use scale = 1",
+        ));
+    }
+    if let Some(l) = &s.loop_ {
+        return Ok(vec![(
+            l.clone(),
+            true,
+            s.interior.unwrap_or(Interior::Water),
+        )]);
+    }
+    if let Some(c) = &s.chain {
+        return Ok(vec![(c.clone(), false, Interior::Water)]);
+    }
+    let path = base.join(s.file.as_ref().expect("one of three"));
+    let text = std::fs::read_to_string(&path).map_err(|e| {
+        if e.kind() == std::io::ErrorKind::NotFound {
+            Error::input(
+                &path,
+                "",
+                "wall file not found",
+                "check the path, relative to the scene file",
+            )
+        } else {
+            Error::io(&path, e)
+        }
+    })?;
+    let json: serde_json::Value = serde_json::from_str(&text).map_err(|e| {
+        Error::input(
+            &path,
+            format!("line {}, column {}", e.line(), e.column()),
+            format!("not valid JSON: {e}"),
+            "fix the file",
+        )
+    })?;
+    parse_wall_json(&json, s.interior).map_err(|m| {
+        Error::input(
+            &path,
+            "",
+            m,
+            "use a rings file or GeoJSON Polygon, MultiPolygon or LineString",
+        )
+    })
+}
+
+/// Reads a rings file or GeoJSON into raw walls.
+pub fn parse_wall_json(
+    j: &serde_json::Value,
+    interior: Option<Interior>,
+) -> std::result::Result<Vec<RawWall>, String> {
+    let ring = |v: &serde_json::Value| -> std::result::Result<Vec<[f64; 2]>, String> {
+        v.as_array()
+            .ok_or("a ring must be a list of [x, y]")?
+            .iter()
+            .enumerate()
+            .map(|(k, p)| match p.as_array().map(|a| a.as_slice()) {
+                Some([x, y, ..]) => match (x.as_f64(), y.as_f64()) {
+                    (Some(x), Some(y)) => Ok([x, y]),
+                    _ => Err(format!("vertex {} is not a pair of numbers", k + 1)),
+                },
+                _ => Err(format!("vertex {} is not [x, y]", k + 1)),
+            })
+            .collect()
+    };
+    if let Some(rings) = j.get("rings") {
+        let inside =
+            interior.unwrap_or_else(|| match j.get("interior_is").and_then(|v| v.as_str()) {
+                Some(s) if s.starts_with("land") => Interior::Land,
+                _ => Interior::Water,
+            });
+        let roles: Vec<&str> = j
+            .get("ring_roles")
+            .and_then(|r| r.as_array())
+            .map(|r| r.iter().map(|v| v.as_str().unwrap_or("outer")).collect())
+            .unwrap_or_default();
+        let flip = |i: Interior| {
+            if i == Interior::Land {
+                Interior::Water
+            } else {
+                Interior::Land
+            }
+        };
+        return rings
+            .as_array()
+            .ok_or("`rings` must be a list")?
+            .iter()
+            .enumerate()
+            .map(|(k, r)| {
+                let hole = roles.get(k) == Some(&"hole");
+                Ok((ring(r)?, true, if hole { flip(inside) } else { inside }))
+            })
+            .collect();
+    }
+    let kind = j
+        .get("type")
+        .and_then(|t| t.as_str())
+        .ok_or("neither `rings` nor a GeoJSON `type`")?;
+    let inside = interior.unwrap_or(Interior::Water);
+    let flip = if inside == Interior::Land {
+        Interior::Water
+    } else {
+        Interior::Land
+    };
+    let polygon = |c: &serde_json::Value| -> std::result::Result<Vec<RawWall>, String> {
+        c.as_array()
+            .ok_or("Polygon coordinates must be a list of rings")?
+            .iter()
+            .enumerate()
+            .map(|(k, r)| {
+                let mut pts = ring(r)?;
+                // GeoJSON rings repeat the first vertex; `clean` drops it.
+                pts.dedup();
+                Ok((pts, true, if k == 0 { inside } else { flip }))
+            })
+            .collect()
+    };
+    let coords = || j.get("coordinates").ok_or("missing `coordinates`");
+    match kind {
+        "Polygon" => polygon(coords()?),
+        "MultiPolygon" => {
+            let mut v = Vec::new();
+            for p in coords()?
+                .as_array()
+                .ok_or("MultiPolygon coordinates must be a list")?
+            {
+                v.extend(polygon(p)?);
+            }
+            Ok(v)
+        }
+        "LineString" => Ok(vec![(ring(coords()?)?, false, Interior::Water)]),
+        "MultiLineString" => coords()?
+            .as_array()
+            .ok_or("MultiLineString coordinates must be a list")?
+            .iter()
+            .map(|r| Ok((ring(r)?, false, Interior::Water)))
+            .collect(),
+        "Feature" => parse_wall_json(
+            j.get("geometry").ok_or("Feature without geometry")?,
+            interior,
+        ),
+        "FeatureCollection" => {
+            let mut v = Vec::new();
+            for f in j
+                .get("features")
+                .and_then(|f| f.as_array())
+                .ok_or("FeatureCollection without features")?
+            {
+                v.extend(parse_wall_json(f, interior)?);
+            }
+            Ok(v)
+        }
+        other => Err(format!("GeoJSON type `{other}` is not a wall")),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn square(ccw: bool) -> Vec<[f64; 2]> {
+        let mut v = vec![[0.0, 0.0], [2.0, 0.0], [2.0, 1.0], [0.0, 1.0]];
+        if !ccw {
+            v.reverse();
+        }
+        v
+    }
+
+    #[test]
+    fn winding_is_normalised_and_duplicates_dropped() {
+        let mut pts = square(false);
+        pts.insert(1, pts[0]);
+        pts.push(pts[0]);
+        let w = clean(&pts, true, Interior::Water).unwrap();
+        assert_eq!(w.points.len(), 4);
+        let area2: f64 = (0..4)
+            .map(|i| {
+                let (a, b) = (w.points[i], w.points[(i + 1) % 4]);
+                a[0] * b[1] - b[0] * a[1]
+            })
+            .sum();
+        assert!(
+            (area2 - 4.0).abs() < 1e-12,
+            "outline made counter-clockwise: {area2}"
+        );
+        let island = clean(&square(true), true, Interior::Land).unwrap();
+        let area2: f64 = (0..4)
+            .map(|i| {
+                let (a, b) = (island.points[i], island.points[(i + 1) % 4]);
+                a[0] * b[1] - b[0] * a[1]
+            })
+            .sum();
+        assert!(
+            (area2 + 4.0).abs() < 1e-12,
+            "island made clockwise: {area2}"
+        );
+        assert!(clean(&[[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]], true, Interior::Water).is_err());
+        assert!(clean(&[[0.0, 0.0], [0.0, 0.0]], false, Interior::Water).is_err());
+    }
+
+    #[test]
+    fn self_intersection_is_reported_with_its_location() {
+        // y = x crosses y = 3 − 1.5 x at (1.2, 1.2).
+        let bow = clean(
+            &[[0.0, 0.0], [2.0, 2.0], [2.0, 0.0], [0.0, 3.0]],
+            true,
+            Interior::Water,
+        )
+        .unwrap();
+        let e = check_intersections(&[bow]).unwrap_err();
+        assert!(e.contains("(1.200000, 1.200000)"), "{e}");
+        let ok = clean(&square(true), true, Interior::Water).unwrap();
+        assert!(check_intersections(&[ok]).is_ok());
+    }
+
+    #[test]
+    fn queries_match_brute_force_segment_distances() {
+        // A 64-gon of radius 1: parry's pruned nearest point against all segments.
+        let n = 64;
+        let ring: Vec<[f64; 2]> = (0..n)
+            .map(|k| {
+                let a = 2.0 * std::f64::consts::PI * k as f64 / n as f64;
+                [a.cos(), a.sin()]
+            })
+            .collect();
+        let walls = Walls::new(vec![clean(&ring, true, Interior::Water).unwrap()]);
+        let seg_dist = |p: [f64; 2], a: [f64; 2], b: [f64; 2]| {
+            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+            let t =
+                (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / (dx * dx + dy * dy)).clamp(0.0, 1.0);
+            (p[0] - a[0] - t * dx).hypot(p[1] - a[1] - t * dy)
+        };
+        for k in 0..500 {
+            let r = 0.05 + 1.4 * (k as f64 / 500.0);
+            let a = k as f64 * 2.399;
+            let p = [r * a.cos(), r * a.sin()];
+            let brute = (0..n)
+                .map(|s| seg_dist(p, ring[s], ring[(s + 1) % n]))
+                .fold(f64::MAX, f64::min);
+            match walls.nearest(p, 0.3) {
+                Some(h) => {
+                    assert!((h.d - brute).abs() < 1e-12, "{p:?}: {} vs {brute}", h.d);
+                    let inside = crate::world::fluid::inside(&ring, p);
+                    assert_eq!(h.outside, !inside && brute > 1e-9, "{p:?}");
+                    // The normal points into the disc.
+                    assert!(h.n[0] * -p[0] + h.n[1] * -p[1] > 0.0);
+                }
+                None => assert!(brute >= 0.3 - 1e-12, "{p:?}: missed a wall at {brute}"),
+            }
+        }
+    }
+
+    #[test]
+    fn rings_and_geojson_files_parse() {
+        let rings: serde_json::Value = serde_json::json!({
+            "rings": [[[0, 0], [1, 0], [0, 1]]], "ring_roles": ["outer"], "interior_is": "land (islands)"
+        });
+        let r = parse_wall_json(&rings, None).unwrap();
+        assert_eq!(r[0].2, Interior::Land);
+        let poly = serde_json::json!({"type": "Polygon", "coordinates": [[[0,0],[4,0],[4,4],[0,4],[0,0]], [[1,1],[1,2],[2,2],[1,1]]]});
+        let r = parse_wall_json(&poly, None).unwrap();
+        assert_eq!(
+            (r.len(), r[0].2, r[1].2),
+            (2, Interior::Water, Interior::Land)
+        );
+        assert_eq!(r[0].0.len(), 5, "closing vertex dropped later by clean");
+        let line = serde_json::json!({"type": "Feature", "geometry": {"type": "LineString", "coordinates": [[0,0],[1,1]]}});
+        assert!(!parse_wall_json(&line, None).unwrap()[0].1);
+        assert!(
+            parse_wall_json(
+                &serde_json::json!({"type": "Point", "coordinates": [0, 0]}),
+                None
+            )
+            .is_err()
+        );
+    }
+}

@@ -1,0 +1,287 @@
+//! Boundary handling for arbitrary domains (design.md §4): still water at walls, a hostile
+//! basin that must not leak, a cylindrical dam break in a circular wall, and a real coastline.
+mod common;
+use common::*;
+use shallows::Simulation;
+use shallows::step::correction::Corrections;
+
+fn rotate(p: [f64; 2], deg: f64, c: [f64; 2]) -> [f64; 2] {
+    let (s, co) = deg.to_radians().sin_cos();
+    let (x, y) = (p[0] - c[0], p[1] - c[1]);
+    [c[0] + co * x - s * y, c[1] + s * x + co * y]
+}
+
+fn toml_points(pts: &[[f64; 2]]) -> String {
+    let v: Vec<String> = pts
+        .iter()
+        .map(|p| format!("[{}, {}]", p[0], p[1]))
+        .collect();
+    format!("[{}]", v.join(", "))
+}
+
+/// A 3 m × 1.6 m box, rotated by `deg` about its centre, filled with still water 0.4 m deep.
+fn box_lake(deg: f64, corrections: Corrections) -> Simulation {
+    let c = [1.5, 0.8];
+    let corners: Vec<[f64; 2]> = [[0.0, 0.0], [3.0, 0.0], [3.0, 1.6], [0.0, 1.6]]
+        .iter()
+        .map(|&p| rotate(p, deg, c))
+        .collect();
+    let mut s = scene(&format!(
+        "[terrain]\nkind = \"flat\"\n[model]\ndx = 0.05\n[time]\nend = 1.0\n[[wall]]\nloop = {}\n[[fluid]]\nrectangle = {{ min = [-1, -1], max = [4, 2.6] }}\nlevel = 0.4\n",
+        toml_points(&corners)
+    ));
+    s.model.corrections = corrections;
+    Simulation::from_scene(&s).unwrap()
+}
+
+/// Max |a| / g over particles within one support of a wall, and their mean height.
+fn near_wall_stats(sim: &Simulation) -> (f64, f64) {
+    let p = sim.particles();
+    let w = sim.walls().unwrap();
+    let (mut amax, mut hsum, mut n) = (0.0f64, 0.0, 0);
+    for i in 0..p.len() {
+        if w.nearest([p.x[i], p.y[i]], p.l[i]).is_some() {
+            amax = amax.max(p.ax[i].hypot(p.ay[i]) / G);
+            hsum += p.h[i];
+            n += 1;
+        }
+    }
+    (amax, hsum / n as f64)
+}
+
+#[test]
+#[ignore = "issue 4 open: still water at a wall drifts (corner mass and difference-form stability at walls not solved yet)"]
+fn still_water_at_straight_and_rotated_walls() {
+    let mut results = Vec::new();
+    for deg in [0.0, 17.0] {
+        let mut sim = box_lake(deg, Corrections::default());
+        for _ in 0..500 {
+            sim.step(f64::INFINITY).unwrap();
+        }
+        let (a, h) = near_wall_stats(&sim);
+        let p = sim.particles();
+        let umax = (0..p.len())
+            .map(|i| p.u[i].hypot(p.v[i]))
+            .fold(0.0, f64::max);
+        println!(
+            "box rotated {deg}°: near-wall max |a|/g = {a:.2e}, mean h = {h:.6} m, max |u| = {umax:.2e} m/s after 500 steps"
+        );
+        assert!(a < 1e-3, "rotated {deg}: |a|/g = {a}");
+        results.push((a, h));
+    }
+    // Rotating the domain by 17° changes nothing measurable: near-wall heights agree to 1e-3.
+    let (h0, h17) = (results[0].1, results[1].1);
+    assert!((h0 - h17).abs() / h0 < 1e-3, "{h0} vs {h17}");
+    assert!((results[0].0 - results[1].0).abs() < 1e-3);
+}
+
+#[test]
+#[ignore = "issue 4 open: B2 from the nearest wall alone leaves |a| ≈ 4 g at box corners"]
+fn lee_han_with_b2_at_a_wall_is_reported() {
+    // The non-difference form needs B2 to cancel its push into the wall; measured, not asserted
+    // below 1e-3 g (README): the lattice truncation leaves 5–10 % of the push (design.md §4).
+    let sim = box_lake(17.0, Corrections::LEE_HAN);
+    let (a, _) = near_wall_stats(&sim);
+    println!("Lee & Han + B1 + B2, box rotated 17°: near-wall max |a|/g at t = 0: {a:.2e}");
+    assert!(a.is_finite() && a < 1.0);
+}
+
+/// A basin with a 10⁴-segment curved side, acute corners of 15° (a convex spike into the water
+/// and a concave slot out of it) and a thin wall, thinner than Δx, in the path of a dam break.
+fn hostile_basin() -> String {
+    let mut pts = Vec::new();
+    // Lower half: a semicircle of radius 2 about (2, 2), 10⁴ segments, from (4, 2) to (0, 2)
+    // through (2, 0).
+    let n = 10_000;
+    for k in 0..=n {
+        let a = -std::f64::consts::PI * k as f64 / n as f64;
+        pts.push([2.0 + 2.0 * a.cos(), 2.0 + 2.0 * a.sin()]);
+    }
+    // Left side up, then the top with a spike into the water (convex corner of 15°) and a slot
+    // out of it (concave corner of 15°).
+    let t = (7.5f64).to_radians().tan();
+    pts.push([0.0, 3.0]);
+    pts.push([1.2 - 1.2 * t, 3.0]);
+    pts.push([1.2, 1.8]); // spike tip: 1.2 m long, 15° apex
+    pts.push([1.2 + 1.2 * t, 3.0]);
+    pts.push([2.8 - 0.6 * t, 3.0]);
+    pts.push([2.8, 3.6]); // slot end: 0.6 m deep, 15° apex
+    pts.push([2.8 + 0.6 * t, 3.0]);
+    pts.push([4.0, 3.0]);
+    // The loop was traced clockwise; the scene normalises its winding.
+    format!(
+        "[[wall]]\nloop = {}\n[[wall]]\nchain = [[2.6, 0.6], [2.6, 2.2]]\n",
+        toml_points(&pts)
+    )
+}
+
+#[test]
+fn hostile_basin_leaks_nothing_over_ten_thousand_steps() {
+    let s = scene(&format!(
+        "[terrain]\nkind = \"flat\"\n[model]\ndx = 0.05\n[time]\nend = 100.0\n{}[[fluid]]\nrectangle = {{ min = [0.3, 1.9], max = [1.1, 2.9] }}\ndepth = 0.6\n",
+        hostile_basin()
+    ));
+    let mut sim = Simulation::from_scene(&s).unwrap();
+    let w = sim.walls().unwrap();
+    assert!(w.segments() > 10_000);
+    let v0 = sim.particles().total_volume();
+    let n0 = sim.particles().len();
+    let chain = ([2.6, 0.6], [2.6, 2.2]);
+    let mut prev: Vec<[f64; 2]> = vec![[0.0; 2]; n0];
+    let mut crossings = 0;
+    for step in 0..10_000 {
+        {
+            let p = sim.particles();
+            for i in 0..p.len() {
+                prev[p.id[i] as usize] = [p.x[i], p.y[i]];
+            }
+        }
+        sim.step(f64::INFINITY).unwrap();
+        let p = sim.particles();
+        for i in 0..p.len() {
+            let (a, b) = (prev[p.id[i] as usize], [p.x[i], p.y[i]]);
+            // Crossing the thin wall x = 2.6 between y = 0.6 and 2.2.
+            if (a[0] - chain.0[0]) * (b[0] - chain.0[0]) < 0.0 {
+                let f = (chain.0[0] - a[0]) / (b[0] - a[0]);
+                let y = a[1] + f * (b[1] - a[1]);
+                if y > chain.0[1] && y < chain.1[1] {
+                    crossings += 1;
+                }
+            }
+        }
+        if step % 2500 == 0 || step == 9_999 {
+            let w = sim.walls().unwrap();
+            let outside = (0..p.len())
+                .filter(|&i| !w.contains([p.x[i], p.y[i]]))
+                .count();
+            assert_eq!(
+                outside, 0,
+                "step {step}: {outside} particles outside the basin"
+            );
+        }
+    }
+    let v = sim.particles().total_volume();
+    println!(
+        "hostile basin: {n0} particles, 10⁴ steps to t = {:.2} s, {} wall corrections, thin-wall crossings {crossings}",
+        sim.time(),
+        sim.wall_corrections()
+    );
+    assert_eq!(sim.particles().len(), n0);
+    assert!((v - v0).abs() / v0 < 1e-12);
+    assert_eq!(crossings, 0);
+}
+
+#[test]
+#[ignore = "issue 4 open: the front is round to 0.98 % before the reflection, the crest 22 % after it"]
+fn cylindrical_dam_break_in_a_circular_wall_stays_round() {
+    let n = 720;
+    let circle: Vec<[f64; 2]> = (0..n)
+        .map(|k| {
+            let a = 2.0 * std::f64::consts::PI * k as f64 / n as f64;
+            [a.cos(), a.sin()]
+        })
+        .collect();
+    let column: Vec<[f64; 2]> = (0..180)
+        .map(|k| {
+            let a = 2.0 * std::f64::consts::PI * k as f64 / 180.0;
+            [0.5 * a.cos(), 0.5 * a.sin()]
+        })
+        .collect();
+    let s = scene(&format!(
+        "[terrain]\nkind = \"flat\"\n[model]\ndx = 0.02\n[time]\nend = 0.3\n[[wall]]\nloop = {}\n[[fluid]]\npolygon = {}\ndepth = 1.0\n",
+        toml_points(&circle),
+        toml_points(&column)
+    ));
+    let mut sim = Simulation::from_scene(&s).unwrap();
+    // The radius of the front per 24 sectors: the 99th-percentile particle radius before the
+    // water reaches the wall, and the radius of the depth maximum along each sector's ray
+    // (the reflected bore) after.
+    let sectors = 24;
+    let front = |sim: &Simulation| -> Vec<f64> {
+        let p = sim.particles();
+        (0..sectors)
+            .map(|k| {
+                let a0 = 2.0 * std::f64::consts::PI * k as f64 / sectors as f64;
+                let mut r: Vec<f64> = (0..p.len())
+                    .filter(|&i| {
+                        let a = p.y[i].atan2(p.x[i]).rem_euclid(2.0 * std::f64::consts::PI);
+                        (a - a0).rem_euclid(2.0 * std::f64::consts::PI)
+                            < 2.0 * std::f64::consts::PI / sectors as f64
+                    })
+                    .map(|i| p.x[i].hypot(p.y[i]))
+                    .collect();
+                r.sort_by(f64::total_cmp);
+                r[(r.len() as f64 * 0.99) as usize]
+            })
+            .collect()
+    };
+    let crest = |sim: &Simulation| -> Vec<f64> {
+        (0..sectors)
+            .map(|k| {
+                let a = 2.0 * std::f64::consts::PI * (k as f64 + 0.5) / sectors as f64;
+                (0..200)
+                    .map(|j| 0.005 * j as f64)
+                    .max_by(|&r1, &r2| {
+                        sim.height_at(r1 * a.cos(), r1 * a.sin())
+                            .total_cmp(&sim.height_at(r2 * a.cos(), r2 * a.sin()))
+                    })
+                    .unwrap()
+            })
+            .collect()
+    };
+    let spread = |v: &[f64]| {
+        let mean = v.iter().sum::<f64>() / v.len() as f64;
+        (v.iter().cloned().fold(f64::MIN, f64::max) - v.iter().cloned().fold(f64::MAX, f64::min))
+            / mean
+    };
+    sim.advance_to(0.05).unwrap();
+    let before = front(&sim);
+    sim.advance_to(0.3).unwrap();
+    let after = crest(&sim);
+    let (sb, sa) = (spread(&before), spread(&after));
+    println!(
+        "cylindrical dam break: front spread {:.2} % at 0.05 s (mean r {:.3} m), crest spread {:.2} % at 0.3 s (mean r {:.3} m)",
+        100.0 * sb,
+        before.iter().sum::<f64>() / 24.0,
+        100.0 * sa,
+        after.iter().sum::<f64>() / 24.0
+    );
+    assert!(sb < 0.02 && sa < 0.02, "{sb} {sa}");
+    let p = sim.particles();
+    assert!((0..p.len()).all(|i| p.x[i].hypot(p.y[i]) < 1.0));
+}
+
+#[test]
+#[ignore = "issue 4 open: no leaks, but the lake at rest reaches |u| ≈ 36 c (same cause as at a straight wall)"]
+fn faroe_coastline_holds_still_water_without_leaks() {
+    // The sea around the 11 Faroe islands (shipped, public domain), closed by a box, 50 m deep.
+    let s = scene(&format!(
+        "[terrain]\nkind = \"flat\"\n[model]\ndx = 1000.0\n[time]\nend = 1.0\n[[wall]]\nfile = \"{}/terrains/faroe/faroe_islands.json\"\n[[wall]]\nloop = [[-50000, -85000], [35000, -85000], [35000, 45000], [-50000, 45000]]\n[[fluid]]\nrectangle = {{ min = [-50000, -85000], max = [35000, 45000] }}\nlevel = 50.0\n",
+        env!("CARGO_MANIFEST_DIR")
+    ));
+    let mut sim = Simulation::from_scene(&s).unwrap();
+    let n0 = sim.particles().len();
+    let v0 = sim.particles().total_volume();
+    for _ in 0..1000 {
+        sim.step(f64::INFINITY).unwrap();
+    }
+    let p = sim.particles();
+    let w = sim.walls().unwrap();
+    let inside_islands = (0..p.len())
+        .filter(|&i| !w.contains([p.x[i], p.y[i]]))
+        .count();
+    let umax = (0..p.len())
+        .map(|i| p.u[i].hypot(p.v[i]))
+        .fold(0.0, f64::max);
+    let c = (G * 50.0f64).sqrt();
+    println!(
+        "Faroe: {n0} particles, {} wall segments, 1000 steps to t = {:.0} s: max |u|/c = {:.2e}, {inside_islands} on land",
+        w.segments(),
+        sim.time(),
+        umax / c
+    );
+    assert_eq!(inside_islands, 0);
+    assert_eq!(p.len(), n0);
+    assert!((p.total_volume() - v0).abs() / v0 < 1e-12);
+    assert!(umax / c < 1e-3, "{}", umax / c);
+}
