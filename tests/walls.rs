@@ -76,7 +76,7 @@ fn still_water_at_straight_and_rotated_walls() {
 }
 
 #[test]
-#[ignore = "issue 4 open: B2 from the nearest wall alone leaves |a| ≈ 4 g at box corners"]
+#[ignore = "issue 4 open: B1/B2 from straight-wall tables leave |a| ≈ 2.7 g at box corners (4.1 g with the nearest wall alone)"]
 fn lee_han_with_b2_at_a_wall_is_reported() {
     // The non-difference form needs B2 to cancel its push into the wall; measured, not asserted
     // below 1e-3 g (README): the lattice truncation leaves 5–10 % of the push (design.md §4).
@@ -172,7 +172,7 @@ fn hostile_basin_leaks_nothing_over_ten_thousand_steps() {
 }
 
 #[test]
-#[ignore = "issue 4 open: the front is round to 0.98 % before the reflection, the crest 22 % after it"]
+#[ignore = "issue 4 open: the front is round to 0.98 % before the reflection, the crest only to 20 % after it"]
 fn cylindrical_dam_break_in_a_circular_wall_stays_round() {
     let n = 720;
     let circle: Vec<[f64; 2]> = (0..n)
@@ -252,7 +252,7 @@ fn cylindrical_dam_break_in_a_circular_wall_stays_round() {
 }
 
 #[test]
-#[ignore = "issue 4 open: no leaks, but the lake at rest reaches |u| ≈ 36 c (same cause as at a straight wall)"]
+#[ignore = "issue 4 open: no leaks, but the lake at rest blows up at step 786 (same cause as at a straight wall)"]
 fn faroe_coastline_holds_still_water_without_leaks() {
     // The sea around the 11 Faroe islands (shipped, public domain), closed by a box, 50 m deep.
     let s = scene(&format!(

@@ -134,48 +134,63 @@ pub fn enforce(walls: &Walls, d_min: f64, old: &[[f64; 2]], p: &mut Particles) -
         .sum()
 }
 
-/// Distance and inward normal of the nearest wall within each particle's support;
-/// d = ∞ where there is none.
-pub fn distances(walls: &Walls, p: &Particles, d: &mut Vec<f64>, n: &mut Vec<[f64; 2]>) {
-    d.resize(p.len(), f64::INFINITY);
-    n.resize(p.len(), [0.0; 2]);
-    d.par_iter_mut()
-        .zip(n.par_iter_mut())
-        .enumerate()
-        .for_each(
-            |(i, (d, n))| match walls.nearest([p.x[i], p.y[i]], p.l[i]) {
-                Some(h) => {
-                    *d = if h.outside { 0.0 } else { h.d };
-                    *n = h.n;
+/// Per particle within its support l_i of a wall: the wall kernel mass Γ_i for B1 and the
+/// vector Σ_c Λ(d_c) n_c for B2 (1/m); Γ = 0 and a zero vector elsewhere.
+///
+/// Segments near the particle are grouped into walls by their normals (within 30° is the same
+/// wall; each wall keeps its nearest segment), so a straight or gently curved wall of many
+/// segments counts once and a corner counts as two walls. Γ of several walls combines as
+/// 1 − Π_c (1 − Γ(d_c)): exact for a kernel that factorises along the two normals, and far
+/// closer at a corner than the nearest wall alone (which leaves |a| ≈ 20 g at a box corner).
+pub fn wall_terms(t: &WallTables, walls: &Walls, p: &Particles, gamma: &mut Vec<f64>, b2: &mut Vec<[f64; 2]>) {
+    gamma.resize(p.len(), 0.0);
+    b2.resize(p.len(), [0.0; 2]);
+    gamma.par_iter_mut().zip(b2.par_iter_mut()).enumerate().for_each(|(i, (g, v))| {
+        let l = p.l[i];
+        let mut groups = [(f64::INFINITY, [0.0f64; 2]); 4];
+        let mut n = 0;
+        walls.for_each_segment_near([p.x[i], p.y[i]], l, |d, nv| {
+            for grp in groups[..n].iter_mut() {
+                if grp.1[0] * nv[0] + grp.1[1] * nv[1] > 0.866 {
+                    if d < grp.0 {
+                        *grp = (d, nv);
+                    }
+                    return;
                 }
-                None => *d = f64::INFINITY,
-            },
-        );
+            }
+            if n < groups.len() {
+                groups[n] = (d, nv);
+                n += 1;
+            }
+        });
+        let (mut keep, mut vx, mut vy) = (1.0, 0.0, 0.0);
+        for &(d, nv) in &groups[..n] {
+            keep *= 1.0 - t.gamma(d, l);
+            let lam = t.lambda(d, l);
+            vx += lam * nv[0];
+            vy += lam * nv[1];
+        }
+        *g = 1.0 - keep;
+        *v = [vx, vy];
+    });
 }
 
-/// B1: h_i ← h_i / (1 − Γ(d_i)), Γ capped at 0.75 so a corner cannot blow a height up.
-pub fn compensate_height(t: &WallTables, d: &[f64], p: &mut Particles) {
-    let l = &p.l;
-    p.h.par_iter_mut().enumerate().for_each(|(i, h)| {
-        if d[i].is_finite() {
-            *h /= 1.0 - t.gamma(d[i], l[i]).min(0.75);
+/// B1: h_i ← h_i / (1 − Γ_i), Γ capped at 0.9 so a sharp corner cannot blow a height up.
+pub fn compensate_height(gamma: &[f64], p: &mut Particles) {
+    p.h.par_iter_mut().zip(gamma.par_iter()).for_each(|(h, &g)| {
+        if g > 0.0 {
+            *h /= 1.0 - g.min(0.9);
         }
     });
 }
 
-/// B2: a_i += g h_i Λ(d_i) n_i, for the non-difference pressure form.
-pub fn pressure_term(t: &WallTables, g: f64, d: &[f64], n: &[[f64; 2]], p: &mut Particles) {
-    let (h, l) = (&p.h, &p.l);
-    p.ax.par_iter_mut()
-        .zip(p.ay.par_iter_mut())
-        .enumerate()
-        .for_each(|(i, (ax, ay))| {
-            if d[i].is_finite() {
-                let f = g * h[i] * t.lambda(d[i], l[i]);
-                *ax += f * n[i][0];
-                *ay += f * n[i][1];
-            }
-        });
+/// B2: a_i += g h_i Σ_c Λ(d_c) n_c, for the non-difference pressure form.
+pub fn pressure_term(g: f64, b2: &[[f64; 2]], p: &mut Particles) {
+    let h = &p.h;
+    p.ax.par_iter_mut().zip(p.ay.par_iter_mut()).enumerate().for_each(|(i, (ax, ay))| {
+        *ax += g * h[i] * b2[i][0];
+        *ay += g * h[i] * b2[i][1];
+    });
 }
 
 #[cfg(test)]

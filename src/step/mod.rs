@@ -111,9 +111,9 @@ pub struct Stepper {
     bed: Vec<f64>,
     /// Straight-wall integrals Γ, Λ (when the scene has walls).
     tables: Option<WallTables>,
-    /// Per particle: distance to the nearest wall within its support (∞ if none), normal.
-    wall_d: Vec<f64>,
-    wall_n: Vec<[f64; 2]>,
+    /// Per particle: wall kernel mass Γ (B1) and Σ Λ n (B2, 1/m).
+    wall_gamma: Vec<f64>,
+    wall_b2: Vec<[f64; 2]>,
     /// Positions before the drift, for the wall-crossing test.
     old: Vec<[f64; 2]>,
     /// Particle-steps in which non-penetration moved a particle, summed over the run.
@@ -146,8 +146,8 @@ impl Stepper {
             grad_h: Vec::new(),
             bed: Vec::new(),
             tables,
-            wall_d: Vec::new(),
-            wall_n: Vec::new(),
+            wall_gamma: Vec::new(),
+            wall_b2: Vec::new(),
             old: Vec::new(),
             wall_corrections: 0,
             times: StageTimes::default(),
@@ -225,8 +225,8 @@ impl Stepper {
         let t0 = Instant::now();
         self.grid.rebuild(p);
         let walls = domain.walls.filter(|_| self.terms.walls);
-        if let Some(w) = walls {
-            boundary::distances(w, p, &mut self.wall_d, &mut self.wall_n);
+        if let (Some(w), Some(t)) = (walls, &self.tables) {
+            boundary::wall_terms(t, w, p, &mut self.wall_gamma, &mut self.wall_b2);
         }
         let t1 = Instant::now();
         let c = self.model.corrections;
@@ -237,8 +237,8 @@ impl Stepper {
         if shepard {
             correction::shepard(&self.grid, kernel, p);
         }
-        if let (Some(_), Some(t)) = (walls, &self.tables) {
-            boundary::compensate_height(t, &self.wall_d, p);
+        if walls.is_some() {
+            boundary::compensate_height(&self.wall_gamma, p);
         }
         let plain = c.plain_pressure();
         if plain && matches!(self.model.smoothing, Smoothing::Adaptive { .. }) {
@@ -270,8 +270,8 @@ impl Stepper {
         // The difference form already holds the bed (∇η); otherwise add E4b analytically.
         let slope = (self.terms.terrain_slope && !bed_in_sph).then_some(terrain);
         forces::pressure_and_slope(self.model.g, &self.grad_h, slope, p);
-        if let (Some(_), Some(t), false) = (walls, &self.tables, difference) {
-            boundary::pressure_term(t, self.model.g, &self.wall_d, &self.wall_n, p);
+        if walls.is_some() && !difference {
+            boundary::pressure_term(self.model.g, &self.wall_b2, p);
         }
         if self.terms.viscosity {
             forces::viscosity(&self.grid, &self.model.kernel, self.model.viscosity, p);

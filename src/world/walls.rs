@@ -251,6 +251,36 @@ impl Walls {
         best
     }
 
+    /// Calls `f(d, n)` for every wall segment within `r` of `p`: its distance and its unit
+    /// normal into the fluid (for a chain: from the nearest point towards `p`). Uses the BVH
+    /// to list only the segments whose boxes meet the query box.
+    pub fn for_each_segment_near(&self, p: [f64; 2], r: f64, mut f: impl FnMut(f64, [f64; 2])) {
+        let q = Vector::new(p[0], p[1]);
+        let aabb = parry2d_f64::bounding_volume::Aabb::new(q - Vector::splat(r), q + Vector::splat(r));
+        for (pl, closed) in [(&self.loops, true), (&self.chains, false)] {
+            let Some(pl) = pl else { continue };
+            for s in pl.bvh().intersect_aabb(&aabb) {
+                let seg = pl.segment(s);
+                let ab = seg.b - seg.a;
+                let t = ((q - seg.a).dot(ab) / ab.length_squared()).clamp(0.0, 1.0);
+                let foot = seg.a + ab * t;
+                let d = (q - foot).length();
+                if d >= r {
+                    continue;
+                }
+                let n = if closed {
+                    let t = ab.normalize_or_zero();
+                    Vector::new(-t.y, t.x)
+                } else if d > 0.0 {
+                    (q - foot) / d
+                } else {
+                    continue;
+                };
+                f(d, [n.x, n.y]);
+            }
+        }
+    }
+
     /// True when `p` is in the water: inside the outline (if any) and outside every island.
     pub fn contains(&self, p: [f64; 2]) -> bool {
         match &self.loops {
