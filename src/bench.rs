@@ -56,12 +56,14 @@ pub fn lake(n: usize, smoothing: Smoothing, corrections: Corrections) -> Simulat
     let model = Model {
         g: 9.81,
         viscosity: 0.0,
+        artificial_viscosity: 0.005,
         kernel: Kernel::new(KernelKind::Wendland, 1.3 * dx),
         cfl: 0.25,
         dx,
         period: [Some([0.0, side]), Some([0.0, side])],
         smoothing,
         corrections,
+        wall_model: Default::default(),
     };
     Simulation::new(Terrain::Flat(0.0), p, model).expect("benchmark lake is valid")
 }
@@ -146,12 +148,14 @@ pub fn wall_overhead(n: usize, segments: usize, threads: usize, steps: u64) -> (
         let model = Model {
             g: 9.81,
             viscosity: 0.0,
+            artificial_viscosity: 0.005,
             kernel: Kernel::new(KernelKind::Wendland, 1.3 * dx),
             cfl: 0.25,
             dx,
             period: [None, None],
             smoothing: Smoothing::Adaptive { max_ratio: 4.0 },
             corrections: Corrections::default(),
+            wall_model: Default::default(),
         };
         let time = |walls: Option<Walls>| {
             let mut sim =

@@ -25,12 +25,14 @@
 //! let model = Model {
 //!     g: 9.81,
 //!     viscosity: 0.0,
+//!     artificial_viscosity: 0.0,
 //!     kernel: Kernel::new(KernelKind::Wendland, 1.3 * 0.05),
 //!     cfl: 0.25,
 //!     dx: 0.05,
 //!     period: [None, None],
 //!     smoothing: shallows::step::Smoothing::Fixed,
 //!     corrections: shallows::step::correction::Corrections::LEE_HAN,
+//!     wall_model: Default::default(),
 //! };
 //! let mut sim = Simulation::new(Terrain::Flat(0.0), p, model).unwrap();
 //! sim.advance_to(0.05).unwrap();

@@ -7,7 +7,7 @@
 use crate::error::{Error, Result};
 use crate::kernel::{Kernel, KernelKind};
 use crate::step::correction::Corrections;
-use crate::step::{Model, Smoothing};
+use crate::step::{Model, Smoothing, WallModel};
 use crate::world::terrain::TerrainSpec;
 use crate::world::walls::WallSpec;
 use serde::{Deserialize, Serialize};
@@ -52,6 +52,9 @@ pub struct ModelSpec {
     pub g: f64,
     /// Kinematic viscosity μ (m²/s) of E5.
     pub viscosity: f64,
+    /// Numerical viscosity α (dimensionless): μ += α l √(g h). Needed for stability by the
+    /// difference pressure form, which has no repulsion between particles.
+    pub artificial_viscosity: f64,
     /// `"wendland"` (default) or `"cubic_spline"`.
     pub kernel: KernelKind,
     /// Particle spacing Δx (m).
@@ -65,6 +68,8 @@ pub struct ModelSpec {
     /// The corrected kernels: `{ height = "sum" | "shepard", gradient = "plain" |
     /// "corrected", pressure = "non_difference" | "difference" }`.
     pub corrections: Corrections,
+    /// How walls enter the sums: `"mirror"` (default) or `"tables"` (B1/B2).
+    pub walls: WallModel,
     /// 2 (default) or 1: a 1D channel along x, particles on y = 0, volumes per unit width.
     pub dimensions: u8,
     /// Make x periodic over [a, b) (m).
@@ -78,12 +83,14 @@ impl Default for ModelSpec {
         ModelSpec {
             g: 9.81,
             viscosity: 0.0,
+            artificial_viscosity: 0.005,
             kernel: KernelKind::Wendland,
             dx: 0.05,
             smoothing_ratio: 1.3,
             cfl: 0.25,
             smoothing: Smoothing::Adaptive { max_ratio: 4.0 },
             corrections: Corrections::default(),
+            walls: WallModel::default(),
             dimensions: 2,
             periodic_x: None,
             periodic_y: None,
@@ -102,12 +109,14 @@ impl ModelSpec {
         Model {
             g: self.g,
             viscosity: self.viscosity,
+            artificial_viscosity: self.artificial_viscosity,
             kernel: self.kernel(),
             cfl: self.cfl,
             dx: self.dx,
             period: [self.periodic_x, self.periodic_y],
             smoothing: self.smoothing,
             corrections: self.corrections,
+            wall_model: self.walls,
         }
     }
 }
@@ -272,6 +281,17 @@ impl Scene {
                 "viscosity",
                 format!("viscosity = {} must be ≥ 0 (m²/s)", m.viscosity),
                 "use 0 for inviscid flow",
+            ));
+        }
+        if !(m.artificial_viscosity.is_finite() && m.artificial_viscosity >= 0.0) {
+            return Err(bad(
+                "model",
+                "artificial_viscosity",
+                format!(
+                    "artificial_viscosity = {} must be ≥ 0",
+                    m.artificial_viscosity
+                ),
+                "0.005 is the default",
             ));
         }
         if !(m.smoothing_ratio.is_finite() && (0.8..=4.0).contains(&m.smoothing_ratio)) {

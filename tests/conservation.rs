@@ -116,3 +116,69 @@ fn dam_break_volume_is_exact() {
     ids.sort();
     assert!(ids.iter().enumerate().all(|(k, &id)| id as usize == k));
 }
+
+/// A periodic lake whose particles are jittered by ±5 % of Δx: it must slosh, not blow up.
+fn jittered_lake(extra: &str) -> Simulation {
+    let s = scene(&format!(
+        "[terrain]\nkind = \"flat\"\n[model]\ndx = 0.05\n{extra}periodic_x = [0.0, 1.2]\nperiodic_y = [0.0, 1.2]\n[time]\nend = 1.0\n[[fluid]]\nrectangle = {{ min = [0, 0], max = [1.2, 1.2] }}\ndepth = 1.0\n"
+    ));
+    let mut p = Simulation::from_scene(&s).unwrap().particles().clone();
+    let mut seed = 7u64;
+    for x in p.x.iter_mut() {
+        seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+        *x += 0.005 * ((seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5);
+    }
+    Simulation::new(
+        shallows::world::terrain::Terrain::Flat(0.0),
+        p,
+        s.model.model(),
+    )
+    .unwrap()
+}
+
+/// Σ V (½|u|² + ½ g h): the energy E4 is the gradient of.
+fn energy(sim: &Simulation) -> f64 {
+    let p = sim.particles();
+    (0..p.len())
+        .map(|i| p.vol[i] * (0.5 * (p.u[i] * p.u[i] + p.v[i] * p.v[i]) + 0.5 * G * p.h[i]))
+        .sum()
+}
+
+#[test]
+fn adaptive_lee_han_conserves_energy_on_a_jittered_lake() {
+    let mut sim = jittered_lake(
+        "corrections = { gradient = \"plain\", pressure = \"non_difference\" }\nartificial_viscosity = 0.0\n",
+    );
+    sim.step(f64::INFINITY).unwrap();
+    let e0 = energy(&sim);
+    for _ in 0..1000 {
+        sim.step(f64::INFINITY).unwrap();
+    }
+    let e = energy(&sim);
+    println!("adaptive Lee & Han, jittered lake: energy {e0:.6} -> {e:.6} over 1000 steps");
+    // Leapfrog conserves a shadow energy; with converged supports the drift is small
+    // (measured 2.5e-6 relative). With one Newton sweep a step it grew 4× in 3000 steps.
+    assert!((e - e0).abs() / e0 < 1e-3, "{e0} {e}");
+}
+
+#[test]
+fn default_mode_is_stable_on_a_jittered_lake() {
+    let mut sim = jittered_lake("");
+    let e0 = energy(&sim);
+    for _ in 0..2000 {
+        sim.step(f64::INFINITY).unwrap();
+    }
+    let p = sim.particles();
+    let umax = (0..p.len())
+        .map(|i| p.u[i].hypot(p.v[i]))
+        .fold(0.0, f64::max);
+    let e = energy(&sim);
+    println!(
+        "default mode, jittered lake: max |u| {umax:.2e} m/s, energy {e0:.6} -> {e:.6} after 2000 steps"
+    );
+    // The corrected difference form does not conserve energy; without the numerical viscosity
+    // it reached 15 m/s (energy ×4) in 1000 steps. With it, the jitter's waves decay: energy
+    // may not grow, and speeds stay below the jitter's potential-energy bound √(2 g δh).
+    assert!(e <= e0 * (1.0 + 1e-6), "{e0} {e}");
+    assert!(umax < 0.05, "{umax}");
+}

@@ -149,7 +149,7 @@ fn hostile_basin_leaks_nothing_over_ten_thousand_steps() {
                 }
             }
         }
-        if step % 2500 == 0 || step == 9_999 {
+        if step % 100 == 0 || step == 9_999 {
             let w = sim.walls().unwrap();
             let outside = (0..p.len())
                 .filter(|&i| !w.contains([p.x[i], p.y[i]]))

@@ -100,6 +100,7 @@ pub fn enforce(walls: &Walls, d_min: f64, old: &[[f64; 2]], p: &mut Particles) -
                     *v -= vn * n[1];
                 }
             };
+            let mut moved = 0;
             if disp > 0.0
                 && let Some((t, n)) = walls.crossing(o, new)
             {
@@ -108,15 +109,13 @@ pub fn enforce(walls: &Walls, d_min: f64, old: &[[f64; 2]], p: &mut Particles) -
                 *x = o[0] + s * (new[0] - o[0]);
                 *y = o[1] + s * (new[1] - o[1]);
                 slip(u, v, n);
-                return 1;
-            }
-            if hit.outside {
+                moved = 1;
+            } else if hit.outside {
                 *x = hit.point[0] + d_min * hit.n[0];
                 *y = hit.point[1] + d_min * hit.n[1];
                 slip(u, v, hit.n);
-                return 1;
-            }
-            if hit.d < d_min {
+                moved = 1;
+            } else if hit.d < d_min {
                 let to = [
                     new[0] + (d_min - hit.d) * hit.n[0],
                     new[1] + (d_min - hit.d) * hit.n[1],
@@ -127,9 +126,19 @@ pub fn enforce(walls: &Walls, d_min: f64, old: &[[f64; 2]], p: &mut Particles) -
                     *y = to[1];
                 }
                 slip(u, v, hit.n);
-                return 1;
+                moved = 1;
             }
-            0
+            // The invariant that makes walls watertight: a particle ends every step inside the
+            // walls. Where the corrections above cannot place it (a slot narrower than 2 d_min,
+            // the apex of an acute corner), it goes back to where it started the step, which
+            // was inside, and stops.
+            if moved == 1 && !walls.contains([*x, *y]) {
+                *x = o[0];
+                *y = o[1];
+                *u = 0.0;
+                *v = 0.0;
+            }
+            moved
         })
         .sum()
 }
@@ -142,14 +151,117 @@ pub fn enforce(walls: &Walls, d_min: f64, old: &[[f64; 2]], p: &mut Particles) -
 /// segments counts once and a corner counts as two walls. Γ of several walls combines as
 /// 1 − Π_c (1 − Γ(d_c)): exact for a kernel that factorises along the two normals, and far
 /// closer at a corner than the nearest wall alone (which leaves |a| ≈ 20 g at a box corner).
-pub fn wall_terms(t: &WallTables, walls: &Walls, p: &Particles, gamma: &mut Vec<f64>, b2: &mut Vec<[f64; 2]>) {
+pub fn wall_terms(
+    t: &WallTables,
+    walls: &Walls,
+    p: &Particles,
+    gamma: &mut Vec<f64>,
+    b2: &mut Vec<[f64; 2]>,
+) {
     gamma.resize(p.len(), 0.0);
     b2.resize(p.len(), [0.0; 2]);
-    gamma.par_iter_mut().zip(b2.par_iter_mut()).enumerate().for_each(|(i, (g, v))| {
-        let l = p.l[i];
-        let mut groups = [(f64::INFINITY, [0.0f64; 2]); 4];
+    gamma
+        .par_iter_mut()
+        .zip(b2.par_iter_mut())
+        .enumerate()
+        .for_each(|(i, (g, v))| {
+            let l = p.l[i];
+            let mut groups = [(f64::INFINITY, [0.0f64; 2]); 4];
+            let mut n = 0;
+            walls.for_each_segment_near([p.x[i], p.y[i]], l, |d, nv| {
+                for grp in groups[..n].iter_mut() {
+                    if grp.1[0] * nv[0] + grp.1[1] * nv[1] > 0.866 {
+                        if d < grp.0 {
+                            *grp = (d, nv);
+                        }
+                        return;
+                    }
+                }
+                if n < groups.len() {
+                    groups[n] = (d, nv);
+                    n += 1;
+                }
+            });
+            let (mut keep, mut vx, mut vy) = (1.0, 0.0, 0.0);
+            for &(d, nv) in &groups[..n] {
+                keep *= 1.0 - t.gamma(d, l);
+                let lam = t.lambda(d, l);
+                vx += lam * nv[0];
+                vy += lam * nv[1];
+            }
+            *g = 1.0 - keep;
+            *v = [vx, vy];
+        });
+}
+
+/// B1: h_i ← h_i / (1 − Γ_i), Γ capped at 0.9 so a sharp corner cannot blow a height up.
+pub fn compensate_height(gamma: &[f64], p: &mut Particles) {
+    p.h.par_iter_mut()
+        .zip(gamma.par_iter())
+        .for_each(|(h, &g)| {
+            if g > 0.0 {
+                *h /= 1.0 - g.min(0.9);
+            }
+        });
+}
+
+/// B2: a_i += g h_i Σ_c Λ(d_c) n_c, for the non-difference pressure form.
+pub fn pressure_term(g: f64, b2: &[[f64; 2]], p: &mut Particles) {
+    let h = &p.h;
+    p.ax.par_iter_mut()
+        .zip(p.ay.par_iter_mut())
+        .enumerate()
+        .for_each(|(i, (ax, ay))| {
+            *ax += g * h[i] * b2[i][0];
+            *ay += g * h[i] * b2[i][1];
+        });
+}
+
+/// One mirror image of a particle's neighbourhood behind a wall: neighbours j seen from the
+/// point `q` stand, reflected, where the wall cut the support off. The ghost of j sits at
+/// displacement p_i − p_j' = L (q − p_j), with L the reflection (or, at a corner, the product
+/// of the two reflections).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Mirror {
+    /// The pre-image of the particle: where it stands, reflected behind the wall(s) (m).
+    pub q: [f64; 2],
+    /// Linear part of the reflection(s), row-major.
+    pub l: [f64; 4],
+}
+
+/// Up to three mirrors a particle: one per wall within its support (two at most), plus the
+/// double reflection at a corner of 60°–120°.
+pub type Mirrors = ([Mirror; 3], u8);
+
+fn reflection(n: [f64; 2]) -> [f64; 4] {
+    [
+        1.0 - 2.0 * n[0] * n[0],
+        -2.0 * n[0] * n[1],
+        -2.0 * n[0] * n[1],
+        1.0 - 2.0 * n[1] * n[1],
+    ]
+}
+
+fn mul(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
+    [
+        a[0] * b[0] + a[1] * b[2],
+        a[0] * b[1] + a[1] * b[3],
+        a[2] * b[0] + a[3] * b[2],
+        a[2] * b[1] + a[3] * b[3],
+    ]
+}
+
+/// The mirror-particle variant (Vacondio-style, generated on the fly from parry's nearest
+/// points and normals): for each particle, the mirrors of its neighbourhood behind the walls
+/// within its support. Walls are the segments near the particle grouped by normal, as in
+/// [`wall_terms`].
+pub fn mirrors(walls: &Walls, p: &Particles, out: &mut Vec<Mirrors>) {
+    out.resize(p.len(), ([Mirror::default(); 3], 0));
+    out.par_iter_mut().enumerate().for_each(|(i, m)| {
+        let pi = [p.x[i], p.y[i]];
+        let mut groups = [(f64::INFINITY, [0.0f64; 2]); 2];
         let mut n = 0;
-        walls.for_each_segment_near([p.x[i], p.y[i]], l, |d, nv| {
+        walls.for_each_segment_near(pi, p.l[i], |d, nv| {
             for grp in groups[..n].iter_mut() {
                 if grp.1[0] * nv[0] + grp.1[1] * nv[1] > 0.866 {
                     if d < grp.0 {
@@ -163,33 +275,51 @@ pub fn wall_terms(t: &WallTables, walls: &Walls, p: &Particles, gamma: &mut Vec<
                 n += 1;
             }
         });
-        let (mut keep, mut vx, mut vy) = (1.0, 0.0, 0.0);
-        for &(d, nv) in &groups[..n] {
-            keep *= 1.0 - t.gamma(d, l);
-            let lam = t.lambda(d, l);
-            vx += lam * nv[0];
-            vy += lam * nv[1];
+        // M_c(x) = x − 2((x − f_c)·n_c) n_c with f_c = p_i − d_c n_c on wall c.
+        let reflect = |x: [f64; 2], c: usize| {
+            let (d, nv) = groups[c];
+            let f = [pi[0] - d * nv[0], pi[1] - d * nv[1]];
+            let s = 2.0 * ((x[0] - f[0]) * nv[0] + (x[1] - f[1]) * nv[1]);
+            [x[0] - s * nv[0], x[1] - s * nv[1]]
+        };
+        let mut k = 0;
+        for c in 0..n {
+            m.0[k] = Mirror {
+                q: reflect(pi, c),
+                l: reflection(groups[c].1),
+            };
+            k += 1;
         }
-        *g = 1.0 - keep;
-        *v = [vx, vy];
+        if n == 2 && (groups[0].1[0] * groups[1].1[0] + groups[0].1[1] * groups[1].1[1]).abs() < 0.5
+        {
+            // p_i − M2(M1(p_j)) = R2 R1 (q − p_j) with q = M1(M2(p_i)).
+            let q = reflect(reflect(pi, 1), 0);
+            m.0[k] = Mirror {
+                q,
+                l: mul(reflection(groups[1].1), reflection(groups[0].1)),
+            };
+            k += 1;
+        }
+        m.1 = k as u8;
     });
 }
 
-/// B1: h_i ← h_i / (1 − Γ_i), Γ capped at 0.9 so a sharp corner cannot blow a height up.
-pub fn compensate_height(gamma: &[f64], p: &mut Particles) {
-    p.h.par_iter_mut().zip(gamma.par_iter()).for_each(|(h, &g)| {
-        if g > 0.0 {
-            *h /= 1.0 - g.min(0.9);
-        }
-    });
-}
-
-/// B2: a_i += g h_i Σ_c Λ(d_c) n_c, for the non-difference pressure form.
-pub fn pressure_term(g: f64, b2: &[[f64; 2]], p: &mut Particles) {
-    let h = &p.h;
-    p.ax.par_iter_mut().zip(p.ay.par_iter_mut()).enumerate().for_each(|(i, (ax, ay))| {
-        *ax += g * h[i] * b2[i][0];
-        *ay += g * h[i] * b2[i][1];
+/// Calls `f(j, dx, dy, r²)` for the ghost of every particle j within `reach` of the mirror's
+/// pre-image, with (dx, dy) = p_i − p_j' the displacement from the ghost.
+#[inline]
+pub fn for_each_ghost(
+    grid: &crate::step::neighbours::CellGrid,
+    m: &Mirror,
+    reach: f64,
+    x: &[f64],
+    y: &[f64],
+    mut f: impl FnMut(usize, f64, f64, f64),
+) {
+    let [qx, qy] = m.q;
+    grid.for_each_run(qx, qy, reach, |lo, hi| {
+        grid.scan(qx, qy, x, y, lo, hi, reach * reach, |j, dx, dy, r2| {
+            f(j, m.l[0] * dx + m.l[1] * dy, m.l[2] * dx + m.l[3] * dy, r2);
+        });
     });
 }
 

@@ -18,6 +18,7 @@
 //! uncorrected kernel. Fallbacks are counted.
 
 use crate::kernel::Kernel;
+use crate::step::boundary::{Mirrors, for_each_ghost};
 use crate::step::neighbours::CellGrid;
 use crate::world::particles::Particles;
 use rayon::prelude::*;
@@ -119,6 +120,7 @@ pub fn gradient(
     c: Corrections,
     (want_grad, want_div): (bool, bool),
     bed: Option<&[f64]>,
+    mirrors: Option<&[Mirrors]>,
     p: &mut Particles,
     grad: &mut [[f64; 2]],
 ) -> usize {
@@ -135,35 +137,47 @@ pub fn gradient(
             let (xi, yi, eta_i) = (x[i], y[i], eta(i));
             let mut m = [0.0f64; 4];
             let (mut gx, mut gy, mut d) = (0.0, 0.0, 0.0);
+            let mut pair = |j: usize, dx: f64, dy: f64, r2: f64| {
+                // ∇W_ij = W'/r (p_i − p_j) = W'/r (dx, dy).
+                let f = k.dw_over_r(r2.sqrt());
+                let (wx, wy) = (f * dx, f * dy);
+                let a = vol[j] / h[j];
+                if correct {
+                    // M += A_j ∇W_ij ⊗ (p_j − p_i), and p_j − p_i = −(dx, dy).
+                    m[0] -= a * wx * dx;
+                    m[1] -= a * wx * dy;
+                    m[2] -= a * wy * dx;
+                    m[3] -= a * wy * dy;
+                }
+                let s = if difference {
+                    a * (eta(j) - eta_i)
+                } else {
+                    vol[j]
+                };
+                gx += s * wx;
+                gy += s * wy;
+                if want_div {
+                    // ∇·u_i = Σ A_j (u_j − u_i)·∇W_ij.
+                    d += a * ((u[j] - u[i]) * wx + (v[j] - v[i]) * wy);
+                }
+            };
             grid.for_each_run(xi, yi, l[i], |lo, hi| {
                 grid.scan(xi, yi, x, y, lo, hi, l[i] * l[i], |j, dx, dy, r2| {
-                    if j == i {
-                        return;
-                    }
-                    // ∇W_ij = W'/r (p_i − p_j) = W'/r (dx, dy).
-                    let f = k.dw_over_r(r2.sqrt());
-                    let (wx, wy) = (f * dx, f * dy);
-                    let a = vol[j] / h[j];
-                    if correct {
-                        // M += A_j ∇W_ij ⊗ (p_j − p_i), and p_j − p_i = −(dx, dy).
-                        m[0] -= a * wx * dx;
-                        m[1] -= a * wx * dy;
-                        m[2] -= a * wy * dx;
-                        m[3] -= a * wy * dy;
-                    }
-                    let s = if difference {
-                        a * (eta(j) - eta_i)
-                    } else {
-                        vol[j]
-                    };
-                    gx += s * wx;
-                    gy += s * wy;
-                    if want_div {
-                        // ∇·u_i = Σ A_j (u_j − u_i)·∇W_ij.
-                        d += a * ((u[j] - u[i]) * wx + (v[j] - v[i]) * wy);
+                    if j != i {
+                        pair(j, dx, dy, r2);
                     }
                 });
             });
+            if let Some(ms) = mirrors {
+                // Ghosts carry their source's volume, height and surface elevation.
+                for mi in &ms[i].0[..ms[i].1 as usize] {
+                    for_each_ghost(grid, mi, l[i], x, y, |j, dx, dy, r2| {
+                        if r2 > 0.0 {
+                            pair(j, dx, dy, r2);
+                        }
+                    });
+                }
+            }
             let mut fell_back = 0;
             if correct && want_grad {
                 if one_d {
@@ -277,7 +291,7 @@ mod tests {
             pressure: PressureForm::Difference,
         };
         let mut g = vec![[0.0; 2]; p.len()];
-        let n = gradient(&grid, &kernel, c, (true, false), None, &mut p, &mut g);
+        let n = gradient(&grid, &kernel, c, (true, false), None, None, &mut p, &mut g);
         (p, g, n)
     }
 

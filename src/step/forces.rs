@@ -33,10 +33,12 @@ pub fn pressure_and_slope(
 /// Adds the viscous acceleration (E5), with the Laplacian in Brookshaw's form,
 /// ∇²u_i ≈ Σ_j A_ij (u_j − u_i) · (−2 W'(r)/r), symmetrised with A_ij = 2V_j/(h_i + h_j)
 /// so that the pair forces cancel (Σ_i V_i f_i = 0) and momentum is conserved.
-/// `mu` is the kinematic viscosity (m²/s).
+/// `mu` is the kinematic viscosity (m²/s). `alpha` adds a numerical viscosity
+/// μ_ij = α l̄_ij √(g h̄_ij) that scales with the resolution and the wave speed; it damps the
+/// particle-scale modes that the difference pressure form has no repulsion against.
 /// With adaptive supports the pair uses the mean support (l_i + l_j)/2, which keeps it
 /// symmetric.
-pub fn viscosity(grid: &CellGrid, kernel: &Kernel, mu: f64, p: &mut Particles) {
+pub fn viscosity(grid: &CellGrid, kernel: &Kernel, mu: f64, alpha: f64, g: f64, p: &mut Particles) {
     let (x, y, u, v, h, vol, l) = (&p.x, &p.y, &p.u, &p.v, &p.h, &p.vol, &p.l);
     p.ax.par_iter_mut()
         .zip(p.ay.par_iter_mut())
@@ -52,12 +54,13 @@ pub fn viscosity(grid: &CellGrid, kernel: &Kernel, mu: f64, p: &mut Particles) {
                         continue;
                     }
                     let k = kernel.with_support(lij);
-                    let f = -2.0 * k.dw_over_r(r2.sqrt()) * 2.0 * vol[j] / (h[i] + h[j]);
+                    let nu = mu + alpha * lij * (0.5 * g * (h[i] + h[j])).sqrt();
+                    let f = -2.0 * nu * k.dw_over_r(r2.sqrt()) * 2.0 * vol[j] / (h[i] + h[j]);
                     sx += f * (u[j] - u[i]);
                     sy += f * (v[j] - v[i]);
                 }
             });
-            *ax += mu * sx;
-            *ay += mu * sy;
+            *ax += sx;
+            *ay += sy;
         });
 }

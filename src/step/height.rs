@@ -7,6 +7,7 @@
 //! gradient then needs the neighbours' new l_j and Ω_j, so it moves to the force pass.
 
 use crate::kernel::Kernel;
+use crate::step::boundary::{Mirrors, for_each_ghost};
 use crate::step::neighbours::CellGrid;
 use crate::world::particles::Particles;
 use rayon::prelude::*;
@@ -15,6 +16,7 @@ use rayon::prelude::*;
 pub fn height_and_gradient(
     grid: &CellGrid,
     kernel: &Kernel,
+    mirrors: Option<&[Mirrors]>,
     p: &mut Particles,
     grad: &mut [[f64; 2]],
 ) {
@@ -35,6 +37,16 @@ pub fn height_and_gradient(
                     gy += vol[j] * dw * dy;
                 });
             });
+            if let Some(m) = mirrors {
+                for mi in &m[i].0[..m[i].1 as usize] {
+                    for_each_ghost(grid, mi, l, x, y, |j, dx, dy, r2| {
+                        let (w, dw) = kernel.w_and_dw_over_r(r2.sqrt());
+                        hs += vol[j] * w;
+                        gx += vol[j] * dw * dx;
+                        gy += vol[j] * dw * dy;
+                    });
+                }
+            }
             *h = hs;
             *g = [gx, gy];
         });
@@ -57,6 +69,7 @@ pub fn adapt_support(
     kernel: &Kernel,
     eta: f64,
     bounds: SupportBounds,
+    mirrors: Option<&[Mirrors]>,
     p: &mut Particles,
 ) {
     let (x, y, vol) = (&p.x, &p.y, &p.vol);
@@ -80,6 +93,15 @@ pub fn adapt_support(
                     d += vol[j] * (dim * w + r2 * dw_r);
                 });
             });
+            if let Some(m) = mirrors {
+                for mi in &m[i].0[..m[i].1 as usize] {
+                    for_each_ghost(grid, mi, l0, x, y, |j, _, _, r2| {
+                        let (w, dw_r) = k.w_and_dw_over_r(r2.sqrt());
+                        s += vol[j] * w;
+                        d += vol[j] * (dim * w + r2 * dw_r);
+                    });
+                }
+            }
             let f = s * pow_d(l0) - eta_d * vol[i];
             let df = pow_d(l0) / l0 * (dim * s - d);
             // Newton where it is well posed; damped to ±25 % a step so a particle that lost

@@ -22,13 +22,21 @@ use rayon::prelude::*;
 use serde::Serialize;
 use std::time::Instant;
 
+/// Newton sweeps on the adaptive support per step. One sweep leaves h and l inconsistent
+/// enough that the variational force no longer conserves energy: a jittered lake at rest
+/// gained 4× its energy in 3000 steps. Two sweeps conserve it to 1e-4 (tests/conservation.rs).
+const ADAPT_SWEEPS: usize = 2;
+
 /// The physical and numerical parameters of the SPH model.
 #[derive(Debug, Clone)]
 pub struct Model {
     /// Gravitational acceleration g (m/s²).
     pub g: f64,
-    /// Kinematic viscosity μ (m²/s) of E5; 0 switches the viscosity pass off.
+    /// Kinematic viscosity μ (m²/s) of E5.
     pub viscosity: f64,
+    /// Numerical viscosity α: adds μ = α l √(g h) to E5 (see [`forces::viscosity`]). The
+    /// viscosity pass is off only when both are 0.
+    pub artificial_viscosity: f64,
     /// Smoothing kernel, with its smoothing length.
     pub kernel: Kernel,
     /// CFL number C of dt = C min_i l_i / (√(g h_i) + |u_i|) (design.md §6).
@@ -39,8 +47,10 @@ pub struct Model {
     pub period: [Option<[f64; 2]>; 2],
     /// Fixed or adaptive support radius.
     pub smoothing: Smoothing,
-    /// The corrected kernels (design.md §3); the default is plain E3/E4.
+    /// The corrected kernels (design.md §3).
     pub corrections: Corrections,
+    /// How walls enter the sums: mirror particles or straight-wall tables.
+    pub wall_model: WallModel,
 }
 
 /// How the kernel support l_i is chosen.
@@ -58,6 +68,19 @@ pub enum Smoothing {
         /// Largest support over the base support l.
         max_ratio: f64,
     },
+}
+
+/// How walls enter the SPH sums (design.md §4). Non-penetration applies to both.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum WallModel {
+    /// Mirror particles, generated on the fly from parry's nearest points and normals: the
+    /// neighbourhood reflected behind each wall within the support (and doubly reflected at
+    /// corners), so the truncated sums are completed by the lattice itself.
+    #[default]
+    Mirror,
+    /// B1 and B2 from straight-wall tables Γ(d), Λ(d), with walls grouped by normal.
+    Tables,
 }
 
 /// What the fluid moves over and between: the bed and the walls.
@@ -111,6 +134,8 @@ pub struct Stepper {
     bed: Vec<f64>,
     /// Straight-wall integrals Γ, Λ (when the scene has walls).
     tables: Option<WallTables>,
+    /// Per particle: the mirrors of its neighbourhood behind the walls.
+    mirrors: Vec<boundary::Mirrors>,
     /// Per particle: wall kernel mass Γ (B1) and Σ Λ n (B2, 1/m).
     wall_gamma: Vec<f64>,
     wall_b2: Vec<[f64; 2]>,
@@ -133,7 +158,7 @@ impl Stepper {
         let terms = Terms {
             pressure: true,
             terrain_slope: !terrain.is_flat(),
-            viscosity: model.viscosity > 0.0,
+            viscosity: model.viscosity > 0.0 || model.artificial_viscosity > 0.0,
             corrections: model.corrections,
             walls: has_walls,
         };
@@ -146,6 +171,7 @@ impl Stepper {
             grad_h: Vec::new(),
             bed: Vec::new(),
             tables,
+            mirrors: Vec::new(),
             wall_gamma: Vec::new(),
             wall_b2: Vec::new(),
             old: Vec::new(),
@@ -178,6 +204,7 @@ impl Stepper {
         p.omega.iter_mut().for_each(|o| *o = 1.0);
         if let Smoothing::Adaptive { .. } = self.model.smoothing {
             self.grid.rebuild(p);
+            self.wall_pass(p, domain.walls);
             // Each sweep moves l by at most 25 %; 30 sweeps settle it to round-off.
             for _ in 0..30 {
                 self.adapt(p);
@@ -188,6 +215,7 @@ impl Stepper {
             // E7's areas start from the summed height at t = 0, then follow continuity.
             // (The first evaluation divided by Σ A W with areas V/depth; redo it.)
             self.grid.rebuild(p);
+            self.wall_pass(p, domain.walls);
             self.raw_height(p);
             for i in 0..p.len() {
                 p.area[i] = p.vol[i] / p.h[i];
@@ -196,13 +224,37 @@ impl Stepper {
         }
     }
 
+    /// True when the walls are handled by mirror particles.
+    fn use_mirrors(&self) -> bool {
+        self.terms.walls && self.model.wall_model == WallModel::Mirror
+    }
+
+    /// Wall data for the current particle order: mirrors, or the B1/B2 table terms.
+    fn wall_pass(&mut self, p: &Particles, walls: Option<&Walls>) {
+        let Some(w) = walls.filter(|_| self.terms.walls) else {
+            return;
+        };
+        match (self.model.wall_model, &self.tables) {
+            (WallModel::Mirror, _) => boundary::mirrors(w, p, &mut self.mirrors),
+            (WallModel::Tables, Some(t)) => {
+                boundary::wall_terms(t, w, p, &mut self.wall_gamma, &mut self.wall_b2)
+            }
+            (WallModel::Tables, None) => {}
+        }
+    }
+
     fn raw_height(&mut self, p: &mut Particles) {
         self.grad_h.resize(p.len(), [0.0; 2]);
         match self.model.smoothing {
             Smoothing::Fixed => {
-                height::height_and_gradient(&self.grid, &self.model.kernel, p, &mut self.grad_h)
+                let m = self.use_mirrors().then_some(&self.mirrors[..]);
+                height::height_and_gradient(&self.grid, &self.model.kernel, m, p, &mut self.grad_h)
             }
-            Smoothing::Adaptive { .. } => self.adapt(p),
+            Smoothing::Adaptive { .. } => {
+                for _ in 0..ADAPT_SWEEPS {
+                    self.adapt(p)
+                }
+            }
         }
     }
 
@@ -214,7 +266,8 @@ impl Stepper {
                 max: max_ratio * l0,
             };
             let eta = l0 / self.model.dx;
-            height::adapt_support(&self.grid, &self.model.kernel, eta, bounds, p);
+            let m = self.use_mirrors().then_some(&self.mirrors[..]);
+            height::adapt_support(&self.grid, &self.model.kernel, eta, bounds, m, p);
             self.grid.set_reach(&p.l);
         }
     }
@@ -225,9 +278,7 @@ impl Stepper {
         let t0 = Instant::now();
         self.grid.rebuild(p);
         let walls = domain.walls.filter(|_| self.terms.walls);
-        if let (Some(w), Some(t)) = (walls, &self.tables) {
-            boundary::wall_terms(t, w, p, &mut self.wall_gamma, &mut self.wall_b2);
-        }
+        self.wall_pass(p, walls);
         let t1 = Instant::now();
         let c = self.model.corrections;
         // Plain E4 with a fixed support comes out of the height pass itself.
@@ -237,7 +288,8 @@ impl Stepper {
         if shepard {
             correction::shepard(&self.grid, kernel, p);
         }
-        if walls.is_some() {
+        let tables = walls.is_some() && self.model.wall_model == WallModel::Tables;
+        if tables {
             boundary::compensate_height(&self.wall_gamma, p);
         }
         let plain = c.plain_pressure();
@@ -255,12 +307,14 @@ impl Stepper {
         }
         if !plain || shepard {
             let bed = bed_in_sph.then_some(&self.bed[..]);
+            let mirrors = self.use_mirrors().then_some(&self.mirrors[..]);
             let n = correction::gradient(
                 &self.grid,
                 kernel,
                 c,
                 (!plain, shepard),
                 bed,
+                mirrors,
                 p,
                 &mut self.grad_h,
             );
@@ -270,11 +324,18 @@ impl Stepper {
         // The difference form already holds the bed (∇η); otherwise add E4b analytically.
         let slope = (self.terms.terrain_slope && !bed_in_sph).then_some(terrain);
         forces::pressure_and_slope(self.model.g, &self.grad_h, slope, p);
-        if walls.is_some() && !difference {
+        if tables && !difference {
             boundary::pressure_term(self.model.g, &self.wall_b2, p);
         }
         if self.terms.viscosity {
-            forces::viscosity(&self.grid, &self.model.kernel, self.model.viscosity, p);
+            forces::viscosity(
+                &self.grid,
+                &self.model.kernel,
+                self.model.viscosity,
+                self.model.artificial_viscosity,
+                self.model.g,
+                p,
+            );
         }
         let t3 = Instant::now();
         self.times.neighbours += (t1 - t0).as_secs_f64();
@@ -316,9 +377,12 @@ impl Stepper {
     pub fn stable_dt(&self, p: &Particles) -> StepLimit {
         let mut lim = integrate::limits(p, self.model.g);
         let mut dt = (self.model.cfl * lim.cfl_time).min(0.25 * lim.force_time);
-        if self.model.viscosity > 0.0 {
+        if self.terms.viscosity {
+            // The numerical part is bounded by α l c, so its limit is 0.125 l / (α c).
             let l = self.model.kernel.support();
-            dt = dt.min(0.125 * l * l / self.model.viscosity);
+            let nu =
+                self.model.viscosity + self.model.artificial_viscosity * l * lim.max_wave_speed;
+            dt = dt.min(0.125 * l * l / nu);
         }
         lim.dt = dt;
         lim

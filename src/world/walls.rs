@@ -256,7 +256,8 @@ impl Walls {
     /// to list only the segments whose boxes meet the query box.
     pub fn for_each_segment_near(&self, p: [f64; 2], r: f64, mut f: impl FnMut(f64, [f64; 2])) {
         let q = Vector::new(p[0], p[1]);
-        let aabb = parry2d_f64::bounding_volume::Aabb::new(q - Vector::splat(r), q + Vector::splat(r));
+        let aabb =
+            parry2d_f64::bounding_volume::Aabb::new(q - Vector::splat(r), q + Vector::splat(r));
         for (pl, closed) in [(&self.loops, true), (&self.chains, false)] {
             let Some(pl) = pl else { continue };
             for s in pl.bvh().intersect_aabb(&aabb) {
