@@ -108,6 +108,15 @@ pub fn shepard(grid: &CellGrid, kernel: &Kernel, p: &mut Particles) {
     });
 }
 
+/// What surrounds the particles, for the gradient pass.
+#[derive(Clone, Copy, Default)]
+pub struct Around<'a> {
+    /// Bed elevation at each particle: the difference form then differentiates η = b + h.
+    pub bed: Option<&'a [f64]>,
+    /// Mirror images behind walls, whose ghosts join the neighbourhoods.
+    pub mirrors: Option<&'a [Mirrors]>,
+}
+
 /// The corrected or difference-form height gradient, into `grad` when `want_grad` (the first
 /// of the two flags); with
 /// `bed` (b at each particle) the difference form differentiates η = b + h. Also ∇·u
@@ -119,12 +128,12 @@ pub fn gradient(
     kernel: &Kernel,
     c: Corrections,
     (want_grad, want_div): (bool, bool),
-    bed: Option<&[f64]>,
-    mirrors: Option<&[Mirrors]>,
+    around: Around,
     p: &mut Particles,
     grad: &mut [[f64; 2]],
 ) -> usize {
     let (x, y, u, v, vol, h, l) = (&p.x, &p.y, &p.u, &p.v, &p.vol, &p.h, &p.l);
+    let (bed, mirrors) = (around.bed, around.mirrors);
     let one_d = kernel.dim() == 1;
     let difference = c.pressure == PressureForm::Difference;
     let correct = c.gradient == GradientModel::Corrected;
@@ -291,7 +300,15 @@ mod tests {
             pressure: PressureForm::Difference,
         };
         let mut g = vec![[0.0; 2]; p.len()];
-        let n = gradient(&grid, &kernel, c, (true, false), None, None, &mut p, &mut g);
+        let n = gradient(
+            &grid,
+            &kernel,
+            c,
+            (true, false),
+            Around::default(),
+            &mut p,
+            &mut g,
+        );
         (p, g, n)
     }
 

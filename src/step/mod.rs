@@ -313,8 +313,7 @@ impl Stepper {
                 kernel,
                 c,
                 (!plain, shepard),
-                bed,
-                mirrors,
+                correction::Around { bed, mirrors },
                 p,
                 &mut self.grad_h,
             );
