@@ -283,10 +283,10 @@ pub fn mirrors(walls: &Walls, p: &Particles, out: &mut Vec<Mirrors>) {
             [x[0] - s * nv[0], x[1] - s * nv[1]]
         };
         let mut k = 0;
-        for c in 0..n {
+        for (c, grp) in groups[..n].iter().enumerate() {
             m.0[k] = Mirror {
                 q: reflect(pi, c),
-                l: reflection(groups[c].1),
+                l: reflection(grp.1),
             };
             k += 1;
         }
