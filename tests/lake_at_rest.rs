@@ -127,8 +127,8 @@ fn lake_at_rest_over_a_sloping_valley_and_a_bumpy_dem() {
     // The corrected difference form is well balanced: a flat surface feels exactly zero force,
     // so only F1's residual (|Δη|/h ≤ 1e-4 after generation) can drive motion. That residual's
     // potential energy bounds the speed: ½u² ≤ g δη, so |u|/√(g h) ≤ √(2 · 1e-4) = 1.4e-2,
-    // and |Δη|/h stays of the residual's order (bound 1e-3). Measured: 2.5e-5 / 2.7e-6 in the
-    // valley, 1.5e-3 / 2.3e-4 over the DEM. The other modes are not meant to pass (README).
+    // and |Δη|/h stays of the residual's order (bound 1e-3). Measured: 2.5e-6 / 1.2e-6 in the
+    // valley, 2.1e-6 / 1.3e-6 over the DEM. The other modes are not meant to pass (README).
     let (_, v, b) = rows.iter().find(|r| r.0 == Corrections::default()).unwrap();
     for (name, (u, e)) in [("valley", v), ("bumpy DEM", b)] {
         assert!(

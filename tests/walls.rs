@@ -50,7 +50,7 @@ fn near_wall_stats(sim: &Simulation) -> (f64, f64) {
 }
 
 #[test]
-#[ignore = "issue 4 open: still water at a wall drifts (corner mass and difference-form stability at walls not solved yet)"]
+#[ignore = "issue 4 open: particles drift into the walls (the difference form has no restoring force against clustering); 88 g after 500 steps"]
 fn still_water_at_straight_and_rotated_walls() {
     let mut results = Vec::new();
     for deg in [0.0, 17.0] {
@@ -76,7 +76,7 @@ fn still_water_at_straight_and_rotated_walls() {
 }
 
 #[test]
-#[ignore = "issue 4 open: B1/B2 from straight-wall tables leave |a| ≈ 2.7 g at box corners (4.1 g with the nearest wall alone)"]
+#[ignore = "issue 4 open: B1/B2 from straight-wall tables leave |a| ≈ 4 g at box corners"]
 fn lee_han_with_b2_at_a_wall_is_reported() {
     // The non-difference form needs B2 to cancel its push into the wall; measured, not asserted
     // below 1e-3 g (README): the lattice truncation leaves 5–10 % of the push (design.md §4).
@@ -172,7 +172,7 @@ fn hostile_basin_leaks_nothing_over_ten_thousand_steps() {
 }
 
 #[test]
-#[ignore = "issue 4 open: the front is round to 0.98 % before the reflection, the crest only to 20 % after it"]
+#[ignore = "issue 4 open: round to 0.93 % before the reflection, 2.6 % after it (goal 2 %)"]
 fn cylindrical_dam_break_in_a_circular_wall_stays_round() {
     let n = 720;
     let circle: Vec<[f64; 2]> = (0..n)
@@ -252,7 +252,7 @@ fn cylindrical_dam_break_in_a_circular_wall_stays_round() {
 }
 
 #[test]
-#[ignore = "issue 4 open: no leaks, but the lake at rest blows up at step 786 (same cause as at a straight wall)"]
+#[ignore = "issue 4 open: no leaks, but the lake at rest reaches |u| = 17 c (same cause as at a straight wall)"]
 fn faroe_coastline_holds_still_water_without_leaks() {
     // The sea around the 11 Faroe islands (shipped, public domain), closed by a box, 50 m deep.
     let s = scene(&format!(

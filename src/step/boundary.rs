@@ -168,7 +168,7 @@ pub fn wall_terms(
             let l = p.l[i];
             let mut groups = [(f64::INFINITY, [0.0f64; 2]); 4];
             let mut n = 0;
-            walls.for_each_segment_near([p.x[i], p.y[i]], l, |d, nv| {
+            walls.for_each_segment_near([p.x[i], p.y[i]], l, |d, nv, _| {
                 for grp in groups[..n].iter_mut() {
                     if grp.1[0] * nv[0] + grp.1[1] * nv[1] > 0.866 {
                         if d < grp.0 {
@@ -259,25 +259,28 @@ pub fn mirrors(walls: &Walls, p: &Particles, out: &mut Vec<Mirrors>) {
     out.resize(p.len(), ([Mirror::default(); 3], 0));
     out.par_iter_mut().enumerate().for_each(|(i, m)| {
         let pi = [p.x[i], p.y[i]];
-        let mut groups = [(f64::INFINITY, [0.0f64; 2]); 2];
+        // Per wall: (distance to its nearest segment, normal, distance to that segment's line).
+        let mut groups = [(f64::INFINITY, [0.0f64; 2], 0.0f64); 2];
         let mut n = 0;
-        walls.for_each_segment_near(pi, p.l[i], |d, nv| {
+        walls.for_each_segment_near(pi, p.l[i], |d, nv, dl| {
             for grp in groups[..n].iter_mut() {
                 if grp.1[0] * nv[0] + grp.1[1] * nv[1] > 0.866 {
                     if d < grp.0 {
-                        *grp = (d, nv);
+                        *grp = (d, nv, dl);
                     }
                     return;
                 }
             }
             if n < groups.len() {
-                groups[n] = (d, nv);
+                groups[n] = (d, nv, dl);
                 n += 1;
             }
         });
-        // M_c(x) = x − 2((x − f_c)·n_c) n_c with f_c = p_i − d_c n_c on wall c.
+        // M_c(x) = x − 2((x − f_c)·n_c) n_c with f_c = p_i − d_c n_c on wall c's line. The
+        // line distance, not the distance to the segment: near a corner the nearest point of
+        // the other wall is its end vertex, off the line.
         let reflect = |x: [f64; 2], c: usize| {
-            let (d, nv) = groups[c];
+            let (_, nv, d) = groups[c];
             let f = [pi[0] - d * nv[0], pi[1] - d * nv[1]];
             let s = 2.0 * ((x[0] - f[0]) * nv[0] + (x[1] - f[1]) * nv[1]);
             [x[0] - s * nv[0], x[1] - s * nv[1]]

@@ -251,10 +251,11 @@ impl Walls {
         best
     }
 
-    /// Calls `f(d, n)` for every wall segment within `r` of `p`: its distance and its unit
-    /// normal into the fluid (for a chain: from the nearest point towards `p`). Uses the BVH
-    /// to list only the segments whose boxes meet the query box.
-    pub fn for_each_segment_near(&self, p: [f64; 2], r: f64, mut f: impl FnMut(f64, [f64; 2])) {
+    /// Calls `f(d, n, d_line)` for every wall segment within `r` of `p`: its distance, its
+    /// unit normal into the fluid (for a chain: from the nearest point towards `p`), and the
+    /// distance to the segment's line along that normal (differs from d past its ends). Uses
+    /// the BVH to list only the segments whose boxes meet the query box.
+    pub fn for_each_segment_near(&self, p: [f64; 2], r: f64, mut f: impl FnMut(f64, [f64; 2], f64)) {
         let q = Vector::new(p[0], p[1]);
         let aabb =
             parry2d_f64::bounding_volume::Aabb::new(q - Vector::splat(r), q + Vector::splat(r));
@@ -277,7 +278,7 @@ impl Walls {
                 } else {
                     continue;
                 };
-                f(d, [n.x, n.y]);
+                f(d, [n.x, n.y], (q - seg.a).dot(n));
             }
         }
     }
