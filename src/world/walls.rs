@@ -255,7 +255,12 @@ impl Walls {
     /// unit normal into the fluid (for a chain: from the nearest point towards `p`), and the
     /// distance to the segment's line along that normal (differs from d past its ends). Uses
     /// the BVH to list only the segments whose boxes meet the query box.
-    pub fn for_each_segment_near(&self, p: [f64; 2], r: f64, mut f: impl FnMut(f64, [f64; 2], f64)) {
+    pub fn for_each_segment_near(
+        &self,
+        p: [f64; 2],
+        r: f64,
+        mut f: impl FnMut(f64, [f64; 2], f64),
+    ) {
         let q = Vector::new(p[0], p[1]);
         let aabb =
             parry2d_f64::bounding_volume::Aabb::new(q - Vector::splat(r), q + Vector::splat(r));
