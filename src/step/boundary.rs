@@ -143,6 +143,34 @@ pub fn enforce(walls: &Walls, d_min: f64, old: &[[f64; 2]], p: &mut Particles) -
         .sum()
 }
 
+/// The walls within `l` of `p`: segments grouped by normal (within 30° is the same wall, which
+/// keeps its nearest segment), as (distance, normal into the fluid, distance to that
+/// segment's line); at most `N` walls. A straight or gently curved wall of many segments
+/// counts once, a corner as two walls.
+fn wall_groups<const N: usize>(
+    walls: &Walls,
+    p: [f64; 2],
+    l: f64,
+) -> ([(f64, [f64; 2], f64); N], usize) {
+    let mut groups = [(f64::INFINITY, [0.0f64; 2], 0.0f64); N];
+    let mut n = 0;
+    walls.for_each_segment_near(p, l, |d, nv, dl| {
+        for grp in groups[..n].iter_mut() {
+            if grp.1[0] * nv[0] + grp.1[1] * nv[1] > 0.866 {
+                if d < grp.0 {
+                    *grp = (d, nv, dl);
+                }
+                return;
+            }
+        }
+        if n < N {
+            groups[n] = (d, nv, dl);
+            n += 1;
+        }
+    });
+    (groups, n)
+}
+
 /// Per particle within its support l_i of a wall: the wall kernel mass Γ_i for B1 and the
 /// vector Σ_c Λ(d_c) n_c for B2 (1/m); Γ = 0 and a zero vector elsewhere.
 ///
@@ -166,24 +194,9 @@ pub fn wall_terms(
         .enumerate()
         .for_each(|(i, (g, v))| {
             let l = p.l[i];
-            let mut groups = [(f64::INFINITY, [0.0f64; 2]); 4];
-            let mut n = 0;
-            walls.for_each_segment_near([p.x[i], p.y[i]], l, |d, nv, _| {
-                for grp in groups[..n].iter_mut() {
-                    if grp.1[0] * nv[0] + grp.1[1] * nv[1] > 0.866 {
-                        if d < grp.0 {
-                            *grp = (d, nv);
-                        }
-                        return;
-                    }
-                }
-                if n < groups.len() {
-                    groups[n] = (d, nv);
-                    n += 1;
-                }
-            });
+            let (groups, n) = wall_groups::<4>(walls, [p.x[i], p.y[i]], l);
             let (mut keep, mut vx, mut vy) = (1.0, 0.0, 0.0);
-            for &(d, nv) in &groups[..n] {
+            for &(d, nv, _) in &groups[..n] {
                 keep *= 1.0 - t.gamma(d, l);
                 let lam = t.lambda(d, l);
                 vx += lam * nv[0];
@@ -259,23 +272,7 @@ pub fn mirrors(walls: &Walls, p: &Particles, out: &mut Vec<Mirrors>) {
     out.resize(p.len(), ([Mirror::default(); 3], 0));
     out.par_iter_mut().enumerate().for_each(|(i, m)| {
         let pi = [p.x[i], p.y[i]];
-        // Per wall: (distance to its nearest segment, normal, distance to that segment's line).
-        let mut groups = [(f64::INFINITY, [0.0f64; 2], 0.0f64); 2];
-        let mut n = 0;
-        walls.for_each_segment_near(pi, p.l[i], |d, nv, dl| {
-            for grp in groups[..n].iter_mut() {
-                if grp.1[0] * nv[0] + grp.1[1] * nv[1] > 0.866 {
-                    if d < grp.0 {
-                        *grp = (d, nv, dl);
-                    }
-                    return;
-                }
-            }
-            if n < groups.len() {
-                groups[n] = (d, nv, dl);
-                n += 1;
-            }
-        });
+        let (groups, n) = wall_groups::<2>(walls, pi, p.l[i]);
         // M_c(x) = x − 2((x − f_c)·n_c) n_c with f_c = p_i − d_c n_c on wall c's line. The
         // line distance, not the distance to the segment: near a corner the nearest point of
         // the other wall is its end vertex, off the line.
