@@ -64,6 +64,7 @@ pub fn lake(n: usize, smoothing: Smoothing, corrections: Corrections) -> Simulat
         smoothing,
         corrections,
         wall_model: Default::default(),
+        shifting: 0.0,
     };
     Simulation::new(Terrain::Flat(0.0), p, model).expect("benchmark lake is valid")
 }
@@ -156,6 +157,7 @@ pub fn wall_overhead(n: usize, segments: usize, threads: usize, steps: u64) -> (
             smoothing: Smoothing::Adaptive { max_ratio: 4.0 },
             corrections: Corrections::default(),
             wall_model: Default::default(),
+            shifting: 0.0,
         };
         let time = |walls: Option<Walls>| {
             let mut sim =

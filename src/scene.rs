@@ -70,6 +70,8 @@ pub struct ModelSpec {
     pub corrections: Corrections,
     /// How walls enter the sums: `"mirror"` (default) or `"tables"` (B1/B2).
     pub walls: WallModel,
+    /// Particle-shifting coefficient D (0 = off).
+    pub shifting: f64,
     /// 2 (default) or 1: a 1D channel along x, particles on y = 0, volumes per unit width.
     pub dimensions: u8,
     /// Make x periodic over [a, b) (m).
@@ -91,6 +93,7 @@ impl Default for ModelSpec {
             smoothing: Smoothing::Adaptive { max_ratio: 4.0 },
             corrections: Corrections::default(),
             walls: WallModel::default(),
+            shifting: 0.0,
             dimensions: 2,
             periodic_x: None,
             periodic_y: None,
@@ -117,6 +120,7 @@ impl ModelSpec {
             smoothing: self.smoothing,
             corrections: self.corrections,
             wall_model: self.walls,
+            shifting: self.shifting,
         }
     }
 }

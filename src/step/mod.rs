@@ -10,6 +10,7 @@ pub mod forces;
 pub mod height;
 pub mod integrate;
 pub mod neighbours;
+pub mod shifting;
 
 use crate::kernel::Kernel;
 use crate::world::particles::Particles;
@@ -51,6 +52,8 @@ pub struct Model {
     pub corrections: Corrections,
     /// How walls enter the sums: mirror particles or straight-wall tables.
     pub wall_model: WallModel,
+    /// Particle-shifting coefficient D (0: off); see [`shifting`].
+    pub shifting: f64,
 }
 
 /// How the kernel support l_i is chosen.
@@ -139,6 +142,8 @@ pub struct Stepper {
     /// Per particle: wall kernel mass Γ (B1) and Σ Λ n (B2, 1/m).
     wall_gamma: Vec<f64>,
     wall_b2: Vec<[f64; 2]>,
+    /// Per particle: the shift to apply after the next drift.
+    shift: Vec<[f64; 2]>,
     /// Positions before the drift, for the wall-crossing test.
     old: Vec<[f64; 2]>,
     /// Particle-steps in which non-penetration moved a particle, summed over the run.
@@ -175,6 +180,7 @@ impl Stepper {
             wall_gamma: Vec::new(),
             wall_b2: Vec::new(),
             old: Vec::new(),
+            shift: Vec::new(),
             wall_corrections: 0,
             times: StageTimes::default(),
             singular_fallbacks: 0,
@@ -336,6 +342,17 @@ impl Stepper {
                 p,
             );
         }
+        if self.model.shifting > 0.0 {
+            let m = self.use_mirrors().then_some(&self.mirrors[..]);
+            shifting::compute(
+                &self.grid,
+                &self.model.kernel,
+                m,
+                self.model.shifting,
+                p,
+                &mut self.shift,
+            );
+        }
         let t3 = Instant::now();
         self.times.neighbours += (t1 - t0).as_secs_f64();
         self.times.height += (t2 - t1).as_secs_f64();
@@ -356,6 +373,9 @@ impl Stepper {
                 .for_each(|(o, (&x, &y))| *o = [x, y]);
         }
         integrate::drift(p, dt);
+        if self.model.shifting > 0.0 && self.shift.len() == p.len() {
+            shifting::apply(p, &self.shift);
+        }
         if let Some(w) = walls {
             let n = boundary::enforce(w, 0.5 * self.model.dx, &self.old, p);
             self.wall_corrections += n as u64;

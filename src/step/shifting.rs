@@ -1,0 +1,72 @@
+//! Particle shifting (after Lind et al. 2012): a small position correction, each step, that
+//! moves particles down the gradient of their kernel partition sum C_i = Σ_j A_j W_ij, from
+//! crowded to sparse places. The difference pressure form has no repulsion between particles,
+//! so without it particles can cluster; next to walls they random-walk into the
+//! non-penetration layer. Shifting is applied only where the neighbourhood is complete
+//! (C_i ≥ 0.95, counting mirror ghosts behind walls), never at free surfaces, where ∇C is the
+//! surface itself and shifting would spread the water.
+
+use crate::kernel::Kernel;
+use crate::step::boundary::{Mirrors, for_each_ghost};
+use crate::step::neighbours::CellGrid;
+use crate::world::particles::Particles;
+use rayon::prelude::*;
+
+/// δr_i = −D l_i² ∇C_i for particles with a complete neighbourhood, capped at 0.05 l_i.
+pub fn compute(
+    grid: &CellGrid,
+    kernel: &Kernel,
+    mirrors: Option<&[Mirrors]>,
+    coefficient: f64,
+    p: &Particles,
+    out: &mut Vec<[f64; 2]>,
+) {
+    let (x, y, vol, h, l) = (&p.x, &p.y, &p.vol, &p.h, &p.l);
+    out.resize(p.len(), [0.0; 2]);
+    out.par_iter_mut().enumerate().for_each(|(i, s)| {
+        let k = kernel.with_support(l[i]);
+        let (xi, yi) = (x[i], y[i]);
+        let (mut c, mut gx, mut gy) = (0.0, 0.0, 0.0);
+        let mut add = |j: usize, dx: f64, dy: f64, r2: f64| {
+            let (w, dw) = k.w_and_dw_over_r(r2.sqrt());
+            let a = vol[j] / h[j];
+            c += a * w;
+            gx += a * dw * dx;
+            gy += a * dw * dy;
+        };
+        grid.for_each_run(xi, yi, l[i], |lo, hi| {
+            grid.scan(xi, yi, x, y, lo, hi, l[i] * l[i], &mut add);
+        });
+        if let Some(ms) = mirrors {
+            for m in &ms[i].0[..ms[i].1 as usize] {
+                for_each_ghost(grid, m, l[i], x, y, &mut add);
+            }
+        }
+        *s = if c >= 0.95 {
+            let (mut sx, mut sy) = (
+                -coefficient * l[i] * l[i] * gx,
+                -coefficient * l[i] * l[i] * gy,
+            );
+            let len = sx.hypot(sy);
+            let cap = 0.05 * l[i];
+            if len > cap {
+                sx *= cap / len;
+                sy *= cap / len;
+            }
+            [sx, sy]
+        } else {
+            [0.0, 0.0]
+        };
+    });
+}
+
+/// Moves the particles by the shifts.
+pub fn apply(p: &mut Particles, shift: &[[f64; 2]]) {
+    p.x.par_iter_mut()
+        .zip(p.y.par_iter_mut())
+        .zip(shift.par_iter())
+        .for_each(|((x, y), s)| {
+            *x += s[0];
+            *y += s[1];
+        });
+}
