@@ -162,6 +162,40 @@ impl Simulation {
             ));
         }
         if targets.iter().any(|t| t.is_finite()) {
+            if scene.model.shifting > 0.0 {
+                // Relax the lattice first (walls especially), keeping each target's surface
+                // elevation: η = b + d is what generation to a level must reproduce.
+                let eta: Vec<f64> = (0..sim.particles.len())
+                    .map(|i| {
+                        let id = sim.particles.id[i] as usize;
+                        targets[id]
+                            + sim
+                                .terrain
+                                .elevation(sim.particles.x[i], sim.particles.y[i])
+                    })
+                    .collect();
+                let ids = sim.particles.id.clone();
+                let mut eta_by_id = vec![0.0; eta.len()];
+                for (k, &id) in ids.iter().enumerate() {
+                    eta_by_id[id as usize] = eta[k];
+                }
+                for _ in 0..50 {
+                    let domain = Domain {
+                        terrain: &sim.terrain,
+                        walls: sim.walls.as_ref(),
+                    };
+                    sim.stepper.relax(&mut sim.particles, domain);
+                }
+                for i in 0..sim.particles.len() {
+                    let id = sim.particles.id[i] as usize;
+                    if targets[id].is_finite() {
+                        targets[id] = eta_by_id[id]
+                            - sim
+                                .terrain
+                                .elevation(sim.particles.x[i], sim.particles.y[i]);
+                    }
+                }
+            }
             sim.settle_volumes(&targets);
         }
         Ok(sim)

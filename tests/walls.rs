@@ -19,7 +19,9 @@ fn toml_points(pts: &[[f64; 2]]) -> String {
     format!("[{}]", v.join(", "))
 }
 
-/// A 3 m × 1.6 m box, rotated by `deg` about its centre, filled with still water 0.4 m deep.
+/// A 3 m × 1.6 m box, rotated by `deg` about its centre, filled with still water 0.4 m deep,
+/// with particle shifting D = 0.02 (the lattice is relaxed against the walls before the
+/// volumes are settled to the level).
 fn box_lake(deg: f64, corrections: Corrections) -> Simulation {
     let c = [1.5, 0.8];
     let corners: Vec<[f64; 2]> = [[0.0, 0.0], [3.0, 0.0], [3.0, 1.6], [0.0, 1.6]]
@@ -27,7 +29,7 @@ fn box_lake(deg: f64, corrections: Corrections) -> Simulation {
         .map(|&p| rotate(p, deg, c))
         .collect();
     let mut s = scene(&format!(
-        "[terrain]\nkind = \"flat\"\n[model]\ndx = 0.05\n[time]\nend = 1.0\n[[wall]]\nloop = {}\n[[fluid]]\nrectangle = {{ min = [-1, -1], max = [4, 2.6] }}\nlevel = 0.4\n",
+        "[terrain]\nkind = \"flat\"\n[model]\ndx = 0.05\nshifting = 0.02\n[time]\nend = 1.0\n[[wall]]\nloop = {}\n[[fluid]]\nrectangle = {{ min = [-1, -1], max = [4, 2.6] }}\nlevel = 0.4\n",
         toml_points(&corners)
     ));
     s.model.corrections = corrections;
@@ -50,12 +52,12 @@ fn near_wall_stats(sim: &Simulation) -> (f64, f64) {
 }
 
 #[test]
-#[ignore = "issue 4 open: particles drift into the walls (the difference form has no restoring force against clustering); 88 g after 500 steps"]
+#[ignore = "issue 4 open: with shifting 0.02 the axis-aligned box holds (5.6e-4 g after 3000 steps) but the box rotated 17° reaches 0.15 g"]
 fn still_water_at_straight_and_rotated_walls() {
     let mut results = Vec::new();
     for deg in [0.0, 17.0] {
         let mut sim = box_lake(deg, Corrections::default());
-        for _ in 0..500 {
+        for _ in 0..3000 {
             sim.step(f64::INFINITY).unwrap();
         }
         let (a, h) = near_wall_stats(&sim);
@@ -64,7 +66,7 @@ fn still_water_at_straight_and_rotated_walls() {
             .map(|i| p.u[i].hypot(p.v[i]))
             .fold(0.0, f64::max);
         println!(
-            "box rotated {deg}°: near-wall max |a|/g = {a:.2e}, mean h = {h:.6} m, max |u| = {umax:.2e} m/s after 500 steps"
+            "box rotated {deg}°: near-wall max |a|/g = {a:.2e}, mean h = {h:.6} m, max |u| = {umax:.2e} m/s after 3000 steps"
         );
         assert!(a < 1e-3, "rotated {deg}: |a|/g = {a}");
         results.push((a, h));

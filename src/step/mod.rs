@@ -28,6 +28,9 @@ use std::time::Instant;
 /// gained 4× its energy in 3000 steps. Two sweeps conserve it to 1e-4 (tests/conservation.rs).
 const ADAPT_SWEEPS: usize = 2;
 
+/// Non-penetration distance from walls, in particle spacings.
+const D_MIN: f64 = 0.25;
+
 /// The physical and numerical parameters of the SPH model.
 #[derive(Debug, Clone)]
 pub struct Model {
@@ -359,6 +362,24 @@ impl Stepper {
         self.times.forces += (t3 - t2).as_secs_f64();
     }
 
+    /// One relaxation sweep at rest: evaluates, then moves the particles by their shifts only
+    /// (velocities untouched), keeping them inside the walls. Used before generation to a
+    /// level, so the lattice next to walls starts as shifting would leave it.
+    pub fn relax(&mut self, p: &mut Particles, domain: Domain) {
+        self.evaluate(p, domain);
+        if self.model.shifting <= 0.0 {
+            return;
+        }
+        self.old.resize(p.len(), [0.0; 2]);
+        for (o, (&x, &y)) in self.old.iter_mut().zip(p.x.iter().zip(&p.y)) {
+            *o = [x, y];
+        }
+        shifting::apply(p, &self.shift);
+        if let Some(w) = domain.walls.filter(|_| self.terms.walls) {
+            boundary::enforce(w, D_MIN * self.model.dx, &self.old, p);
+        }
+    }
+
     /// One kick-drift-kick step of length `dt` (s). Accelerations must be current
     /// (from [`Stepper::evaluate`] or the previous step).
     pub fn step(&mut self, p: &mut Particles, domain: Domain, dt: f64) {
@@ -377,7 +398,7 @@ impl Stepper {
             shifting::apply(p, &self.shift);
         }
         if let Some(w) = walls {
-            let n = boundary::enforce(w, 0.5 * self.model.dx, &self.old, p);
+            let n = boundary::enforce(w, D_MIN * self.model.dx, &self.old, p);
             self.wall_corrections += n as u64;
         }
         if self.model.corrections.height == HeightModel::Shepard {
