@@ -33,6 +33,8 @@ pub struct Simulation {
     volume_start: f64,
     /// Wave speed above which the run is declared blown up (m/s).
     runaway_speed: f64,
+    /// Step limit of the current state, if already computed.
+    limit: Option<crate::step::StepLimit>,
 }
 
 impl Simulation {
@@ -99,6 +101,7 @@ impl Simulation {
             dt_max: 0.0,
             volume_start,
             runaway_speed,
+            limit: None,
         })
     }
 
@@ -228,6 +231,7 @@ impl Simulation {
             }
         }
         self.volume_start = self.particles.total_volume();
+        self.limit = None;
         worst
     }
 
@@ -313,7 +317,11 @@ impl Simulation {
 
     /// Takes one step, of the stable size but not past `t_max`; returns the step taken (s).
     pub fn step(&mut self, t_max: f64) -> Result<f64> {
-        let lim = self.stepper.stable_dt(&self.particles);
+        // The limit of the state the last step ended in, computed once by its health check.
+        let lim = match self.limit.take() {
+            Some(l) => l,
+            None => self.stepper.stable_dt(&self.particles),
+        };
         let remaining = t_max - self.time;
         let mut dt = lim.dt.min(remaining);
         // Avoid a sliver step just before an output time: split the rest in two instead.
@@ -349,8 +357,9 @@ impl Simulation {
     }
 
     /// Stops a run whose state is no longer finite or whose speeds ran away.
-    fn check_health(&self) -> Result<()> {
+    fn check_health(&mut self) -> Result<()> {
         let lim = self.stepper.stable_dt(&self.particles);
+        self.limit = Some(lim);
         let p = &self.particles;
         if p.is_empty() {
             return Ok(());
