@@ -173,8 +173,9 @@ fn hostile_basin_leaks_nothing_over_ten_thousand_steps() {
     assert_eq!(crossings, 0);
 }
 
+/// With particle shifting D = 0.02: without it the crest after the reflection is round only to
+/// 2.6 % (front 0.93 % before); with it, 1.2 % and 1.0 %.
 #[test]
-#[ignore = "issue 4 open: round to 0.93 % before the reflection, 2.6 % after it (goal 2 %)"]
 fn cylindrical_dam_break_in_a_circular_wall_stays_round() {
     let n = 720;
     let circle: Vec<[f64; 2]> = (0..n)
@@ -190,7 +191,7 @@ fn cylindrical_dam_break_in_a_circular_wall_stays_round() {
         })
         .collect();
     let s = scene(&format!(
-        "[terrain]\nkind = \"flat\"\n[model]\ndx = 0.02\n[time]\nend = 0.3\n[[wall]]\nloop = {}\n[[fluid]]\npolygon = {}\ndepth = 1.0\n",
+        "[terrain]\nkind = \"flat\"\n[model]\ndx = 0.02\nshifting = 0.02\n[time]\nend = 0.3\n[[wall]]\nloop = {}\n[[fluid]]\npolygon = {}\ndepth = 1.0\n",
         toml_points(&circle),
         toml_points(&column)
     ));
@@ -254,11 +255,11 @@ fn cylindrical_dam_break_in_a_circular_wall_stays_round() {
 }
 
 #[test]
-#[ignore = "issue 4 open: no leaks, but the lake at rest reaches |u| = 17 c (same cause as at a straight wall)"]
+#[ignore = "issue 4 open: no leaks, but the lake at rest reaches |u| = 6 c with shifting 0.02 (17 c without)"]
 fn faroe_coastline_holds_still_water_without_leaks() {
     // The sea around the 11 Faroe islands (shipped, public domain), closed by a box, 50 m deep.
     let s = scene(&format!(
-        "[terrain]\nkind = \"flat\"\n[model]\ndx = 1000.0\n[time]\nend = 1.0\n[[wall]]\nfile = \"{}/terrains/faroe/faroe_islands.json\"\n[[wall]]\nloop = [[-50000, -85000], [35000, -85000], [35000, 45000], [-50000, 45000]]\n[[fluid]]\nrectangle = {{ min = [-50000, -85000], max = [35000, 45000] }}\nlevel = 50.0\n",
+        "[terrain]\nkind = \"flat\"\n[model]\ndx = 1000.0\nshifting = 0.02\n[time]\nend = 1.0\n[[wall]]\nfile = \"{}/terrains/faroe/faroe_islands.json\"\n[[wall]]\nloop = [[-50000, -85000], [35000, -85000], [35000, 45000], [-50000, 45000]]\n[[fluid]]\nrectangle = {{ min = [-50000, -85000], max = [35000, 45000] }}\nlevel = 50.0\n",
         env!("CARGO_MANIFEST_DIR")
     ));
     let mut sim = Simulation::from_scene(&s).unwrap();
