@@ -154,7 +154,9 @@ pub fn wall_overhead(n: usize, segments: usize, threads: usize, steps: u64) -> (
             cfl: 0.25,
             dx,
             period: [None, None],
-            smoothing: Smoothing::Adaptive { max_ratio: 4.0 },
+            // Fixed support: with an adaptive one the free edge of the wall-less lake grows its
+            // supports, and the comparison would time different neighbourhoods.
+            smoothing: Smoothing::Fixed,
             corrections: Corrections::default(),
             wall_model: Default::default(),
             shifting: 0.0,
@@ -163,10 +165,12 @@ pub fn wall_overhead(n: usize, segments: usize, threads: usize, steps: u64) -> (
             let mut sim =
                 Simulation::with_walls(Terrain::Flat(0.0), walls, p.clone(), model.clone())
                     .expect("valid lake");
-            sim.step(f64::INFINITY).expect("step");
+            // Steps of 1 µs: the particles stay where they are, so both runs time the same
+            // configuration (a free edge would otherwise spread and change the neighbour counts).
+            sim.step(sim.time() + 1e-6).expect("step");
             let t0 = Instant::now();
             for _ in 0..steps {
-                sim.step(f64::INFINITY).expect("step");
+                sim.step(sim.time() + 1e-6).expect("step");
             }
             t0.elapsed().as_secs_f64() / steps as f64
         };
