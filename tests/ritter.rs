@@ -19,7 +19,7 @@ fn ritter_2d_default_corrections() {
     sim.advance_to(0.4).unwrap();
     let e4 = ritter_error(&sim, 0.25);
     println!("default (corrected difference) 2D dx=0.025: {e1:.5}, {e4:.5}");
-    // Still better than PySPH's 1.4 % (measured 1.25 % and 1.00 %).
+    // Still better than PySPH's 1.4 % (measured 1.27 % and 1.00 %).
     assert!(e1 < 0.014 && e4 < 0.014, "{e1} {e4}");
 }
 
@@ -58,7 +58,7 @@ fn ritter_1d_error_falls_with_resolution() {
     let orders: Vec<f64> = errs.windows(2).map(|w| (w[0] / w[1]).log2()).collect();
     println!("1D Ritter t = 0.1 s: errors {errs:?}, observed orders {orders:?}");
     // Each halving of Δx must cut the error by at least 15 % (order ≥ 0.23); the measured
-    // orders are 0.67 and 0.63 (errors 0.99 %, 0.62 %, 0.40 %), limited by the dry-front tip.
+    // orders are 0.71 and 0.72 (errors 0.90 %, 0.55 %, 0.33 %), limited by the dry-front tip.
     assert!(orders.iter().all(|&p| p > 0.23), "{orders:?}");
 }
 
@@ -74,9 +74,9 @@ fn ritter_2d_strip_depth_and_front() {
         "2D dx=0.025: err(0.1) = {e1:.5}, err(0.4) = {e4:.5}; front(5 % h0) {f4:.3} vs {a4:.3}"
     );
     // PySPH's SWE-SPH reaches 1.4 % on this case; we require to do better than it
-    // (measured: 0.75 % and 0.79 %).
+    // (measured: 0.77 % and 0.78 %).
     assert!(e1 < 0.010 && e4 < 0.010, "{e1} {e4}");
-    // The 5 % contour runs 0.16 m ahead of Ritter's at t = 0.4 s: the support has grown to
+    // The 5 % contour runs 0.15 m ahead of Ritter's at t = 0.4 s: the support has grown to
     // l ≈ 4 × 0.065 m there and smears the tip forward by about one support. Bound: 0.26 m.
     assert!((f4 - a4).abs() < 0.26, "{f4} {a4}");
 }
