@@ -2,11 +2,10 @@
 //! lake with a swirling velocity field, so neighbour lists change every step as in a real
 //! flow. Timing lives here, never in tests.
 
-use crate::kernel::{Kernel, KernelKind};
-use crate::scene::{FluidSpec, Rect};
+use crate::scene::{FluidSpec, ModelSpec, Rect};
 use crate::sim::Simulation;
 use crate::step::correction::Corrections;
-use crate::step::{Model, Smoothing, StageTimes};
+use crate::step::{Smoothing, StageTimes};
 use crate::world::{fluid, particles::Particles, terrain::Terrain};
 use serde::Serialize;
 use std::time::Instant;
@@ -53,19 +52,16 @@ pub fn lake(n: usize, smoothing: Smoothing, corrections: Corrections) -> Simulat
         p.u[i] = 0.3 * (k * p.y[i]).sin();
         p.v[i] = 0.3 * (k * p.x[i]).cos();
     }
-    let model = Model {
-        g: 9.81,
-        viscosity: 0.0,
-        artificial_viscosity: 0.005,
-        kernel: Kernel::new(KernelKind::Wendland, 1.3 * dx),
-        cfl: 0.25,
+    // The scene defaults, so the benchmark measures what a scene would run.
+    let model = ModelSpec {
         dx,
-        period: [Some([0.0, side]), Some([0.0, side])],
         smoothing,
         corrections,
-        wall_model: Default::default(),
-        shifting: 0.0,
-    };
+        periodic_x: Some([0.0, side]),
+        periodic_y: Some([0.0, side]),
+        ..ModelSpec::default()
+    }
+    .model();
     Simulation::new(Terrain::Flat(0.0), p, model).expect("benchmark lake is valid")
 }
 
@@ -146,21 +142,14 @@ pub fn wall_overhead(n: usize, segments: usize, threads: usize, steps: u64) -> (
         };
         let mut p = Particles::default();
         fluid::fill(&body, dx, 2, &Terrain::Flat(0.0), &mut p);
-        let model = Model {
-            g: 9.81,
-            viscosity: 0.0,
-            artificial_viscosity: 0.005,
-            kernel: Kernel::new(KernelKind::Wendland, 1.3 * dx),
-            cfl: 0.25,
+        // Fixed support: with an adaptive one the free edge of the wall-less lake grows its
+        // supports, and the comparison would time different neighbourhoods.
+        let model = ModelSpec {
             dx,
-            period: [None, None],
-            // Fixed support: with an adaptive one the free edge of the wall-less lake grows its
-            // supports, and the comparison would time different neighbourhoods.
             smoothing: Smoothing::Fixed,
-            corrections: Corrections::default(),
-            wall_model: Default::default(),
-            shifting: 0.0,
-        };
+            ..ModelSpec::default()
+        }
+        .model();
         let time = |walls: Option<Walls>| {
             let mut sim =
                 Simulation::with_walls(Terrain::Flat(0.0), walls, p.clone(), model.clone())
