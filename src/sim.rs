@@ -57,7 +57,7 @@ impl Simulation {
             let keep: Vec<bool> = (0..particles.len())
                 .map(|i| {
                     let p = [particles.x[i], particles.y[i]];
-                    w.contains(p) && w.nearest(p, 0.5 * model.dx).is_none()
+                    w.admits(p, 0.5 * model.dx)
                 })
                 .collect();
             if keep.iter().any(|k| !k) {
@@ -148,7 +148,7 @@ impl Simulation {
         if let Some(w) = &walls {
             let keep = |i: usize| {
                 let p = [particles.x[i], particles.y[i]];
-                w.contains(p) && w.nearest(p, 0.5 * scene.model.dx).is_none()
+                w.admits(p, 0.5 * scene.model.dx)
             };
             targets = (0..particles.len())
                 .filter(|&i| keep(i))

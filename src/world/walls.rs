@@ -288,6 +288,12 @@ impl Walls {
         }
     }
 
+    /// True when a particle may start at `p`: in the water and at least `clearance` (m) from
+    /// every wall, outside the walls' non-penetration layer.
+    pub fn admits(&self, p: [f64; 2], clearance: f64) -> bool {
+        self.contains(p) && self.nearest(p, clearance).is_none()
+    }
+
     /// True when `p` is in the water: inside the outline (if any) and outside every island.
     pub fn contains(&self, p: [f64; 2]) -> bool {
         match &self.loops {
