@@ -6,7 +6,7 @@ use crate::scene::Scene;
 use crate::step::{Domain, Model, StageTimes, Stepper, Terms, height};
 use crate::world::particles::Particles;
 use crate::world::walls::Walls;
-use crate::world::{fluid, terrain::Terrain};
+use crate::world::{fluid, terrain::Terrain, terrain_walls};
 use serde::Serialize;
 
 /// Step-size statistics over a run (s).
@@ -19,6 +19,16 @@ pub struct DtStats {
     /// Largest step taken (s).
     pub max: f64,
 }
+
+/// Shifting coefficient of the relaxation before generation to a level: five times the
+/// running default, since at rest it only has to even out the lattice where a wall cut it.
+/// With the running 0.02 and 50 sweeps a box rotated 17° started at 1.7e-2 g next to its
+/// walls and reached 0.15 g; relaxed at 0.1 it starts at 7e-4 g.
+const RELAX_COEFFICIENT: f64 = 0.1;
+/// At most this many relaxation sweeps ...
+const RELAX_SWEEPS: usize = 300;
+/// ... stopping once no particle moves more than this many Δx in a sweep.
+const RELAX_SETTLED: f64 = 1e-3;
 
 /// A simulation in progress.
 pub struct Simulation {
@@ -35,6 +45,8 @@ pub struct Simulation {
     runaway_speed: f64,
     /// Step limit of the current state, if already computed.
     limit: Option<crate::step::StepLimit>,
+    /// Largest relative height mismatch F1 left, 0 when no body was filled to a level.
+    generation_mismatch: f64,
 }
 
 impl Simulation {
@@ -102,6 +114,7 @@ impl Simulation {
             volume_start,
             runaway_speed,
             limit: None,
+            generation_mismatch: 0.0,
         })
     }
 
@@ -135,11 +148,18 @@ impl Simulation {
                     .map(|&d| if by_level { d } else { f64::NAN }),
             );
         }
-        let walls = if scene.wall.is_empty() {
+        let from_terrain = match &scene.terrain_walls {
+            Some(spec) => {
+                terrain_walls::walls_from_terrain(spec, &terrain, scene.model.dx, &scene.path)?
+            }
+            None => Vec::new(),
+        };
+        let walls = if scene.wall.is_empty() && from_terrain.is_empty() {
             None
         } else {
             Some(Walls::from_specs(
                 &scene.wall,
+                from_terrain,
                 &scene.base_dir,
                 &scene.path,
             )?)
@@ -165,37 +185,46 @@ impl Simulation {
             ));
         }
         if targets.iter().any(|t| t.is_finite()) {
-            if scene.model.shifting > 0.0 {
-                // Relax the lattice first (walls especially), keeping each target's surface
+            if sim.walls.is_some() && scene.model.shifting > 0.0 {
+                // Relax the lattice against the walls first, keeping each target's surface
                 // elevation: η = b + d is what generation to a level must reproduce.
-                let eta: Vec<f64> = (0..sim.particles.len())
-                    .map(|i| {
-                        let id = sim.particles.id[i] as usize;
-                        targets[id]
-                            + sim
-                                .terrain
-                                .elevation(sim.particles.x[i], sim.particles.y[i])
-                    })
-                    .collect();
-                let ids = sim.particles.id.clone();
-                let mut eta_by_id = vec![0.0; eta.len()];
-                for (k, &id) in ids.iter().enumerate() {
-                    eta_by_id[id as usize] = eta[k];
-                }
-                for _ in 0..50 {
+                let eta_by_id: Vec<f64> = {
+                    let p = &sim.particles;
+                    let mut e = vec![0.0; p.len()];
+                    for i in 0..p.len() {
+                        let id = p.id[i] as usize;
+                        e[id] = targets[id] + sim.terrain.elevation(p.x[i], p.y[i]);
+                    }
+                    e
+                };
+                // Volumes are settled a sweep at a time alongside: the shifts even out
+                // C = Σ A W, which is 1 only where the heights are right, so lattice and
+                // volumes converge together instead of each undoing the other.
+                for _ in 0..RELAX_SWEEPS {
                     let domain = Domain {
                         terrain: &sim.terrain,
                         walls: sim.walls.as_ref(),
                     };
-                    sim.stepper.relax(&mut sim.particles, domain);
+                    let moved = sim
+                        .stepper
+                        .relax(&mut sim.particles, domain, RELAX_COEFFICIENT);
+                    let p = &mut sim.particles;
+                    for i in 0..p.len() {
+                        let id = p.id[i] as usize;
+                        let d = eta_by_id[id] - sim.terrain.elevation(p.x[i], p.y[i]);
+                        if targets[id].is_finite() && p.h[i] > 0.0 && d > 0.0 {
+                            p.vol[i] *= d / p.h[i];
+                        }
+                    }
+                    if moved < RELAX_SETTLED {
+                        break;
+                    }
                 }
-                for i in 0..sim.particles.len() {
-                    let id = sim.particles.id[i] as usize;
+                let p = &sim.particles;
+                for i in 0..p.len() {
+                    let id = p.id[i] as usize;
                     if targets[id].is_finite() {
-                        targets[id] = eta_by_id[id]
-                            - sim
-                                .terrain
-                                .elevation(sim.particles.x[i], sim.particles.y[i]);
+                        targets[id] = eta_by_id[id] - sim.terrain.elevation(p.x[i], p.y[i]);
                     }
                 }
             }
@@ -232,7 +261,15 @@ impl Simulation {
         }
         self.volume_start = self.particles.total_volume();
         self.limit = None;
+        self.generation_mismatch = worst;
         worst
+    }
+
+    /// The largest relative mismatch |d_i/h_i − 1| that generation to a level (F1) left
+    /// between a particle's height and its target depth; 0 if no body was filled to a level.
+    /// Above 1e-4 the iteration did not converge and still water will not start flat.
+    pub fn generation_mismatch(&self) -> f64 {
+        self.generation_mismatch
     }
 
     /// Simulated time (s).

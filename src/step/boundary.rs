@@ -22,12 +22,26 @@ use rayon::prelude::*;
 
 const TABLE: usize = 256;
 
-/// Γ(d) and l·Λ(d) for a straight wall, at d/l = k/(TABLE − 1).
+/// Γ(d) and l·Λ(d) for a straight wall, at d/l = k/(TABLE − 1), and the radial integral
+/// G(q) = ∫_q^1 W(u) u du of the kernel at support 1, for the per-segment integrals.
 #[derive(Debug, Clone)]
 pub struct WallTables {
     gamma: Vec<f64>,
     lambda: Vec<f64>,
+    radial: Vec<f64>,
+    unit: Kernel,
 }
+
+/// Six-point Gauss–Legendre nodes and weights on [−1, 1]: exact for polynomials of degree
+/// 11, so the piecewise-polynomial kernels integrate to ~1e-6 along a segment.
+const GAUSS: [(f64, f64); 6] = [
+    (-0.932_469_514_203_152, 0.171_324_492_379_170),
+    (-0.661_209_386_466_265, 0.360_761_573_048_139),
+    (-0.238_619_186_083_197, 0.467_913_934_572_691),
+    (0.238_619_186_083_197, 0.467_913_934_572_691),
+    (0.661_209_386_466_265, 0.360_761_573_048_139),
+    (0.932_469_514_203_152, 0.171_324_492_379_170),
+];
 
 impl WallTables {
     /// Integrates the kernel once: l·Λ(q) = 2 ∫₀^√(1−q²) W(√(q² + s²)) ds and
@@ -58,7 +72,74 @@ impl WallTables {
             let seg: f64 = (0..m).map(|j| lam(a + (j as f64 + 0.5) * h)).sum::<f64>() * h;
             gamma[i] = gamma[i + 1] + seg;
         }
-        WallTables { gamma, lambda }
+        let mut radial = vec![0.0; TABLE];
+        for i in (0..TABLE - 1).rev() {
+            let (a, b) = (
+                i as f64 / (TABLE - 1) as f64,
+                (i + 1) as f64 / (TABLE - 1) as f64,
+            );
+            let m = 16;
+            let h = (b - a) / m as f64;
+            let seg: f64 = (0..m)
+                .map(|j| {
+                    let u = a + (j as f64 + 0.5) * h;
+                    k.w(u) * u
+                })
+                .sum::<f64>()
+                * h;
+            radial[i] = radial[i + 1] + seg;
+        }
+        WallTables {
+            gamma,
+            lambda,
+            radial,
+            unit: k,
+        }
+    }
+
+    /// The wall terms of one segment [a, b] seen from `p` with support `l`: the kernel mass
+    /// in its shadow (the part of the support behind it as seen from p),
+    /// Γ = ∫ G(d / (l cos φ)) dφ over the angles φ it spans from the foot of the
+    /// perpendicular, and Λ = ∫ W(|p − y|) dS along it (1/m). `n` is the segment's unit
+    /// normal on p's side and `d` p's distance from its line, both already known.
+    /// Gauss–Legendre over the part of the segment inside the support.
+    pub fn segment(&self, p: [f64; 2], l: f64, [a, b]: [[f64; 2]; 2], d: f64) -> (f64, f64) {
+        let (ex, ey) = (b[0] - a[0], b[1] - a[1]);
+        let (fx, fy) = (a[0] - p[0], a[1] - p[1]);
+        let len2 = ex * ex + ey * ey;
+        let bq = fx * ex + fy * ey;
+        let disc = bq * bq - len2 * (fx * fx + fy * fy - l * l);
+        if disc <= 0.0 || len2 == 0.0 {
+            return (0.0, 0.0);
+        }
+        let root = disc.sqrt();
+        let t0 = ((-bq - root) / len2).max(0.0);
+        let t1 = ((-bq + root) / len2).min(1.0);
+        if t1 <= t0 {
+            return (0.0, 0.0);
+        }
+        let len = len2.sqrt();
+        // Arc length from the foot of the perpendicular, at the clipped ends.
+        let (s0, s1) = ((bq / len) + t0 * len, (bq / len) + t1 * len);
+        let (half, mid) = (0.5 * (s1 - s0), 0.5 * (s1 + s0));
+        let lambda: f64 = GAUSS
+            .iter()
+            .map(|&(x, w)| {
+                let s = mid + half * x;
+                w * self.unit.w((d * d + s * s).sqrt() / l)
+            })
+            .sum::<f64>()
+            * half
+            / (l * l);
+        let d = d.max(0.0);
+        let (p0, p1) = (s0.atan2(d), s1.atan2(d));
+        let (half, mid) = (0.5 * (p1 - p0), 0.5 * (p1 + p0));
+        let gamma: f64 = GAUSS
+            .iter()
+            .map(|&(x, w)| w * Self::lookup(&self.radial, d / (l * (mid + half * x).cos())))
+            .sum::<f64>()
+            * half;
+        (gamma, lambda)
     }
 
     fn lookup(t: &[f64], q: f64) -> f64 {
@@ -154,7 +235,7 @@ fn wall_groups<const N: usize>(
 ) -> ([(f64, [f64; 2], f64); N], usize) {
     let mut groups = [(f64::INFINITY, [0.0f64; 2], 0.0f64); N];
     let mut n = 0;
-    walls.for_each_segment_near(p, l, |d, nv, dl| {
+    walls.for_each_segment_near(p, l, |d, nv, dl, _| {
         for grp in groups[..n].iter_mut() {
             if grp.1[0] * nv[0] + grp.1[1] * nv[1] > 0.866 {
                 if d < grp.0 {
@@ -172,13 +253,14 @@ fn wall_groups<const N: usize>(
 }
 
 /// Per particle within its support l_i of a wall: the wall kernel mass Γ_i for B1 and the
-/// vector Σ_c Λ(d_c) n_c for B2 (1/m); Γ = 0 and a zero vector elsewhere.
+/// vector Σ Λ n for B2 (1/m); Γ = 0 and a zero vector elsewhere.
 ///
-/// Segments near the particle are grouped into walls by their normals (within 30° is the same
-/// wall; each wall keeps its nearest segment), so a straight or gently curved wall of many
-/// segments counts once and a corner counts as two walls. Γ of several walls combines as
-/// 1 − Π_c (1 − Γ(d_c)): exact for a kernel that factorises along the two normals, and far
-/// closer at a corner than the nearest wall alone (which leaves |a| ≈ 20 g at a box corner).
+/// Per-segment integrals (design.md §4): each segment inside the support adds the kernel mass
+/// of its shadow and its own line integral, so corners, short and curved walls and thin walls
+/// are integrated as they are instead of as one straight wall through the nearest point. A
+/// loop segment seen from its land side is hidden behind the land and adds nothing. Shadows
+/// of segments behind one another (only inside concave obstacles) would add up twice, so Γ is
+/// clamped in [`compensate_height`].
 pub fn wall_terms(
     t: &WallTables,
     walls: &Walls,
@@ -193,16 +275,18 @@ pub fn wall_terms(
         .zip(b2.par_iter_mut())
         .enumerate()
         .for_each(|(i, (g, v))| {
-            let l = p.l[i];
-            let (groups, n) = wall_groups::<4>(walls, [p.x[i], p.y[i]], l);
-            let (mut keep, mut vx, mut vy) = (1.0, 0.0, 0.0);
-            for &(d, nv, _) in &groups[..n] {
-                keep *= 1.0 - t.gamma(d, l);
-                let lam = t.lambda(d, l);
+            let (l, pi) = (p.l[i], [p.x[i], p.y[i]]);
+            let (mut gs, mut vx, mut vy) = (0.0, 0.0, 0.0);
+            walls.for_each_segment_near(pi, l, |_, nv, d_line, seg| {
+                if d_line < 0.0 {
+                    return;
+                }
+                let (gam, lam) = t.segment(pi, l, seg, d_line);
+                gs += gam;
                 vx += lam * nv[0];
                 vy += lam * nv[1];
-            }
-            *g = 1.0 - keep;
+            });
+            *g = gs;
             *v = [vx, vy];
         });
 }
@@ -242,9 +326,91 @@ pub struct Mirror {
     pub l: [f64; 4],
 }
 
-/// Up to three mirrors a particle: one per wall within its support (two at most), plus the
-/// double reflection at a corner of 60°–120°.
-pub type Mirrors = ([Mirror; 3], u8);
+/// What one particle sees of the walls near it: the mirror images of its neighbourhood behind
+/// them (mirror model only), and the segments within its support, which hide from it every
+/// neighbour behind them. Without the second, SPH sums reach through a thin wall or a narrow
+/// island: across the Faroe sounds, heights of 2.5× the depth that generation to a level
+/// could not undo.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct WallView {
+    images: [Mirror; 3],
+    n_images: u8,
+    occluders: [[[f64; 2]; 2]; OCCLUDERS],
+    n_occluders: u8,
+}
+
+/// Segments a particle keeps as occluders, nearest first. A support holds more only where the
+/// wall is resolved more finely than a fraction of l (the 10⁴-segment curve), and there the
+/// far ones hide nothing the near ones do not.
+pub const OCCLUDERS: usize = 8;
+
+impl WallView {
+    /// The mirrors of the neighbourhood: one per wall within the support (two at most), plus
+    /// the double reflection at a corner of 60°–120°.
+    #[inline]
+    pub fn images(&self) -> &[Mirror] {
+        &self.images[..self.n_images as usize]
+    }
+
+    /// True unless the straight line from `a` (the particle) to `b` crosses a wall segment
+    /// near the particle. Touching counts as seen.
+    #[inline]
+    pub fn sees(&self, a: [f64; 2], b: [f64; 2]) -> bool {
+        self.occluders[..self.n_occluders as usize]
+            .iter()
+            .all(|&[c, d]| !crosses(a, b, c, d))
+    }
+
+    /// The displacement `s` of a particle at `p` without its component into any wall segment
+    /// nearer than `clearance` (m).
+    pub fn slide(&self, p: [f64; 2], mut s: [f64; 2], clearance: f64) -> [f64; 2] {
+        for &[a, b] in &self.occluders[..self.n_occluders as usize] {
+            let (ex, ey) = (b[0] - a[0], b[1] - a[1]);
+            let len2 = ex * ex + ey * ey;
+            let t = if len2 > 0.0 {
+                (((p[0] - a[0]) * ex + (p[1] - a[1]) * ey) / len2).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            let (nx, ny) = (p[0] - a[0] - t * ex, p[1] - a[1] - t * ey);
+            let d = nx.hypot(ny);
+            if d > 0.0 && d < clearance {
+                let (nx, ny) = (nx / d, ny / d);
+                let sn = s[0] * nx + s[1] * ny;
+                if sn < 0.0 {
+                    s = [s[0] - sn * nx, s[1] - sn * ny];
+                }
+            }
+        }
+        s
+    }
+
+    /// True when the line from `a` to `b` meets a wall segment near the particle, touching
+    /// included: a ghost seen exactly through a corner vertex is behind the corner.
+    #[inline]
+    fn hidden(&self, a: [f64; 2], b: [f64; 2]) -> bool {
+        self.occluders[..self.n_occluders as usize]
+            .iter()
+            .any(|&[c, d]| meets(a, b, c, d))
+    }
+}
+
+/// Segments ab and cd meet, ends included (collinear overlaps aside).
+#[inline]
+fn meets(a: [f64; 2], b: [f64; 2], c: [f64; 2], d: [f64; 2]) -> bool {
+    orient(a, b, c) * orient(a, b, d) <= 0.0 && orient(c, d, a) * orient(c, d, b) <= 0.0
+}
+
+#[inline]
+fn orient(a: [f64; 2], b: [f64; 2], c: [f64; 2]) -> f64 {
+    (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+}
+
+/// Proper crossing of segments ab and cd (each strictly separates the other's ends).
+#[inline]
+fn crosses(a: [f64; 2], b: [f64; 2], c: [f64; 2], d: [f64; 2]) -> bool {
+    orient(a, b, c) * orient(a, b, d) < 0.0 && orient(c, d, a) * orient(c, d, b) < 0.0
+}
 
 fn reflection(n: [f64; 2]) -> [f64; 4] {
     [
@@ -264,14 +430,39 @@ fn mul(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
     ]
 }
 
-/// The mirror-particle variant (Vacondio-style, generated on the fly from parry's nearest
-/// points and normals): for each particle, the mirrors of its neighbourhood behind the walls
-/// within its support. Walls are the segments near the particle grouped by normal, as in
-/// [`wall_terms`].
-pub fn mirrors(walls: &Walls, p: &Particles, out: &mut Vec<Mirrors>) {
-    out.resize(p.len(), ([Mirror::default(); 3], 0));
+/// Each particle's [`WallView`]: the segments within its support as occluders, and, when
+/// `images` (the mirror-particle variant, Vacondio-style, generated on the fly from parry's
+/// nearest points and normals), the mirrors of its neighbourhood behind the walls within its
+/// support. Walls are the segments near the particle grouped by normal.
+pub fn wall_views(walls: &Walls, p: &Particles, images: bool, out: &mut Vec<WallView>) {
+    out.resize(p.len(), WallView::default());
     out.par_iter_mut().enumerate().for_each(|(i, m)| {
         let pi = [p.x[i], p.y[i]];
+        *m = WallView::default();
+        let mut dist = [f64::INFINITY; OCCLUDERS];
+        walls.for_each_segment_near(pi, p.l[i], |d, _, _, seg| {
+            let n = m.n_occluders as usize;
+            let k = if n < OCCLUDERS {
+                m.n_occluders += 1;
+                n
+            } else {
+                // Replace the farthest kept, if this one is nearer.
+                let (far, &fd) = dist
+                    .iter()
+                    .enumerate()
+                    .max_by(|a, b| a.1.total_cmp(b.1))
+                    .expect("OCCLUDERS > 0");
+                if d >= fd {
+                    return;
+                }
+                far
+            };
+            dist[k] = d;
+            m.occluders[k] = seg;
+        });
+        if !images || m.n_occluders == 0 {
+            return;
+        }
         let (groups, n) = wall_groups::<2>(walls, pi, p.l[i]);
         // M_c(x) = x − 2((x − f_c)·n_c) n_c with f_c = p_i − d_c n_c on wall c's line. The
         // line distance, not the distance to the segment: near a corner the nearest point of
@@ -284,7 +475,7 @@ pub fn mirrors(walls: &Walls, p: &Particles, out: &mut Vec<Mirrors>) {
         };
         let mut k = 0;
         for (c, grp) in groups[..n].iter().enumerate() {
-            m.0[k] = Mirror {
+            m.images[k] = Mirror {
                 q: reflect(pi, c),
                 l: reflection(grp.1),
             };
@@ -294,31 +485,39 @@ pub fn mirrors(walls: &Walls, p: &Particles, out: &mut Vec<Mirrors>) {
         {
             // p_i − M2(M1(p_j)) = R2 R1 (q − p_j) with q = M1(M2(p_i)).
             let q = reflect(reflect(pi, 1), 0);
-            m.0[k] = Mirror {
+            m.images[k] = Mirror {
                 q,
                 l: mul(reflection(groups[1].1), reflection(groups[0].1)),
             };
             k += 1;
         }
-        m.1 = k as u8;
+        m.n_images = k as u8;
     });
 }
 
 /// Calls `f(j, dx, dy, r²)` for the ghost of every particle j within `reach` of the mirror's
-/// pre-image, with (dx, dy) = p_i − p_j' the displacement from the ghost.
+/// pre-image, with (dx, dy) = p_i − p_j' the displacement from the ghost. A ghost counts only
+/// if particle `at` sees its source (ghosts are images of its own side of the wall) and does
+/// not see the ghost itself: a ghost must stand behind a wall. Past the end of a wall (the
+/// tip of an island, a convex corner) a reflection lands in real water, which is already
+/// summed; counting it twice raised heights to 2.5× the depth along the Faroe coasts.
 #[inline]
 pub fn for_each_ghost(
     grid: &crate::step::neighbours::CellGrid,
+    view: &WallView,
     m: &Mirror,
+    at: [f64; 2],
     reach: f64,
-    x: &[f64],
-    y: &[f64],
+    (x, y): (&[f64], &[f64]),
     mut f: impl FnMut(usize, f64, f64, f64),
 ) {
     let [qx, qy] = m.q;
     grid.for_each_run(qx, qy, reach, |lo, hi| {
         grid.scan(qx, qy, x, y, lo, hi, reach * reach, |j, dx, dy, r2| {
-            f(j, m.l[0] * dx + m.l[1] * dy, m.l[2] * dx + m.l[3] * dy, r2);
+            let (gx, gy) = (m.l[0] * dx + m.l[1] * dy, m.l[2] * dx + m.l[3] * dy);
+            if view.sees(at, [x[j], y[j]]) && view.hidden(at, [at[0] - gx, at[1] - gy]) {
+                f(j, gx, gy, r2);
+            }
         });
     });
 }
@@ -327,6 +526,68 @@ pub fn for_each_ghost(
 mod tests {
     use super::*;
     use crate::kernel::KernelKind;
+
+    /// At a corner the two segments' shadows tile the region outside the fluid's quadrant
+    /// exactly (every ray from p leaves the quadrant through one wall), so per-segment Γ is the
+    /// kernel mass outside it: checked against a brute-force sum on a 1000² grid.
+    #[test]
+    fn per_segment_gamma_is_exact_at_a_right_angle_corner() {
+        let t = WallTables::new(&Kernel::new(KernelKind::Wendland, 0.5));
+        let k = Kernel::new(KernelKind::Wendland, 0.5);
+        let l = k.support();
+        for p in [[0.2, 0.35], [0.05, 0.6], [0.4, 0.4]] {
+            let bottom = [[0.0, 0.0], [3.0, 0.0]];
+            let left = [[0.0, 3.0], [0.0, 0.0]];
+            let g = t.segment(p, l, bottom, p[1]).0 + t.segment(p, l, left, p[0]).0;
+            let n = 1000;
+            let h = 2.0 * l / n as f64;
+            let mut inside = 0.0;
+            for i in 0..n {
+                for j in 0..n {
+                    let (x, y) = (
+                        p[0] - l + (i as f64 + 0.5) * h,
+                        p[1] - l + (j as f64 + 0.5) * h,
+                    );
+                    if x > 0.0 && y > 0.0 {
+                        inside += k.w((x - p[0]).hypot(y - p[1])) * h * h;
+                    }
+                }
+            }
+            assert!(
+                (g - (1.0 - inside)).abs() < 1e-3,
+                "{p:?}: {g} vs {}",
+                1.0 - inside
+            );
+        }
+    }
+
+    /// A long straight wall cut into segments of any length gives the straight-wall values.
+    #[test]
+    fn per_segment_integrals_reproduce_the_straight_wall_tables() {
+        let t = WallTables::new(&Kernel::new(KernelKind::Wendland, 0.5));
+        let l = 1.0;
+        for q in [0.0, 0.1, 0.3, 0.5, 0.8, 0.95] {
+            let p = [0.3, q];
+            // Wall y = 0 from x = −3 to 3, in 7 uneven pieces.
+            let xs = [-3.0, -1.7, -0.4, 0.05, 0.31, 0.9, 2.2, 3.0];
+            let (mut g, mut lam) = (0.0, 0.0);
+            for w in xs.windows(2) {
+                let (gg, ll) = t.segment(p, l, [[w[0], 0.0], [w[1], 0.0]], q);
+                g += gg;
+                lam += ll;
+            }
+            assert!(
+                (g - t.gamma(q, l)).abs() < 2e-4,
+                "Γ at {q}: {g} vs {}",
+                t.gamma(q, l)
+            );
+            assert!(
+                (lam - t.lambda(q, l)).abs() < 2e-3 * t.lambda(0.0, l),
+                "Λ at {q}: {lam} vs {}",
+                t.lambda(q, l)
+            );
+        }
+    }
 
     /// design.md §4's checked values, support 2h: Λh and Γ at d/h = 0, 0.5, 1, 1.5.
     #[test]

@@ -18,7 +18,7 @@
 //! uncorrected kernel. Fallbacks are counted.
 
 use crate::kernel::Kernel;
-use crate::step::boundary::{Mirrors, for_each_ghost};
+use crate::step::boundary::{WallView, for_each_ghost};
 use crate::step::neighbours::CellGrid;
 use crate::world::particles::Particles;
 use rayon::prelude::*;
@@ -93,17 +93,27 @@ pub const MIN_CONDITION: f64 = 0.05;
 
 /// Shepard pass (E7): divides the summed height by Σ_j A_j W_ij, bounded to [0.5, 2] so a
 /// nearly empty neighbourhood cannot double a height. Returns nothing; `p.h` is updated.
-pub fn shepard(grid: &CellGrid, kernel: &Kernel, p: &mut Particles) {
+pub fn shepard(grid: &CellGrid, kernel: &Kernel, views: Option<&[WallView]>, p: &mut Particles) {
     let (x, y, area, l) = (&p.x, &p.y, &p.area, &p.l);
     p.h.par_iter_mut().enumerate().for_each(|(i, h)| {
         let k = kernel.with_support(l[i]);
         let (xi, yi) = (x[i], y[i]);
+        let view = views.map(|v| &v[i]);
         let mut s = 0.0;
         grid.for_each_run(xi, yi, l[i], |lo, hi| {
-            grid.scan(xi, yi, x, y, lo, hi, l[i] * l[i], |j, _, _, r2| {
-                s += area[j] * k.w(r2.sqrt());
+            grid.scan(xi, yi, x, y, lo, hi, l[i] * l[i], |j, dx, dy, r2| {
+                if view.is_none_or(|v| v.sees([xi, yi], [xi - dx, yi - dy])) {
+                    s += area[j] * k.w(r2.sqrt());
+                }
             });
         });
+        if let Some(v) = view {
+            for mi in v.images() {
+                for_each_ghost(grid, v, mi, [xi, yi], l[i], (x, y), |j, _, _, r2| {
+                    s += area[j] * k.w(r2.sqrt());
+                });
+            }
+        }
         *h /= s.clamp(0.5, 2.0);
     });
 }
@@ -113,8 +123,9 @@ pub fn shepard(grid: &CellGrid, kernel: &Kernel, p: &mut Particles) {
 pub struct Around<'a> {
     /// Bed elevation at each particle: the difference form then differentiates η = b + h.
     pub bed: Option<&'a [f64]>,
-    /// Mirror images behind walls, whose ghosts join the neighbourhoods.
-    pub mirrors: Option<&'a [Mirrors]>,
+    /// What each particle sees of the walls: neighbours behind a wall are left out, and
+    /// mirror ghosts join the neighbourhoods.
+    pub views: Option<&'a [WallView]>,
 }
 
 /// The corrected or difference-form height gradient, into `grad` when `want_grad` (the first
@@ -133,7 +144,7 @@ pub fn gradient(
     grad: &mut [[f64; 2]],
 ) -> usize {
     let (x, y, u, v, vol, h, l) = (&p.x, &p.y, &p.u, &p.v, &p.vol, &p.h, &p.l);
-    let (bed, mirrors) = (around.bed, around.mirrors);
+    let (bed, views) = (around.bed, around.views);
     let one_d = kernel.dim() == 1;
     let difference = c.pressure == PressureForm::Difference;
     let correct = c.gradient == GradientModel::Corrected;
@@ -144,6 +155,7 @@ pub fn gradient(
             let k = kernel.with_support(l[i]);
             let eta = |j: usize| h[j] + bed.map_or(0.0, |b| b[j]);
             let (xi, yi, eta_i) = (x[i], y[i], eta(i));
+            let view = views.map(|v| &v[i]);
             let mut m = [0.0f64; 4];
             let (mut gx, mut gy, mut d) = (0.0, 0.0, 0.0);
             let mut pair = |j: usize, dx: f64, dy: f64, r2: f64| {
@@ -172,15 +184,15 @@ pub fn gradient(
             };
             grid.for_each_run(xi, yi, l[i], |lo, hi| {
                 grid.scan(xi, yi, x, y, lo, hi, l[i] * l[i], |j, dx, dy, r2| {
-                    if j != i {
+                    if j != i && view.is_none_or(|v| v.sees([xi, yi], [xi - dx, yi - dy])) {
                         pair(j, dx, dy, r2);
                     }
                 });
             });
-            if let Some(ms) = mirrors {
+            if let Some(v) = view {
                 // Ghosts carry their source's volume, height and surface elevation.
-                for mi in &ms[i].0[..ms[i].1 as usize] {
-                    for_each_ghost(grid, mi, l[i], x, y, |j, dx, dy, r2| {
+                for mi in v.images() {
+                    for_each_ghost(grid, v, mi, [xi, yi], l[i], (x, y), |j, dx, dy, r2| {
                         if r2 > 0.0 {
                             pair(j, dx, dy, r2);
                         }

@@ -2,6 +2,7 @@
 //! (E4b) and viscosity (E5). Only the terms the scene needs are evaluated.
 
 use crate::kernel::Kernel;
+use crate::step::boundary::WallView;
 use crate::step::neighbours::CellGrid;
 use crate::world::particles::Particles;
 use crate::world::terrain::Terrain;
@@ -38,19 +39,31 @@ pub fn pressure_and_slope(
 /// particle-scale modes that the difference pressure form has no repulsion against.
 /// With adaptive supports the pair uses the mean support (l_i + l_j)/2, which keeps it
 /// symmetric.
-pub fn viscosity(grid: &CellGrid, kernel: &Kernel, mu: f64, alpha: f64, g: f64, p: &mut Particles) {
+///
+/// No viscous stress acts through a wall: pairs that a wall near i separates are skipped.
+pub fn viscosity(
+    grid: &CellGrid,
+    kernel: &Kernel,
+    (mu, alpha, g): (f64, f64, f64),
+    views: Option<&[WallView]>,
+    p: &mut Particles,
+) {
     let (x, y, u, v, h, vol, l) = (&p.x, &p.y, &p.u, &p.v, &p.h, &p.vol, &p.l);
     p.ax.par_iter_mut()
         .zip(p.ay.par_iter_mut())
         .enumerate()
         .for_each(|(i, (ax, ay))| {
+            let view = views.map(|w| &w[i]);
             let (mut sx, mut sy) = (0.0, 0.0);
             grid.for_each_run(x[i], y[i], l[i], |lo, hi| {
                 for j in lo..hi {
                     let (dx, dy) = grid.min_image(x[i] - x[j], y[i] - y[j]);
                     let r2 = dx * dx + dy * dy;
                     let lij = 0.5 * (l[i] + l[j]);
-                    if j == i || r2 >= lij * lij {
+                    if j == i
+                        || r2 >= lij * lij
+                        || view.is_some_and(|w| !w.sees([x[i], y[i]], [x[i] - dx, y[i] - dy]))
+                    {
                         continue;
                     }
                     let k = kernel.with_support(lij);

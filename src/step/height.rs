@@ -7,7 +7,7 @@
 //! gradient then needs the neighbours' new l_j and Ω_j, so it moves to the force pass.
 
 use crate::kernel::Kernel;
-use crate::step::boundary::{Mirrors, for_each_ghost};
+use crate::step::boundary::{WallView, for_each_ghost};
 use crate::step::neighbours::CellGrid;
 use crate::world::particles::Particles;
 use rayon::prelude::*;
@@ -16,7 +16,7 @@ use rayon::prelude::*;
 pub fn height_and_gradient(
     grid: &CellGrid,
     kernel: &Kernel,
-    mirrors: Option<&[Mirrors]>,
+    views: Option<&[WallView]>,
     p: &mut Particles,
     grad: &mut [[f64; 2]],
 ) {
@@ -28,18 +28,22 @@ pub fn height_and_gradient(
         .enumerate()
         .for_each(|(i, (h, g))| {
             let (xi, yi) = (x[i], y[i]);
+            let view = views.map(|v| &v[i]);
             let (mut hs, mut gx, mut gy) = (0.0, 0.0, 0.0);
             grid.for_each_run(xi, yi, l, |lo, hi| {
                 grid.scan(xi, yi, x, y, lo, hi, l2, |j, dx, dy, r2| {
+                    if view.is_some_and(|v| !v.sees([xi, yi], [xi - dx, yi - dy])) {
+                        return;
+                    }
                     let (w, dw) = kernel.w_and_dw_over_r(r2.sqrt());
                     hs += vol[j] * w;
                     gx += vol[j] * dw * dx;
                     gy += vol[j] * dw * dy;
                 });
             });
-            if let Some(m) = mirrors {
-                for mi in &m[i].0[..m[i].1 as usize] {
-                    for_each_ghost(grid, mi, l, x, y, |j, dx, dy, r2| {
+            if let Some(v) = view {
+                for mi in v.images() {
+                    for_each_ghost(grid, v, mi, [xi, yi], l, (x, y), |j, dx, dy, r2| {
                         let (w, dw) = kernel.w_and_dw_over_r(r2.sqrt());
                         hs += vol[j] * w;
                         gx += vol[j] * dw * dx;
@@ -69,7 +73,7 @@ pub fn adapt_support(
     kernel: &Kernel,
     eta: f64,
     bounds: SupportBounds,
-    mirrors: Option<&[Mirrors]>,
+    views: Option<&[WallView]>,
     p: &mut Particles,
 ) {
     let (x, y, vol) = (&p.x, &p.y, &p.vol);
@@ -85,17 +89,21 @@ pub fn adapt_support(
             let k = kernel.with_support(l0);
             // s = Σ V W, d = Σ V (D W + r W') so that ∂h/∂l = −d / l, as W = f(r/l) / l^D.
             let (xi, yi) = (x[i], y[i]);
+            let view = views.map(|v| &v[i]);
             let (mut s, mut d) = (0.0, 0.0);
             grid.for_each_run(xi, yi, l0, |lo, hi| {
-                grid.scan(xi, yi, x, y, lo, hi, l0 * l0, |j, _, _, r2| {
+                grid.scan(xi, yi, x, y, lo, hi, l0 * l0, |j, dx, dy, r2| {
+                    if view.is_some_and(|v| !v.sees([xi, yi], [xi - dx, yi - dy])) {
+                        return;
+                    }
                     let (w, dw_r) = k.w_and_dw_over_r(r2.sqrt());
                     s += vol[j] * w;
                     d += vol[j] * (dim * w + r2 * dw_r);
                 });
             });
-            if let Some(m) = mirrors {
-                for mi in &m[i].0[..m[i].1 as usize] {
-                    for_each_ghost(grid, mi, l0, x, y, |j, _, _, r2| {
+            if let Some(v) = view {
+                for mi in v.images() {
+                    for_each_ghost(grid, v, mi, [xi, yi], l0, (x, y), |j, _, _, r2| {
                         let (w, dw_r) = k.w_and_dw_over_r(r2.sqrt());
                         s += vol[j] * w;
                         d += vol[j] * (dim * w + r2 * dw_r);
@@ -126,9 +134,16 @@ pub fn adapt_support(
 /// Pressure gradient with adaptive supports, from the variational form
 /// ∇h_i = ½ Σ_j V_j [∇W(r_ij, l_i)/Ω_i + ∇W(r_ij, l_j)/Ω_j], which reduces to E4's
 /// Σ_j V_j ∇W_ij when every l_j = l and Ω = 1 and conserves momentum exactly.
-pub fn gradient_adaptive(grid: &CellGrid, kernel: &Kernel, p: &Particles, grad: &mut [[f64; 2]]) {
+pub fn gradient_adaptive(
+    grid: &CellGrid,
+    kernel: &Kernel,
+    views: Option<&[WallView]>,
+    p: &Particles,
+    grad: &mut [[f64; 2]],
+) {
     let (x, y, vol, l, om) = (&p.x, &p.y, &p.vol, &p.l, &p.omega);
     grad.par_iter_mut().enumerate().for_each(|(i, g)| {
+        let view = views.map(|v| &v[i]);
         let ki = kernel.with_support(l[i]);
         let inv_om_i = 1.0 / om[i];
         let (xi, yi) = (x[i], y[i]);
@@ -138,7 +153,9 @@ pub fn gradient_adaptive(grid: &CellGrid, kernel: &Kernel, p: &Particles, grad: 
                 let (dx, dy) = grid.min_image(xi - x[j], yi - y[j]);
                 let r2 = dx * dx + dy * dy;
                 let reach = l[i].max(l[j]);
-                if r2 >= reach * reach {
+                if r2 >= reach * reach
+                    || view.is_some_and(|v| !v.sees([xi, yi], [xi - dx, yi - dy]))
+                {
                     continue;
                 }
                 let r = r2.sqrt();

@@ -31,6 +31,10 @@ const ADAPT_SWEEPS: usize = 2;
 /// Non-penetration distance from walls, in particle spacings.
 const D_MIN: f64 = 0.25;
 
+/// Closer than this to a wall (in particle spacings: the clearance particles start with),
+/// shifting moves a particle only along the wall.
+const SHIFT_CLEARANCE: f64 = 0.3;
+
 /// The physical and numerical parameters of the SPH model.
 #[derive(Debug, Clone)]
 pub struct Model {
@@ -140,8 +144,8 @@ pub struct Stepper {
     bed: Vec<f64>,
     /// Straight-wall integrals Γ, Λ (when the scene has walls).
     tables: Option<WallTables>,
-    /// Per particle: the mirrors of its neighbourhood behind the walls.
-    mirrors: Vec<boundary::Mirrors>,
+    /// Per particle: the walls it sees (occluders, and mirrors in the mirror model).
+    views: Vec<boundary::WallView>,
     /// Per particle: wall kernel mass Γ (B1) and Σ Λ n (B2, 1/m).
     wall_gamma: Vec<f64>,
     wall_b2: Vec<[f64; 2]>,
@@ -179,7 +183,7 @@ impl Stepper {
             grad_h: Vec::new(),
             bed: Vec::new(),
             tables,
-            mirrors: Vec::new(),
+            views: Vec::new(),
             wall_gamma: Vec::new(),
             wall_b2: Vec::new(),
             old: Vec::new(),
@@ -233,22 +237,15 @@ impl Stepper {
         }
     }
 
-    /// True when the walls are handled by mirror particles.
-    fn use_mirrors(&self) -> bool {
-        self.terms.walls && self.model.wall_model == WallModel::Mirror
-    }
-
     /// Wall data for the current particle order: mirrors, or the B1/B2 table terms.
     fn wall_pass(&mut self, p: &Particles, walls: Option<&Walls>) {
         let Some(w) = walls.filter(|_| self.terms.walls) else {
             return;
         };
-        match (self.model.wall_model, &self.tables) {
-            (WallModel::Mirror, _) => boundary::mirrors(w, p, &mut self.mirrors),
-            (WallModel::Tables, Some(t)) => {
-                boundary::wall_terms(t, w, p, &mut self.wall_gamma, &mut self.wall_b2)
-            }
-            (WallModel::Tables, None) => {}
+        let mirror = self.model.wall_model == WallModel::Mirror;
+        boundary::wall_views(w, p, mirror, &mut self.views);
+        if let (WallModel::Tables, Some(t)) = (self.model.wall_model, &self.tables) {
+            boundary::wall_terms(t, w, p, &mut self.wall_gamma, &mut self.wall_b2)
         }
     }
 
@@ -256,8 +253,8 @@ impl Stepper {
         self.grad_h.resize(p.len(), [0.0; 2]);
         match self.model.smoothing {
             Smoothing::Fixed => {
-                let m = self.use_mirrors().then_some(&self.mirrors[..]);
-                height::height_and_gradient(&self.grid, &self.model.kernel, m, p, &mut self.grad_h)
+                let v = self.terms.walls.then_some(&self.views[..]);
+                height::height_and_gradient(&self.grid, &self.model.kernel, v, p, &mut self.grad_h)
             }
             Smoothing::Adaptive { .. } => {
                 for _ in 0..ADAPT_SWEEPS {
@@ -275,8 +272,8 @@ impl Stepper {
                 max: max_ratio * l0,
             };
             let eta = l0 / self.model.dx;
-            let m = self.use_mirrors().then_some(&self.mirrors[..]);
-            height::adapt_support(&self.grid, &self.model.kernel, eta, bounds, m, p);
+            let v = self.terms.walls.then_some(&self.views[..]);
+            height::adapt_support(&self.grid, &self.model.kernel, eta, bounds, v, p);
             self.grid.set_reach(&p.l);
         }
     }
@@ -295,7 +292,12 @@ impl Stepper {
         let kernel = &self.model.kernel;
         let shepard = c.height == HeightModel::Shepard;
         if shepard {
-            correction::shepard(&self.grid, kernel, p);
+            correction::shepard(
+                &self.grid,
+                kernel,
+                self.terms.walls.then_some(&self.views[..]),
+                p,
+            );
         }
         let tables = walls.is_some() && self.model.wall_model == WallModel::Tables;
         if tables {
@@ -303,7 +305,13 @@ impl Stepper {
         }
         let plain = c.plain_pressure();
         if plain && matches!(self.model.smoothing, Smoothing::Adaptive { .. }) {
-            height::gradient_adaptive(&self.grid, kernel, p, &mut self.grad_h);
+            height::gradient_adaptive(
+                &self.grid,
+                kernel,
+                self.terms.walls.then_some(&self.views[..]),
+                p,
+                &mut self.grad_h,
+            );
         }
         let difference = c.pressure == PressureForm::Difference;
         let bed_in_sph = difference && self.terms.terrain_slope;
@@ -316,13 +324,15 @@ impl Stepper {
         }
         if !plain || shepard {
             let bed = bed_in_sph.then_some(&self.bed[..]);
-            let mirrors = self.use_mirrors().then_some(&self.mirrors[..]);
             let n = correction::gradient(
                 &self.grid,
                 kernel,
                 c,
                 (!plain, shepard),
-                correction::Around { bed, mirrors },
+                correction::Around {
+                    bed,
+                    views: self.terms.walls.then_some(&self.views[..]),
+                },
                 p,
                 &mut self.grad_h,
             );
@@ -336,22 +346,21 @@ impl Stepper {
             boundary::pressure_term(self.model.g, &self.wall_b2, p);
         }
         if self.terms.viscosity {
+            let m = &self.model;
             forces::viscosity(
                 &self.grid,
-                &self.model.kernel,
-                self.model.viscosity,
-                self.model.artificial_viscosity,
-                self.model.g,
+                &m.kernel,
+                (m.viscosity, m.artificial_viscosity, m.g),
+                self.terms.walls.then_some(&self.views[..]),
                 p,
             );
         }
         if self.model.shifting > 0.0 {
-            let m = self.use_mirrors().then_some(&self.mirrors[..]);
             shifting::compute(
                 &self.grid,
                 &self.model.kernel,
-                m,
-                self.model.shifting,
+                self.terms.walls.then_some(&self.views[..]),
+                (self.model.shifting, SHIFT_CLEARANCE * self.model.dx),
                 p,
                 &mut self.shift,
             );
@@ -362,14 +371,16 @@ impl Stepper {
         self.times.forces += (t3 - t2).as_secs_f64();
     }
 
-    /// One relaxation sweep at rest: evaluates, then moves the particles by their shifts only
-    /// (velocities untouched), keeping them inside the walls. Used before generation to a
-    /// level, so the lattice next to walls starts as shifting would leave it.
-    pub fn relax(&mut self, p: &mut Particles, domain: Domain) {
+    /// One relaxation sweep at rest: evaluates, then moves the particles by shifts of
+    /// coefficient `coefficient` only (velocities untouched), keeping them inside the walls.
+    /// Used before generation to a level, so the lattice cut by a wall at any angle starts as
+    /// an even layer instead of the ragged edge of a lattice. Returns the largest shift over
+    /// Δx, so a caller can stop once the lattice has settled.
+    pub fn relax(&mut self, p: &mut Particles, domain: Domain, coefficient: f64) -> f64 {
+        let running = self.model.shifting;
+        self.model.shifting = coefficient;
         self.evaluate(p, domain);
-        if self.model.shifting <= 0.0 {
-            return;
-        }
+        self.model.shifting = running;
         self.old.resize(p.len(), [0.0; 2]);
         for (o, (&x, &y)) in self.old.iter_mut().zip(p.x.iter().zip(&p.y)) {
             *o = [x, y];
@@ -378,6 +389,12 @@ impl Stepper {
         if let Some(w) = domain.walls.filter(|_| self.terms.walls) {
             boundary::enforce(w, D_MIN * self.model.dx, &self.old, p);
         }
+        let largest = self
+            .shift
+            .iter()
+            .map(|s| s[0].hypot(s[1]))
+            .fold(0.0, f64::max);
+        largest / self.model.dx
     }
 
     /// One kick-drift-kick step of length `dt` (s). Accelerations must be current

@@ -7,17 +7,22 @@
 //! surface itself and shifting would spread the water.
 
 use crate::kernel::Kernel;
-use crate::step::boundary::{Mirrors, for_each_ghost};
+use crate::step::boundary::{WallView, for_each_ghost};
 use crate::step::neighbours::CellGrid;
 use crate::world::particles::Particles;
 use rayon::prelude::*;
 
 /// δr_i = −D l_i² ∇C_i for particles with a complete neighbourhood, capped at 0.05 l_i.
+///
+/// Within `clearance` (m) of a wall a shift keeps only its component along the wall: where
+/// the wall is not mirrored completely (a jagged coast, the tip of an island) C is low towards
+/// it, and shifting would press the particle into the non-penetration layer every step,
+/// where it would rattle for ever (at the Faroes, relaxation never settled).
 pub fn compute(
     grid: &CellGrid,
     kernel: &Kernel,
-    mirrors: Option<&[Mirrors]>,
-    coefficient: f64,
+    views: Option<&[WallView]>,
+    (coefficient, clearance): (f64, f64),
     p: &Particles,
     out: &mut Vec<[f64; 2]>,
 ) {
@@ -26,6 +31,7 @@ pub fn compute(
     out.par_iter_mut().enumerate().for_each(|(i, s)| {
         let k = kernel.with_support(l[i]);
         let (xi, yi) = (x[i], y[i]);
+        let view = views.map(|v| &v[i]);
         let (mut c, mut gx, mut gy) = (0.0, 0.0, 0.0);
         let mut add = |j: usize, dx: f64, dy: f64, r2: f64| {
             let (w, dw) = k.w_and_dw_over_r(r2.sqrt());
@@ -35,11 +41,15 @@ pub fn compute(
             gy += a * dw * dy;
         };
         grid.for_each_run(xi, yi, l[i], |lo, hi| {
-            grid.scan(xi, yi, x, y, lo, hi, l[i] * l[i], &mut add);
+            grid.scan(xi, yi, x, y, lo, hi, l[i] * l[i], |j, dx, dy, r2| {
+                if view.is_none_or(|v| v.sees([xi, yi], [xi - dx, yi - dy])) {
+                    add(j, dx, dy, r2);
+                }
+            });
         });
-        if let Some(ms) = mirrors {
-            for m in &ms[i].0[..ms[i].1 as usize] {
-                for_each_ghost(grid, m, l[i], x, y, &mut add);
+        if let Some(v) = view {
+            for m in v.images() {
+                for_each_ghost(grid, v, m, [xi, yi], l[i], (x, y), &mut add);
             }
         }
         *s = if c >= 0.95 {
@@ -47,6 +57,9 @@ pub fn compute(
                 -coefficient * l[i] * l[i] * gx,
                 -coefficient * l[i] * l[i] * gy,
             );
+            if let Some(v) = view {
+                [sx, sy] = v.slide([xi, yi], [sx, sy], clearance);
+            }
             let len = sx.hypot(sy);
             let cap = 0.05 * l[i];
             if len > cap {
