@@ -35,6 +35,7 @@ fn main() -> Result<()> {
             velocity: [0.0, 0.0],
         }],
         wall: Vec::new(),
+        terrain_walls: None,
         output: OutputSpec::default(),
         base_dir: ".".into(),
         path: "quickstart (in code)".into(),
@@ -65,6 +66,7 @@ fn main() -> Result<()> {
             dry_depth: 1e-3,
             title: "quickstart",
             points: &[],
+            walls: &[],
         },
         600,
     );

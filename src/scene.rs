@@ -9,6 +9,7 @@ use crate::kernel::{Kernel, KernelKind};
 use crate::step::correction::Corrections;
 use crate::step::{Model, Smoothing, WallModel};
 use crate::world::terrain::TerrainSpec;
+use crate::world::terrain_walls::TerrainWallSpec;
 use crate::world::walls::WallSpec;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -33,6 +34,9 @@ pub struct Scene {
     /// Walls: domain outlines, islands, obstacles and thin walls.
     #[serde(default)]
     pub wall: Vec<WallSpec>,
+    /// Walls from the terrain: where it is too steep, or never wet.
+    #[serde(default)]
+    pub terrain_walls: Option<TerrainWallSpec>,
     /// What to write.
     #[serde(default)]
     pub output: OutputSpec,
@@ -70,7 +74,11 @@ pub struct ModelSpec {
     pub corrections: Corrections,
     /// How walls enter the sums: `"mirror"` (default) or `"tables"` (B1/B2).
     pub walls: WallModel,
-    /// Particle-shifting coefficient D (0 = off).
+    /// Particle-shifting coefficient D (default 0 = off; 0.02 is the tested value). The
+    /// difference pressure form has no repulsion between particles, so a lattice that is not
+    /// perfect (one cut by a wall at an angle, or stirred by a flow) clumps without it; but a
+    /// shifted particle keeps its volume, so over a sloping bed shifting undoes generation to a
+    /// level (README, "Particle shifting"). See [`crate::step::shifting`].
     pub shifting: f64,
     /// 2 (default) or 1: a 1D channel along x, particles on y = 0, volumes per unit width.
     pub dimensions: u8,

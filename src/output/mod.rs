@@ -74,9 +74,15 @@ pub fn sample_fields(sim: &Simulation, region: [f64; 4], cells: usize) -> (Field
         let (x, y) = centre(k);
         *b = sim.terrain().elevation(x, y);
     });
+    // Kernel sums reach a support past a wall; there is no water on land.
+    let walls = sim.walls();
     depth.values.par_iter_mut().enumerate().for_each(|(k, d)| {
         let (x, y) = centre(k);
-        *d = sim.height_at(x, y);
+        *d = if walls.is_some_and(|w| !w.contains([x, y])) {
+            0.0
+        } else {
+            sim.height_at(x, y)
+        };
     });
     (bed, depth)
 }

@@ -174,7 +174,12 @@ pub struct TopDown<'a> {
     pub title: &'a str,
     /// Optional particle positions (x, y) in metres to overlay as dots (debug view); empty = none.
     pub points: &'a [[f64; 2]],
+    /// Walls to draw as dark lines: each a list of vertices (m) and whether it closes.
+    pub walls: &'a [(&'a [[f64; 2]], bool)],
 }
+
+/// Colour of walls drawn over the map.
+const WALL_COLOUR: [u8; 3] = [40, 20, 10];
 
 /// Sun azimuth, degrees clockwise from north (315 = north-west).
 const SUN_AZIMUTH_DEG: f64 = 315.0;
@@ -952,6 +957,46 @@ pub fn render_top_down(view: &TopDown, min_map_px: u32) -> RgbImage {
                 img.put_pixel(lay.map_x + px, lay.map_y + py, Rgb(to_u8(rgb)));
             }
         }
+        // Walls: each segment stepped at half a pixel, dots of the line's half width.
+        let to_px = |p: [f64; 2]| {
+            (
+                (p[0] - ox) / wx * f64::from(map_w),
+                (1.0 - (p[1] - oy) / wy) * f64::from(map_h),
+            )
+        };
+        let half = 0.5 + 0.5 * f64::from(s);
+        for &(pts, closed) in view.walls {
+            let n = pts.len();
+            let segs = if closed { n } else { n.saturating_sub(1) };
+            for k in 0..segs {
+                let (a, b) = (to_px(pts[k]), to_px(pts[(k + 1) % n]));
+                let len = (b.0 - a.0).hypot(b.1 - a.1);
+                let steps = (2.0 * len).ceil().max(1.0) as usize;
+                for t in 0..=steps {
+                    let f = t as f64 / steps as f64;
+                    let (cx, cy) = (a.0 + f * (b.0 - a.0), a.1 + f * (b.1 - a.1));
+                    let hi = half.ceil() as i64;
+                    for dj in -hi..=hi {
+                        for di in -hi..=hi {
+                            let (qx, qy) = (cx.floor() as i64 + di, cy.floor() as i64 + dj);
+                            let (ddx, ddy) = (qx as f64 + 0.5 - cx, qy as f64 + 0.5 - cy);
+                            if qx >= 0
+                                && qy >= 0
+                                && qx < i64::from(map_w)
+                                && qy < i64::from(map_h)
+                                && ddx * ddx + ddy * ddy <= half * half
+                            {
+                                img.put_pixel(
+                                    lay.map_x + qx as u32,
+                                    lay.map_y + qy as u32,
+                                    Rgb(WALL_COLOUR),
+                                );
+                            }
+                        }
+                    }
+                }
+            }
+        }
         // Particles.
         let r = 0.75 + 0.75 * f64::from(s);
         let ri = r.ceil() as i64;
@@ -1119,6 +1164,7 @@ mod tests {
             dry_depth: 1e-3,
             title: "test",
             points: &[],
+            walls: &[],
         }
     }
 
@@ -1477,6 +1523,7 @@ mod tests {
                     dry_depth: dd,
                     title,
                     points: &points,
+                    walls: &[],
                 };
                 let img = render_top_down(&v, [0u32, 1, 70][k % 3]);
                 assert!(img.width() > 0 && img.height() > 0);
@@ -1539,6 +1586,7 @@ mod tests {
             dry_depth: 1e-3,
             title: "Thacker bowl (demo)",
             points: &points,
+            walls: &[],
         };
         let img = render_top_down(&v, 600);
         let path = std::env::temp_dir().join("render_demo.png");

@@ -159,6 +159,15 @@ fn write_frame(
         let name = format!("frame_{k:04}.png");
         let cells = (scene.output.image_size as usize / 2).clamp(64, 1024);
         let (bed, depth) = sample_fields(sim, region, cells);
+        let walls: Vec<(&[[f64; 2]], bool)> = sim
+            .walls()
+            .map(|w| {
+                w.walls()
+                    .iter()
+                    .map(|w| (&w.points[..], w.closed))
+                    .collect()
+            })
+            .unwrap_or_default();
         let img = render_top_down(
             &TopDown {
                 bed: &bed,
@@ -168,6 +177,7 @@ fn write_frame(
                 dry_depth: 1e-3 * depth_scale,
                 title: &scene.name,
                 points: &[],
+                walls: &walls,
             },
             scene.output.image_size,
         );
@@ -180,14 +190,41 @@ fn write_frame(
     Ok(files)
 }
 
-/// The scene's render region, else the terrain's extent, else the fluid's bounding box
-/// grown by half its size on every side.
+/// The scene's render region, else the terrain's extent, else the bounding box of the walls
+/// and the fluid grown by 5 % on every side, else the fluid's bounding box grown by half its
+/// size on every side.
 fn render_region(scene: &Scene, sim: &Simulation) -> [f64; 4] {
     if let Some(r) = scene.output.region {
         return r;
     }
     if let Some(e) = sim.terrain().extent() {
         return e;
+    }
+    if let Some(w) = sim.walls() {
+        let p = sim.particles();
+        let pts = w
+            .walls()
+            .iter()
+            .flat_map(|w| w.points.iter().copied())
+            .chain((0..p.len()).map(|i| [p.x[i], p.y[i]]));
+        let b = pts.fold(
+            [
+                f64::INFINITY,
+                f64::INFINITY,
+                f64::NEG_INFINITY,
+                f64::NEG_INFINITY,
+            ],
+            |b, q| {
+                [
+                    b[0].min(q[0]),
+                    b[1].min(q[1]),
+                    b[2].max(q[0]),
+                    b[3].max(q[1]),
+                ]
+            },
+        );
+        let g = 0.05 * (b[2] - b[0]).max(b[3] - b[1]);
+        return [b[0] - g, b[1] - g, b[2] + g, b[3] + g];
     }
     let p = sim.particles();
     let mut b = [

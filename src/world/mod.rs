@@ -4,4 +4,5 @@
 pub mod fluid;
 pub mod particles;
 pub mod terrain;
+pub mod terrain_walls;
 pub mod walls;

@@ -132,8 +132,15 @@ impl Walls {
     }
 
     /// Reads every `[[wall]]` of a scene; `base` is the scene's folder and `scene` its path.
-    pub fn from_specs(specs: &[WallSpec], base: &Path, scene: &Path) -> Result<Walls> {
-        let mut walls = Vec::new();
+    /// `extra` are walls already built and cleaned (those from the terrain), checked for
+    /// crossings together with the scene's own.
+    pub fn from_specs(
+        specs: &[WallSpec],
+        extra: Vec<Wall>,
+        base: &Path,
+        scene: &Path,
+    ) -> Result<Walls> {
+        let mut walls = extra;
         for (k, s) in specs.iter().enumerate() {
             let place = format!("[[wall]] number {}", k + 1);
             let raw = read_spec(s, base, scene, &place)?;
@@ -251,15 +258,16 @@ impl Walls {
         best
     }
 
-    /// Calls `f(d, n, d_line)` for every wall segment within `r` of `p`: its distance, its
-    /// unit normal into the fluid (for a chain: from the nearest point towards `p`), and the
-    /// distance to the segment's line along that normal (differs from d past its ends). Uses
-    /// the BVH to list only the segments whose boxes meet the query box.
+    /// Calls `f(d, n, d_line, [a, b])` for every wall segment within `r` of `p`: its distance,
+    /// its unit normal into the fluid (for a chain: from the nearest point towards `p`), the
+    /// distance to the segment's line along that normal (differs from d past its ends, and is
+    /// negative for a loop segment seen from its land side), and its end points. Uses the BVH
+    /// to list only the segments whose boxes meet the query box.
     pub fn for_each_segment_near(
         &self,
         p: [f64; 2],
         r: f64,
-        mut f: impl FnMut(f64, [f64; 2], f64),
+        mut f: impl FnMut(f64, [f64; 2], f64, [[f64; 2]; 2]),
     ) {
         let q = Vector::new(p[0], p[1]);
         let aabb =
@@ -283,7 +291,12 @@ impl Walls {
                 } else {
                     continue;
                 };
-                f(d, [n.x, n.y], (q - seg.a).dot(n));
+                f(
+                    d,
+                    [n.x, n.y],
+                    (q - seg.a).dot(n),
+                    [[seg.a.x, seg.a.y], [seg.b.x, seg.b.y]],
+                );
             }
         }
     }

@@ -1,0 +1,343 @@
+//! Walls from the heightmap (design.md §4): terrain too steep for the shallow water model, or
+//! above a level the water never reaches, becomes wall loops, so the boundary handler treats
+//! a cliff or a dyke like any drawn wall. Gentle slopes stay in the terrain term E4b.
+//!
+//! The bed is sampled on a grid (the DEM's own cells by default), each sample marked by
+//! f = max(|∇b| / slope, 1 + (b − above) / cell), which is ≥ 1 exactly where a criterion holds
+//! and is linear in b across the level, so marching squares (the `contour` crate, with linear
+//! interpolation of the crossings) puts the level's contour where b = above. Each contour ring
+//! is simplified by Douglas–Peucker to a tolerance of Δx/4 by default: finer detail than a
+//! quarter of a particle spacing is below what the particles resolve, and every vertex costs
+//! a segment in the wall queries.
+
+use crate::error::{Error, Result};
+use crate::scene::Rect;
+use crate::world::terrain::Terrain;
+use crate::world::walls::{Interior, Wall, clean};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// `[terrain_walls]` in a scene: which terrain becomes wall.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TerrainWallSpec {
+    /// Bed slope |∇b| (m/m) above which the terrain is a wall.
+    #[serde(default)]
+    pub slope: Option<f64>,
+    /// Bed elevation (m) above which the terrain is never wet and is a wall.
+    #[serde(default)]
+    pub above: Option<f64>,
+    /// The region to sample (m). Default: a heightmap's extent; analytic terrains need one.
+    #[serde(default)]
+    pub region: Option<Rect>,
+    /// Sample spacing (m). Default: a heightmap's cell, else Δx/2.
+    #[serde(default)]
+    pub cell: Option<f64>,
+    /// Douglas–Peucker tolerance (m). Default Δx/4.
+    #[serde(default)]
+    pub tolerance: Option<f64>,
+}
+
+/// The wall loops of `spec` over `terrain`, cleaned (winding normalised, so water is on the
+/// left): exterior rings of the wall region enclose land, its holes enclose water. Rings that
+/// enclose less than one particle's area (Δx²) are dropped: no particle could sit in or
+/// behind them. `scene` names the file in errors.
+pub fn walls_from_terrain(
+    spec: &TerrainWallSpec,
+    terrain: &Terrain,
+    dx: f64,
+    scene: &Path,
+) -> Result<Vec<Wall>> {
+    let place = "[terrain_walls]";
+    let bad = |m: String, fix: &str| Error::input(scene, place, m, fix);
+    if spec.slope.is_none() && spec.above.is_none() {
+        return Err(bad(
+            "neither `slope` nor `above` is given, so no terrain would become wall".into(),
+            "give `slope = <m/m>`, `above = <m>`, or both",
+        ));
+    }
+    if let Some(s) = spec.slope
+        && !(s.is_finite() && s > 0.0)
+    {
+        return Err(bad(
+            format!("`slope` must be a positive number (m/m), got {s}"),
+            "give the steepest bed slope the water may run over, e.g. slope = 1.0",
+        ));
+    }
+    if let Some(a) = spec.above
+        && !a.is_finite()
+    {
+        return Err(bad(
+            format!("`above` must be finite, got {a}"),
+            "give the elevation (m) the water never reaches",
+        ));
+    }
+    let (rect, default_cell) = match (&spec.region, terrain) {
+        (Some(r), Terrain::Grid(h)) => (*r, h.cell()),
+        (Some(r), _) => (*r, 0.5 * dx),
+        (None, Terrain::Grid(h)) => {
+            let e = h.extent();
+            (
+                Rect {
+                    min: [e[0], e[1]],
+                    max: [e[2], e[3]],
+                },
+                h.cell(),
+            )
+        }
+        (None, _) => {
+            return Err(bad(
+                "an analytic terrain has no extent to take contours over".into(),
+                "give `region = { min = [x0, y0], max = [x1, y1] }`",
+            ));
+        }
+    };
+    let cell = spec.cell.unwrap_or(default_cell);
+    let tol = spec.tolerance.unwrap_or(0.25 * dx);
+    if !(cell.is_finite() && cell > 0.0 && tol.is_finite() && tol >= 0.0) {
+        return Err(bad(
+            format!("`cell` must be positive and `tolerance` non-negative, got {cell} and {tol}"),
+            "give positive lengths in metres",
+        ));
+    }
+    if !(rect.max[0] > rect.min[0] && rect.max[1] > rect.min[1]) {
+        return Err(bad(
+            format!("`region` is empty: min {:?}, max {:?}", rect.min, rect.max),
+            "give min below and left of max",
+        ));
+    }
+    let nx = ((rect.max[0] - rect.min[0]) / cell).round().max(2.0) as usize;
+    let ny = ((rect.max[1] - rect.min[1]) / cell).round().max(2.0) as usize;
+    if nx.saturating_mul(ny) > 50_000_000 {
+        return Err(bad(
+            format!("sampling {nx} × {ny} points is too many"),
+            "give a coarser `cell`",
+        ));
+    }
+    // Sample centres of an nx × ny grid of cells over the region.
+    let (sx, sy) = (
+        (rect.max[0] - rect.min[0]) / nx as f64,
+        (rect.max[1] - rect.min[1]) / ny as f64,
+    );
+    let mut f = Vec::with_capacity(nx * ny);
+    for j in 0..ny {
+        for i in 0..nx {
+            let (x, y) = (
+                rect.min[0] + (i as f64 + 0.5) * sx,
+                rect.min[1] + (j as f64 + 0.5) * sy,
+            );
+            let mut v = f64::NEG_INFINITY;
+            if let Some(s) = spec.slope {
+                let g = terrain.gradient(x, y);
+                v = v.max(g[0].hypot(g[1]) / s);
+            }
+            if let Some(a) = spec.above {
+                v = v.max(1.0 + (terrain.elevation(x, y) - a) / sx.min(sy));
+            }
+            f.push(v);
+        }
+    }
+    // The crate puts value (i, j) at (i + 0.5, j + 0.5) grid units; shifting the origin by
+    // half a sample maps that to the sample's centre.
+    let contours = contour::ContourBuilder::new(nx, ny, true)
+        .x_origin(rect.min[0])
+        .y_origin(rect.min[1])
+        .x_step(sx)
+        .y_step(sy)
+        .contours(&f, &[1.0])
+        .map_err(|e| bad(format!("contouring failed: {e:?}"), "check the terrain"))?;
+    let mut walls = Vec::new();
+    for c in &contours {
+        for poly in c.geometry() {
+            let rings = std::iter::once((poly.exterior(), Interior::Land))
+                .chain(poly.interiors().iter().map(|r| (r, Interior::Water)));
+            for (ring, interior) in rings {
+                let pts: Vec<[f64; 2]> = ring.0.iter().map(|p| [p.x, p.y]).collect();
+                if ring_area(&pts).abs() < dx * dx {
+                    continue;
+                }
+                let pts = simplify_ring(&pts, tol);
+                let wall = clean(&pts, true, interior).map_err(|m| {
+                    bad(
+                        format!("a contour ring near {:?}: {m}", pts[0]),
+                        "lower `tolerance` or `cell`",
+                    )
+                })?;
+                walls.push(wall);
+            }
+        }
+    }
+    Ok(walls)
+}
+
+/// Signed area of a ring (m², counter-clockwise positive); a repeated closing vertex adds 0.
+fn ring_area(p: &[[f64; 2]]) -> f64 {
+    0.5 * (0..p.len())
+        .map(|i| {
+            let (a, b) = (p[i], p[(i + 1) % p.len()]);
+            a[0] * b[1] - b[0] * a[1]
+        })
+        .sum::<f64>()
+}
+
+/// Douglas–Peucker on a closed ring (a repeated closing vertex is dropped): split at the
+/// vertex farthest from the first, simplify both halves as open chains.
+pub fn simplify_ring(ring: &[[f64; 2]], tol: f64) -> Vec<[f64; 2]> {
+    let mut p = ring.to_vec();
+    if p.len() > 1 && p[0] == p[p.len() - 1] {
+        p.pop();
+    }
+    if p.len() < 4 || tol <= 0.0 {
+        return p;
+    }
+    let far = (1..p.len())
+        .max_by(|&a, &b| dist2(p[0], p[a]).total_cmp(&dist2(p[0], p[b])))
+        .unwrap_or(p.len() / 2);
+    let mut keep = vec![false; p.len() + 1];
+    keep[0] = true;
+    keep[far] = true;
+    keep[p.len()] = true;
+    let closed: Vec<[f64; 2]> = p.iter().copied().chain(std::iter::once(p[0])).collect();
+    mark(&closed, 0, far, tol, &mut keep);
+    mark(&closed, far, p.len(), tol, &mut keep);
+    (0..p.len()).filter(|&i| keep[i]).map(|i| p[i]).collect()
+}
+
+fn dist2(a: [f64; 2], b: [f64; 2]) -> f64 {
+    (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)
+}
+
+/// Marks the vertices of `p[a..=b]` that Douglas–Peucker keeps (iteratively: a contour of a
+/// large DEM has rings of 10⁵ vertices, too deep to recurse over safely).
+fn mark(p: &[[f64; 2]], a: usize, b: usize, tol: f64, keep: &mut [bool]) {
+    let mut stack = vec![(a, b)];
+    while let Some((a, b)) = stack.pop() {
+        if b <= a + 1 {
+            continue;
+        }
+        let (pa, pb) = (p[a], p[b]);
+        let (ex, ey) = (pb[0] - pa[0], pb[1] - pa[1]);
+        let len2 = ex * ex + ey * ey;
+        let (mut worst, mut k) = (0.0f64, a);
+        for (i, &q) in p.iter().enumerate().take(b).skip(a + 1) {
+            let (qx, qy) = (q[0] - pa[0], q[1] - pa[1]);
+            let d2 = if len2 > 0.0 {
+                let t = ((qx * ex + qy * ey) / len2).clamp(0.0, 1.0);
+                (qx - t * ex).powi(2) + (qy - t * ey).powi(2)
+            } else {
+                qx * qx + qy * qy
+            };
+            if d2 > worst {
+                worst = d2;
+                k = i;
+            }
+        }
+        if worst > tol * tol {
+            keep[k] = true;
+            stack.push((a, k));
+            stack.push((k, b));
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spec(slope: Option<f64>, above: Option<f64>, region: Rect, cell: f64) -> TerrainWallSpec {
+        TerrainWallSpec {
+            slope,
+            above,
+            region: Some(region),
+            cell: Some(cell),
+            tolerance: None,
+        }
+    }
+
+    /// A paraboloid b = z0 r²/R²: the level b = a is the circle r = R √(a/z0), and the slope
+    /// |∇b| = 2 z0 r / R² = s is the circle r = s R² / (2 z0). Both contours must come out as
+    /// one land-enclosing loop... of water: the wall region is outside the circle, so the
+    /// circle is a hole of the wall region, a loop enclosing water, at the right radius.
+    #[test]
+    fn level_and_slope_contours_sit_on_the_analytic_circles() {
+        let t = Terrain::Paraboloid {
+            z0: 1.0,
+            radius: 10.0,
+            centre: [0.0, 0.0],
+        };
+        let region = Rect {
+            min: [-10.0, -10.0],
+            max: [10.0, 10.0],
+        };
+        let dx = 0.2;
+        for (s, r_expected) in [
+            (spec(None, Some(0.25), region, 0.1), 5.0),
+            (spec(Some(0.12), None, region, 0.1), 6.0),
+        ] {
+            let walls = walls_from_terrain(&s, &t, dx, Path::new("t.toml")).unwrap();
+            assert_eq!(walls.len(), 2, "the region's edge ring and the circle");
+            // The circle: the wall whose vertices are nearest the centre.
+            let circle = walls
+                .iter()
+                .min_by(|a, b| {
+                    a.points[0][0]
+                        .hypot(a.points[0][1])
+                        .total_cmp(&b.points[0][0].hypot(b.points[0][1]))
+                })
+                .unwrap();
+            for p in &circle.points {
+                let r = p[0].hypot(p[1]);
+                // Linear interpolation of a quadratic between samples 0.1 apart, then a
+                // simplification to dx/4 = 0.05 (chords of a circle bow inwards).
+                assert!(
+                    (r - r_expected).abs() < 0.05 + 1e-3,
+                    "vertex at r = {r}, expected {r_expected}"
+                );
+            }
+            // Water inside: counter-clockwise.
+            assert!(ring_area(&circle.points) > 0.0);
+            // Simplified: a circle of radius 5 to 0.05 needs ~π/√(2·0.05/5) ≈ 22 vertices per
+            // half-turn, far fewer than the ~300 marching-squares points.
+            assert!(
+                circle.points.len() < 120,
+                "{} vertices",
+                circle.points.len()
+            );
+        }
+    }
+
+    #[test]
+    fn douglas_peucker_keeps_corners_and_drops_collinear_points() {
+        let mut ring = Vec::new();
+        for k in 0..10 {
+            ring.push([k as f64 * 0.1, 0.0]);
+        }
+        for k in 0..10 {
+            ring.push([1.0, k as f64 * 0.1]);
+        }
+        for k in 0..10 {
+            ring.push([1.0 - k as f64 * 0.1, 1.0]);
+        }
+        for k in 0..10 {
+            ring.push([0.0, 1.0 - k as f64 * 0.1]);
+        }
+        let s = simplify_ring(&ring, 1e-6);
+        assert_eq!(s.len(), 4, "{s:?}");
+        assert!((ring_area(&s) - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn an_analytic_terrain_without_a_region_is_a_clear_error() {
+        let s = TerrainWallSpec {
+            slope: Some(1.0),
+            above: None,
+            region: None,
+            cell: None,
+            tolerance: None,
+        };
+        let e = walls_from_terrain(&s, &Terrain::Flat(0.0), 0.1, Path::new("s.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("s.toml") && e.contains("region"), "{e}");
+    }
+}
