@@ -30,6 +30,13 @@ const RELAX_SWEEPS: usize = 300;
 /// ... stopping once no particle moves more than this many Δx in a sweep.
 const RELAX_SETTLED: f64 = 1e-3;
 
+/// Particles start at least this many Δx from a wall: outside the non-penetration layer
+/// (0.25 Δx) but less than half the hexagonal lattice's row spacing (0.465 Δx), so a lattice
+/// filled up to a wall keeps its edge row. At 0.5 Δx that row was dropped wherever a fluid
+/// rectangle ended on a wall, leaving a gap of 1.4 rows whose mirror image halved the height at
+/// the wall (the Faroe sea box: F1 could not settle it, and still water ran at 5 c).
+const START_CLEARANCE: f64 = 0.4;
+
 /// A simulation in progress.
 pub struct Simulation {
     terrain: Terrain,
@@ -56,7 +63,7 @@ impl Simulation {
     }
 
     /// Like [`Simulation::new`], with walls. Particles outside the walls, or closer to one
-    /// than half a spacing, are dropped first: they would start inside the wall's
+    /// than 0.4 Δx, are dropped first: they would start in or next to the wall's
     /// non-penetration layer.
     pub fn with_walls(
         terrain: Terrain,
@@ -69,7 +76,7 @@ impl Simulation {
             let keep: Vec<bool> = (0..particles.len())
                 .map(|i| {
                     let p = [particles.x[i], particles.y[i]];
-                    w.admits(p, 0.5 * model.dx)
+                    w.admits(p, START_CLEARANCE * model.dx)
                 })
                 .collect();
             if keep.iter().any(|k| !k) {
@@ -168,7 +175,7 @@ impl Simulation {
         if let Some(w) = &walls {
             let keep = |i: usize| {
                 let p = [particles.x[i], particles.y[i]];
-                w.admits(p, 0.5 * scene.model.dx)
+                w.admits(p, START_CLEARANCE * scene.model.dx)
             };
             targets = (0..particles.len())
                 .filter(|&i| keep(i))

@@ -278,12 +278,15 @@ fn cylindrical_dam_break_in_a_circular_wall_stays_round() {
     assert!((0..p.len()).all(|i| p.x[i].hypot(p.y[i]) < 1.0));
 }
 
+/// The sea around the 11 Faroe islands (shipped, public domain), closed by a box, 50 m deep at
+/// Δx = 1 km, with the per-segment wall integrals and a fixed support: that combination settles
+/// generation to 9e-5 and starts at 1.2e-6 g (mirrors with adaptive supports leave 0.4, with
+/// ghosts and supports of up to 4 l₀ at the jagged coasts).
 #[test]
-#[ignore = "issue 4 open: no leaks, but the lake at rest reaches |u| = 6 c with shifting 0.02 (17 c without)"]
+#[ignore = "issue 4 open: starts at 1.2e-6 g, but a disturbance grows with an e-folding time of about 100 s (independent of the CFL number and of α) to |u| ≈ c by t = 2300 s"]
 fn faroe_coastline_holds_still_water_without_leaks() {
-    // The sea around the 11 Faroe islands (shipped, public domain), closed by a box, 50 m deep.
     let s = scene(&format!(
-        "[terrain]\nkind = \"flat\"\n[model]\ndx = 1000.0\nshifting = 0.02\n[time]\nend = 1.0\n[[wall]]\nfile = \"{}/terrains/faroe/faroe_islands.json\"\n[[wall]]\nloop = [[-50000, -85000], [35000, -85000], [35000, 45000], [-50000, 45000]]\n[[fluid]]\nrectangle = {{ min = [-50000, -85000], max = [35000, 45000] }}\nlevel = 50.0\n",
+        "[terrain]\nkind = \"flat\"\n[model]\ndx = 1000.0\nwalls = \"tables\"\nsmoothing = {{ kind = \"fixed\" }}\n[time]\nend = 1.0\n[[wall]]\nfile = \"{}/terrains/faroe/faroe_islands.json\"\n[[wall]]\nloop = [[-50000, -85000], [35000, -85000], [35000, 45000], [-50000, 45000]]\n[[fluid]]\nrectangle = {{ min = [-50000, -85000], max = [35000, 45000] }}\nlevel = 50.0\n",
         env!("CARGO_MANIFEST_DIR")
     ));
     let mut sim = Simulation::from_scene(&s).unwrap();
