@@ -5,7 +5,7 @@
 use crate::scene::{FluidSpec, ModelSpec, Rect};
 use crate::sim::Simulation;
 use crate::step::correction::Corrections;
-use crate::step::{Smoothing, StageTimes};
+use crate::step::{Model, Smoothing, StageTimes, WallModel};
 use crate::world::{fluid, particles::Particles, terrain::Terrain};
 use serde::Serialize;
 use std::time::Instant;
@@ -114,9 +114,15 @@ pub fn throughput(
     })
 }
 
-/// Step time (s) of a round lake of about `n` particles, without walls and inside a circular
-/// wall of `segments` segments: the cost of wall handling, for the same particles.
-pub fn wall_overhead(n: usize, segments: usize, threads: usize, steps: u64) -> (f64, f64) {
+/// Step time (s) of a round lake of about `n` particles without walls, and inside a circular
+/// wall of `segments` segments with each wall model: the cost of wall handling, for the same
+/// particles.
+pub fn wall_overhead(
+    n: usize,
+    segments: usize,
+    threads: usize,
+    steps: u64,
+) -> (f64, Vec<(WallModel, f64)>) {
     use crate::world::walls::{Interior, Walls, clean};
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
@@ -150,10 +156,13 @@ pub fn wall_overhead(n: usize, segments: usize, threads: usize, steps: u64) -> (
             ..ModelSpec::default()
         }
         .model();
-        let time = |walls: Option<Walls>| {
-            let mut sim =
-                Simulation::with_walls(Terrain::Flat(0.0), walls, p.clone(), model.clone())
-                    .expect("valid lake");
+        let time = |walls: Option<Walls>, wall_model: WallModel| {
+            let model = Model {
+                wall_model,
+                ..model.clone()
+            };
+            let mut sim = Simulation::with_walls(Terrain::Flat(0.0), walls, p.clone(), model)
+                .expect("valid lake");
             // Steps of 1 µs: the particles stay where they are, so both runs time the same
             // configuration (a free edge would otherwise spread and change the neighbour counts).
             sim.step(sim.time() + 1e-6).expect("step");
@@ -165,6 +174,8 @@ pub fn wall_overhead(n: usize, segments: usize, threads: usize, steps: u64) -> (
         };
         let wall =
             clean(&ring(radius + 0.6 * dx, segments), true, Interior::Water).expect("circle");
-        (time(None), time(Some(Walls::new(vec![wall]))))
+        let with = [WallModel::Mirror, WallModel::Tables, WallModel::Penalty]
+            .map(|m| (m, time(Some(Walls::new(vec![wall.clone()])), m)));
+        (time(None, WallModel::Mirror), with.to_vec())
     })
 }

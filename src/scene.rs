@@ -72,7 +72,8 @@ pub struct ModelSpec {
     /// The corrected kernels: `{ height = "sum" | "shepard", gradient = "plain" |
     /// "corrected", pressure = "non_difference" | "difference" }`.
     pub corrections: Corrections,
-    /// How walls enter the sums: `"mirror"` (default) or `"tables"` (B1/B2).
+    /// How walls enter the sums: `"mirror"` (default), `"tables"` (B1/B2 from per-segment
+    /// integrals) or `"penalty"` (a distance push, the baseline).
     pub walls: WallModel,
     /// Particle-shifting coefficient D (default 0 = off; 0.02 is the tested value). The
     /// difference pressure form has no repulsion between particles, so a lattice that is not

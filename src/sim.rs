@@ -72,6 +72,14 @@ impl Simulation {
         model: Model,
     ) -> Result<Simulation> {
         let mut particles = particles;
+        let mut walls = walls;
+        if let Some(w) = &mut walls {
+            let reach = match model.smoothing {
+                crate::step::Smoothing::Adaptive { max_ratio } => max_ratio.max(1.0),
+                crate::step::Smoothing::Fixed => 1.0,
+            } * model.kernel.support();
+            w.set_reach(reach);
+        }
         if let Some(w) = &walls {
             let keep: Vec<bool> = (0..particles.len())
                 .map(|i| {

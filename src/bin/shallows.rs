@@ -121,13 +121,15 @@ fn main() -> ExitCode {
                 for &n in &sizes {
                     for &t in &thread_counts {
                         let steps = (work / n as u64).max(3);
-                        let (a, b) = shallows::bench::wall_overhead(n, segments, t, steps);
-                        println!(
-                            "{n:>9} particles, {t} threads, {segments} wall segments: {:.2} ms/step without walls, {:.2} ms/step with, overhead {:+.1} %",
-                            1e3 * a,
-                            1e3 * b,
-                            100.0 * (b / a - 1.0)
-                        );
+                        let (a, with) = shallows::bench::wall_overhead(n, segments, t, steps);
+                        for (model, b) in with {
+                            println!(
+                                "{n:>9} particles, {t} threads, {segments} wall segments, {model:?}: {:.2} ms/step without walls, {:.2} ms/step with, overhead {:+.1} %",
+                                1e3 * a,
+                                1e3 * b,
+                                100.0 * (b / a - 1.0)
+                            );
+                        }
                     }
                 }
                 return Ok(());

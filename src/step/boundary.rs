@@ -291,6 +291,23 @@ pub fn wall_terms(
         });
 }
 
+/// The penalty variant: a_i += g (1 − d/l_i)² n for a particle at distance d < l_i from a
+/// wall, n the normal into the fluid. Its strength is one g at contact, the order of the
+/// pressure push it has to hold; it balances nothing exactly.
+pub fn penalty(walls: &Walls, g: f64, p: &mut Particles) {
+    let (x, y, l) = (&p.x, &p.y, &p.l);
+    p.ax.par_iter_mut()
+        .zip(p.ay.par_iter_mut())
+        .enumerate()
+        .for_each(|(i, (ax, ay))| {
+            if let Some(hit) = walls.nearest([x[i], y[i]], l[i]) {
+                let s = g * (1.0 - hit.d / l[i]).powi(2);
+                *ax += s * hit.n[0];
+                *ay += s * hit.n[1];
+            }
+        });
+}
+
 /// B1: h_i ← h_i / (1 − Γ_i), Γ capped at 0.9 so a sharp corner cannot blow a height up.
 pub fn compensate_height(gamma: &[f64], p: &mut Particles) {
     p.h.par_iter_mut()
@@ -345,6 +362,13 @@ pub struct WallView {
 pub const OCCLUDERS: usize = 8;
 
 impl WallView {
+    /// True when a wall segment lies within the particle's support. Passes look a particle's
+    /// view up only then, so particles far from walls pay one test, not one a neighbour.
+    #[inline]
+    pub fn near_wall(&self) -> bool {
+        self.n_occluders > 0
+    }
+
     /// The mirrors of the neighbourhood: one per wall within the support (two at most), plus
     /// the double reflection at a corner of 60°–120°.
     #[inline]

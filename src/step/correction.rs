@@ -98,7 +98,7 @@ pub fn shepard(grid: &CellGrid, kernel: &Kernel, views: Option<&[WallView]>, p: 
     p.h.par_iter_mut().enumerate().for_each(|(i, h)| {
         let k = kernel.with_support(l[i]);
         let (xi, yi) = (x[i], y[i]);
-        let view = views.map(|v| &v[i]);
+        let view = views.map(|v| &v[i]).filter(|v| v.near_wall());
         let mut s = 0.0;
         grid.for_each_run(xi, yi, l[i], |lo, hi| {
             grid.scan(xi, yi, x, y, lo, hi, l[i] * l[i], |j, dx, dy, r2| {
@@ -155,7 +155,7 @@ pub fn gradient(
             let k = kernel.with_support(l[i]);
             let eta = |j: usize| h[j] + bed.map_or(0.0, |b| b[j]);
             let (xi, yi, eta_i) = (x[i], y[i], eta(i));
-            let view = views.map(|v| &v[i]);
+            let view = views.map(|v| &v[i]).filter(|v| v.near_wall());
             let mut m = [0.0f64; 4];
             let (mut gx, mut gy, mut d) = (0.0, 0.0, 0.0);
             let mut pair = |j: usize, dx: f64, dy: f64, r2: f64| {

@@ -53,7 +53,7 @@ pub fn viscosity(
         .zip(p.ay.par_iter_mut())
         .enumerate()
         .for_each(|(i, (ax, ay))| {
-            let view = views.map(|w| &w[i]);
+            let view = views.map(|w| &w[i]).filter(|w| w.near_wall());
             let (mut sx, mut sy) = (0.0, 0.0);
             grid.for_each_run(x[i], y[i], l[i], |lo, hi| {
                 for j in lo..hi {

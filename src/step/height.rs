@@ -28,7 +28,7 @@ pub fn height_and_gradient(
         .enumerate()
         .for_each(|(i, (h, g))| {
             let (xi, yi) = (x[i], y[i]);
-            let view = views.map(|v| &v[i]);
+            let view = views.map(|v| &v[i]).filter(|v| v.near_wall());
             let (mut hs, mut gx, mut gy) = (0.0, 0.0, 0.0);
             grid.for_each_run(xi, yi, l, |lo, hi| {
                 grid.scan(xi, yi, x, y, lo, hi, l2, |j, dx, dy, r2| {
@@ -89,7 +89,7 @@ pub fn adapt_support(
             let k = kernel.with_support(l0);
             // s = Σ V W, d = Σ V (D W + r W') so that ∂h/∂l = −d / l, as W = f(r/l) / l^D.
             let (xi, yi) = (x[i], y[i]);
-            let view = views.map(|v| &v[i]);
+            let view = views.map(|v| &v[i]).filter(|v| v.near_wall());
             let (mut s, mut d) = (0.0, 0.0);
             grid.for_each_run(xi, yi, l0, |lo, hi| {
                 grid.scan(xi, yi, x, y, lo, hi, l0 * l0, |j, dx, dy, r2| {
@@ -143,7 +143,7 @@ pub fn gradient_adaptive(
 ) {
     let (x, y, vol, l, om) = (&p.x, &p.y, &p.vol, &p.l, &p.omega);
     grad.par_iter_mut().enumerate().for_each(|(i, g)| {
-        let view = views.map(|v| &v[i]);
+        let view = views.map(|v| &v[i]).filter(|v| v.near_wall());
         let ki = kernel.with_support(l[i]);
         let inv_om_i = 1.0 / om[i];
         let (xi, yi) = (x[i], y[i]);

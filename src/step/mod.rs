@@ -89,8 +89,13 @@ pub enum WallModel {
     /// corners), so the truncated sums are completed by the lattice itself.
     #[default]
     Mirror,
-    /// B1 and B2 from straight-wall tables Γ(d), Λ(d), with walls grouped by normal.
+    /// B1 and B2 from per-segment integrals of the kernel: each wall segment in the support
+    /// adds the kernel mass of its shadow (Γ) and its line integral (Λ).
     Tables,
+    /// No wall terms in the sums; a distance penalty a += g (1 − d/l)² n pushes particles
+    /// within one support away from the wall, after the authors' 2010 flood paper
+    /// (v += c (2l − d) n). The crude baseline the other two are measured against.
+    Penalty,
 }
 
 /// What the fluid moves over and between: the bed and the walls.
@@ -344,6 +349,9 @@ impl Stepper {
         forces::pressure_and_slope(self.model.g, &self.grad_h, slope, p);
         if tables && !difference {
             boundary::pressure_term(self.model.g, &self.wall_b2, p);
+        }
+        if let Some(w) = walls.filter(|_| self.model.wall_model == WallModel::Penalty) {
+            boundary::penalty(w, self.model.g, p);
         }
         if self.terms.viscosity {
             let m = &self.model;

@@ -31,7 +31,7 @@ pub fn compute(
     out.par_iter_mut().enumerate().for_each(|(i, s)| {
         let k = kernel.with_support(l[i]);
         let (xi, yi) = (x[i], y[i]);
-        let view = views.map(|v| &v[i]);
+        let view = views.map(|v| &v[i]).filter(|v| v.near_wall());
         let (mut c, mut gx, mut gy) = (0.0, 0.0, 0.0);
         let mut add = |j: usize, dx: f64, dy: f64, r2: f64| {
             let (w, dw) = k.w_and_dw_over_r(r2.sqrt());

@@ -83,6 +83,91 @@ pub struct Walls {
     loops: Option<Polyline>,
     chains: Option<Polyline>,
     segments: usize,
+    near: Option<NearMask>,
+}
+
+/// A coarse raster over the walls that answers "is any wall within r of p?" with one lookup
+/// for the many particles far from every wall. The BVH alone is not enough there: the boxes
+/// of a long curved wall's subtrees cover the water they enclose, so a query from inside a
+/// 10⁴-segment circle descended the tree for every particle (+20 % a step at 10⁵ particles).
+#[derive(Debug, Clone)]
+struct NearMask {
+    origin: [f64; 2],
+    cell: f64,
+    dims: [usize; 2],
+    marked: Vec<bool>,
+}
+
+impl NearMask {
+    /// Marks every cell a segment passes within one cell of; `cell` is 4/3 of the largest
+    /// radius [`NearMask::far`] answers for.
+    fn new(walls: &[Wall], reach: f64) -> Option<NearMask> {
+        let mut lo = [f64::INFINITY; 2];
+        let mut hi = [f64::NEG_INFINITY; 2];
+        for p in walls.iter().flat_map(|w| &w.points) {
+            for k in 0..2 {
+                lo[k] = lo[k].min(p[k]);
+                hi[k] = hi[k].max(p[k]);
+            }
+        }
+        if !(reach > 0.0 && lo[0].is_finite()) {
+            return None;
+        }
+        // Samples every cell/2 along a segment leave every point of it within cell/4 of a
+        // sample; with the one-cell dilation, an unmarked cell is then at least 3/4 of a
+        // cell from every wall.
+        let mut cell = reach / 0.75;
+        let span = [hi[0] - lo[0] + 4.0 * cell, hi[1] - lo[1] + 4.0 * cell];
+        while (span[0] / cell).ceil() * (span[1] / cell).ceil() > 4e6 {
+            cell *= 2.0;
+        }
+        let origin = [lo[0] - 2.0 * cell, lo[1] - 2.0 * cell];
+        let dims = [
+            ((hi[0] - origin[0]) / cell).ceil() as usize + 3,
+            ((hi[1] - origin[1]) / cell).ceil() as usize + 3,
+        ];
+        let mut marked = vec![false; dims[0] * dims[1]];
+        for w in walls {
+            let n = w.points.len();
+            let segs = if w.closed { n } else { n - 1 };
+            for k in 0..segs {
+                let (a, b) = (w.points[k], w.points[(k + 1) % n]);
+                let len = (b[0] - a[0]).hypot(b[1] - a[1]);
+                let steps = (2.0 * len / cell).ceil().max(1.0) as usize;
+                for s in 0..=steps {
+                    let t = s as f64 / steps as f64;
+                    let i = ((a[0] + t * (b[0] - a[0]) - origin[0]) / cell) as usize;
+                    let j = ((a[1] + t * (b[1] - a[1]) - origin[1]) / cell) as usize;
+                    for jj in j - 1..=j + 1 {
+                        for ii in i - 1..=i + 1 {
+                            marked[jj * dims[0] + ii] = true;
+                        }
+                    }
+                }
+            }
+        }
+        Some(NearMask {
+            origin,
+            cell,
+            dims,
+            marked,
+        })
+    }
+
+    /// True when no wall is within `r` of `p` for certain; false when one may be.
+    #[inline]
+    fn far(&self, p: [f64; 2], r: f64) -> bool {
+        if r > 0.75 * self.cell {
+            return false;
+        }
+        let fx = (p[0] - self.origin[0]) / self.cell;
+        let fy = (p[1] - self.origin[1]) / self.cell;
+        if !(fx >= 0.0 && fy >= 0.0) {
+            return true;
+        }
+        let (i, j) = (fx as usize, fy as usize);
+        i >= self.dims[0] || j >= self.dims[1] || !self.marked[j * self.dims[0] + i]
+    }
 }
 
 impl std::fmt::Debug for Walls {
@@ -128,7 +213,20 @@ impl Walls {
             loops,
             chains,
             segments,
+            near: None,
         }
+    }
+
+    /// Prepares the fast "no wall near" test for queries of radius up to `reach` (m): the
+    /// largest support a particle can have. Queries of larger radius still work, through the
+    /// BVH alone.
+    pub fn set_reach(&mut self, reach: f64) {
+        self.near = NearMask::new(&self.walls, reach);
+    }
+
+    #[inline]
+    fn far(&self, p: [f64; 2], r: f64) -> bool {
+        self.near.as_ref().is_some_and(|m| m.far(p, r))
     }
 
     /// Reads every `[[wall]]` of a scene; `base` is the scene's folder and `scene` its path.
@@ -188,6 +286,9 @@ impl Walls {
     /// The nearest wall within `max_dist` (m) of `p`, or `None`: the BVH-pruned query, so a
     /// particle far from every wall costs a few box tests.
     pub fn nearest(&self, p: [f64; 2], max_dist: f64) -> Option<WallHit> {
+        if self.far(p, max_dist) {
+            return None;
+        }
         let q = Vector::new(p[0], p[1]);
         let mut best: Option<WallHit> = None;
         if let Some(pl) = &self.loops
@@ -269,6 +370,9 @@ impl Walls {
         r: f64,
         mut f: impl FnMut(f64, [f64; 2], f64, [[f64; 2]; 2]),
     ) {
+        if self.far(p, r) {
+            return;
+        }
         let q = Vector::new(p[0], p[1]);
         let aabb =
             parry2d_f64::bounding_volume::Aabb::new(q - Vector::splat(r), q + Vector::splat(r));
@@ -646,6 +750,59 @@ pub fn parse_wall_json(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn segment_distance(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
+        let (ex, ey) = (b[0] - a[0], b[1] - a[1]);
+        let t = (((p[0] - a[0]) * ex + (p[1] - a[1]) * ey) / (ex * ex + ey * ey)).clamp(0.0, 1.0);
+        (p[0] - a[0] - t * ex).hypot(p[1] - a[1] - t * ey)
+    }
+
+    /// The near-wall mask never calls a point far that has a wall within r (checked against
+    /// brute force over a jagged star and a thin chain), and calls far every point farther
+    /// than 2√2 cells from all walls (no point of its 3 × 3 block of cells can hold a wall).
+    #[test]
+    fn the_near_wall_mask_is_conservative_and_useful() {
+        let star: Vec<[f64; 2]> = (0..37)
+            .map(|k| {
+                let a = 2.0 * std::f64::consts::PI * k as f64 / 37.0;
+                let r = if k % 2 == 0 { 5.0 } else { 3.1 };
+                [r * a.cos(), r * a.sin()]
+            })
+            .collect();
+        let walls = vec![
+            clean(&star, true, Interior::Water).unwrap(),
+            clean(&[[-1.0, 0.3], [1.7, -0.2]], false, Interior::Water).unwrap(),
+        ];
+        let mut w = Walls::new(walls.clone());
+        let reach = 0.4;
+        w.set_reach(reach);
+        let cell = reach / 0.75;
+        for i in 0..300 {
+            for j in 0..300 {
+                let p = [
+                    -6.0 + 12.0 * i as f64 / 299.0,
+                    -6.0 + 12.0 * j as f64 / 299.0,
+                ];
+                let d = walls
+                    .iter()
+                    .flat_map(|w| {
+                        let n = w.points.len();
+                        let segs = if w.closed { n } else { n - 1 };
+                        (0..segs).map(move |k| (w.points[k], w.points[(k + 1) % n]))
+                    })
+                    .map(|(a, b)| segment_distance(p, a, b))
+                    .fold(f64::INFINITY, f64::min);
+                for r in [0.05, 0.2, reach] {
+                    if w.far(p, r) {
+                        assert!(d >= r, "{p:?}: called far for r = {r}, wall at {d}");
+                    }
+                }
+                if d > 2.0 * 2f64.sqrt() * cell {
+                    assert!(w.far(p, reach), "{p:?}: {d} from the walls, not called far");
+                }
+            }
+        }
+    }
 
     fn square(ccw: bool) -> Vec<[f64; 2]> {
         let mut v = vec![[0.0, 0.0], [2.0, 0.0], [2.0, 1.0], [0.0, 1.0]];
