@@ -315,3 +315,36 @@ fn faroe_coastline_holds_still_water_without_leaks() {
     assert!((p.total_volume() - v0).abs() / v0 < 1e-12);
     assert!(umax / c < 1e-3, "{}", umax / c);
 }
+
+/// Every scene that ships builds, and the walled ones start with every particle inside their
+/// walls and clear of them (0.2 Δx; relaxation may bring them to the non-penetration layer
+/// at 0.25 Δx).
+#[test]
+fn shipped_scenes_build_with_every_particle_inside_the_walls() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("terrains");
+    let mut n = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_none_or(|e| e != "toml") {
+            continue;
+        }
+        let s = shallows::Scene::load(&path).unwrap();
+        let sim = Simulation::from_scene(&s).unwrap();
+        let p = sim.particles();
+        assert!(p.len() > 100, "{}: {} particles", path.display(), p.len());
+        if let Some(w) = sim.walls() {
+            let dx = s.model.dx;
+            let bad = (0..p.len())
+                .filter(|&i| !w.admits([p.x[i], p.y[i]], 0.2 * dx))
+                .count();
+            assert_eq!(
+                bad,
+                0,
+                "{}: {bad} particles outside or in a wall",
+                path.display()
+            );
+        }
+        n += 1;
+    }
+    assert!(n >= 4, "found {n} scenes");
+}
