@@ -195,6 +195,17 @@ pub struct OutputSpec {
     pub image_size: u32,
     /// Depth at the top of the colour bar (m); default: the initial maximum depth.
     pub depth_scale: Option<f64>,
+    /// Per frame, the depth and surface-elevation rasters (F2) as ESRI ASCII and as 16-bit
+    /// PNG with a JSON sidecar.
+    pub fields: bool,
+    /// Per frame, the particles as legacy VTK (for ParaView).
+    pub vtk: bool,
+    /// Per frame, the water surface (F2) as a Wavefront OBJ mesh (for Blender).
+    pub mesh: bool,
+    /// Particles drawn as dots over the top-down renders (a debugging view).
+    pub particles: bool,
+    /// An animated GIF of the PNG frames, `animation.gif`.
+    pub gif: bool,
 }
 
 impl Default for OutputSpec {
@@ -205,6 +216,11 @@ impl Default for OutputSpec {
             region: None,
             image_size: 800,
             depth_scale: None,
+            fields: false,
+            vtk: false,
+            mesh: false,
+            particles: false,
+            gif: true,
         }
     }
 }

@@ -357,6 +357,13 @@ impl Simulation {
         })
     }
 
+    /// Calls `f(j, r²)` for every particle j whose support reaches the point (x, y).
+    pub fn for_each_particle_near(&self, x: f64, y: f64, mut f: impl FnMut(usize, f64)) {
+        self.stepper
+            .grid()
+            .for_each_neighbour(x, y, 0.0, &self.particles, |j, _, _, r2| f(j, r2));
+    }
+
     /// Water height h at a point (m): the SPH sum E3 evaluated there.
     pub fn height_at(&self, x: f64, y: f64) -> f64 {
         height::height_at(

@@ -3,8 +3,10 @@
 //! Every file is written atomically (to a temporary name, then renamed), so a run that is
 //! stopped leaves only whole files behind.
 
+pub mod fields;
 pub mod render;
 pub mod run;
+pub mod surface;
 
 use crate::error::{Error, Result};
 use crate::sim::Simulation;

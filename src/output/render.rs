@@ -144,7 +144,7 @@ impl Field {
     }
 
     /// (min, max) over the finite samples, if any.
-    fn finite_range(&self) -> Option<(f64, f64)> {
+    pub fn finite_range(&self) -> Option<(f64, f64)> {
         let n = self.nx.saturating_mul(self.ny).min(self.values.len());
         self.values[..n]
             .iter()

@@ -2,7 +2,8 @@
 //! `shallows run`.
 
 use super::render::{TopDown, render_top_down};
-use super::{particles_csv, sample_fields, write_atomic};
+use super::surface::{self, Surface};
+use super::{fields, particles_csv, write_atomic};
 use crate::error::{Error, Result};
 use crate::scene::Scene;
 use crate::sim::{DtStats, Simulation};
@@ -104,6 +105,12 @@ pub fn run(scene: &Scene, out: &Path, progress: &mut dyn Progress) -> Result<Sum
             }
         }
     }
+    if scene.output.gif && scene.output.png && files.iter().any(|f| f.starts_with("frame_")) {
+        let t0 = Instant::now();
+        animation(out, &files)?;
+        files.push("animation.gif".into());
+        sim.add_output_time(t0.elapsed().as_secs_f64());
+    }
     let times = sim.stage_times().clone();
     let stepping = times.neighbours + times.height + times.forces + times.integrate;
     let volume_end = sim.particles().total_volume();
@@ -158,7 +165,13 @@ fn write_frame(
     if scene.output.png && sim.model().kernel.dim() == 2 {
         let name = format!("frame_{k:04}.png");
         let cells = (scene.output.image_size as usize / 2).clamp(64, 1024);
-        let (bed, depth) = sample_fields(sim, region, cells);
+        let Surface { bed, depth, .. } = surface::reconstruct(sim, region, cells);
+        let points: Vec<[f64; 2]> = if scene.output.particles {
+            let p = sim.particles();
+            (0..p.len()).map(|i| [p.x[i], p.y[i]]).collect()
+        } else {
+            Vec::new()
+        };
         let walls: Vec<(&[[f64; 2]], bool)> = sim
             .walls()
             .map(|w| {
@@ -176,7 +189,7 @@ fn write_frame(
                 depth_scale,
                 dry_depth: 1e-3 * depth_scale,
                 title: &scene.name,
-                points: &[],
+                points: &points,
                 walls: &walls,
             },
             scene.output.image_size,
@@ -187,7 +200,60 @@ fn write_frame(
         write_atomic(&out.join(&name), &png)?;
         files.push(name);
     }
+    let two_d = sim.model().kernel.dim() == 2;
+    if two_d && (scene.output.fields || scene.output.mesh) {
+        let cells = (scene.output.image_size as usize / 2).clamp(64, 1024);
+        let s = surface::reconstruct(sim, region, cells);
+        if scene.output.fields {
+            for (field, what) in [(&s.depth, "depth"), (&s.eta, "surface")] {
+                let name = format!("{what}_{k:04}.asc");
+                write_atomic(&out.join(&name), &fields::asc(field))?;
+                files.push(name);
+                let (png, json) = fields::png16(field, what, "m");
+                let name = format!("{what}_{k:04}.png");
+                write_atomic(&out.join(&name), &png)?;
+                files.push(name);
+                let name = format!("{what}_{k:04}.json");
+                write_atomic(&out.join(&name), &json)?;
+                files.push(name);
+            }
+        }
+        if scene.output.mesh {
+            let name = format!("surface_{k:04}.obj");
+            write_atomic(&out.join(&name), &fields::obj(&s).0)?;
+            files.push(name);
+        }
+    }
+    if scene.output.vtk {
+        let name = format!("particles_{k:04}.vtk");
+        write_atomic(&out.join(&name), &fields::vtk(sim))?;
+        files.push(name);
+    }
     Ok(files)
+}
+
+/// An animated GIF of the frames named `frame_*.png` among `files`, 4 frames a second.
+fn animation(out: &Path, files: &[String]) -> Result<()> {
+    use image::codecs::gif::{GifEncoder, Repeat};
+    let mut bytes = Vec::new();
+    {
+        let mut enc = GifEncoder::new_with_speed(&mut bytes, 10);
+        enc.set_repeat(Repeat::Infinite)
+            .map_err(|e| Error::io(out.join("animation.gif"), std::io::Error::other(e)))?;
+        for name in files
+            .iter()
+            .filter(|f| f.starts_with("frame_") && f.ends_with(".png"))
+        {
+            let img = image::open(out.join(name))
+                .map_err(|e| Error::io(out.join(name), std::io::Error::other(e)))?
+                .to_rgba8();
+            let frame =
+                image::Frame::from_parts(img, 0, 0, image::Delay::from_numer_denom_ms(250, 1));
+            enc.encode_frame(frame)
+                .map_err(|e| Error::io(out.join("animation.gif"), std::io::Error::other(e)))?;
+        }
+    }
+    write_atomic(&out.join("animation.gif"), &bytes)
 }
 
 /// The scene's render region, else the terrain's extent, else the bounding box of the walls

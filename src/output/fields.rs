@@ -1,0 +1,149 @@
+//! Field files for other tools: rasters as ESRI ASCII and as 16-bit PNG with a JSON sidecar
+//! (GIS), particles as legacy VTK (ParaView), the surface as a Wavefront OBJ mesh (Blender).
+//! Each returns the file's bytes; the caller writes them atomically.
+
+use super::render::Field;
+use super::surface::Surface;
+use crate::sim::Simulation;
+use std::fmt::Write as _;
+
+/// NODATA in the ESRI ASCII rasters.
+pub const NODATA: f64 = -9999.0;
+
+/// ESRI ASCII grid of `f` (rows north first); NaN cells are NODATA.
+pub fn asc(f: &Field) -> Vec<u8> {
+    let mut s = format!(
+        "ncols {}\nnrows {}\nxllcorner {}\nyllcorner {}\ncellsize {}\nNODATA_value {NODATA}\n",
+        f.nx, f.ny, f.origin[0], f.origin[1], f.cell
+    );
+    for j in (0..f.ny).rev() {
+        let row: Vec<String> = (0..f.nx)
+            .map(|i| {
+                let v = f.get(i, j);
+                if v.is_finite() {
+                    format!("{v:.6}")
+                } else {
+                    format!("{NODATA}")
+                }
+            })
+            .collect();
+        s.push_str(&row.join(" "));
+        s.push('\n');
+    }
+    s.into_bytes()
+}
+
+/// 16-bit greyscale PNG of `f` (row 0 north) and its JSON sidecar. Pixel 0 is no data; pixel
+/// p ≥ 1 decodes as z = z_min + (p − 1) (z_max − z_min) / 65534, in `units`.
+pub fn png16(f: &Field, quantity: &str, units: &str) -> (Vec<u8>, Vec<u8>) {
+    let (lo, hi) = f.finite_range().unwrap_or((0.0, 0.0));
+    let span = if hi > lo { hi - lo } else { 1.0 };
+    let mut img = image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::new(f.nx as u32, f.ny as u32);
+    for j in 0..f.ny {
+        for i in 0..f.nx {
+            let v = f.get(i, j);
+            let p = if v.is_finite() {
+                1 + ((v - lo) / span * 65534.0).round().clamp(0.0, 65534.0) as u16
+            } else {
+                0
+            };
+            img.put_pixel(i as u32, (f.ny - 1 - j) as u32, image::Luma([p]));
+        }
+    }
+    let mut png = Vec::new();
+    img.write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+        .expect("an in-memory PNG encodes");
+    let sidecar = serde_json::json!({
+        "quantity": quantity,
+        "units": units,
+        "nodata_pixel": 0,
+        "z_min": lo,
+        "z_max": hi,
+        "decode": "z = z_min + (p - 1) * (z_max - z_min) / 65534 for p >= 1",
+        "origin_m": f.origin,
+        "cellsize_m": f.cell,
+        "row_0": "north",
+    });
+    (
+        png,
+        serde_json::to_vec_pretty(&sidecar).expect("sidecar serialises"),
+    )
+}
+
+/// The particles as legacy ASCII VTK polydata: points at (x, y, b + h), with depth h (m),
+/// volume V (m³) and velocity (u, v, 0) (m/s) as point data.
+pub fn vtk(sim: &Simulation) -> Vec<u8> {
+    let p = sim.particles();
+    let n = p.len();
+    let mut s = format!(
+        "# vtk DataFile Version 3.0\nshallows particles at t = {} s\nASCII\nDATASET POLYDATA\nPOINTS {n} double\n",
+        sim.time()
+    );
+    for i in 0..n {
+        let z = sim.terrain().elevation(p.x[i], p.y[i]) + p.h[i];
+        let _ = writeln!(s, "{} {} {}", p.x[i], p.y[i], z);
+    }
+    let _ = writeln!(s, "VERTICES {n} {}", 2 * n);
+    for i in 0..n {
+        let _ = writeln!(s, "1 {i}");
+    }
+    let _ = writeln!(
+        s,
+        "POINT_DATA {n}\nSCALARS depth double 1\nLOOKUP_TABLE default"
+    );
+    for i in 0..n {
+        let _ = writeln!(s, "{}", p.h[i]);
+    }
+    let _ = writeln!(s, "SCALARS volume double 1\nLOOKUP_TABLE default");
+    for i in 0..n {
+        let _ = writeln!(s, "{}", p.vol[i]);
+    }
+    let _ = writeln!(s, "VECTORS velocity double");
+    for i in 0..n {
+        let _ = writeln!(s, "{} {} 0", p.u[i], p.v[i]);
+    }
+    s.into_bytes()
+}
+
+/// The wet surface as a Wavefront OBJ triangle mesh: a vertex at (x, y, η) per wet raster
+/// cell, two triangles per 2 × 2 block of wet cells. Returns the bytes and the triangle count.
+pub fn obj(surface: &Surface) -> (Vec<u8>, usize) {
+    let f = &surface.eta;
+    let mut index = vec![0usize; f.nx * f.ny];
+    let mut s = String::from("# shallows water surface (F2), metres\n");
+    let mut n = 0;
+    for j in 0..f.ny {
+        for i in 0..f.nx {
+            let e = f.get(i, j);
+            if e.is_finite() {
+                n += 1;
+                index[j * f.nx + i] = n;
+                let (x, y) = (
+                    f.origin[0] + (i as f64 + 0.5) * f.cell,
+                    f.origin[1] + (j as f64 + 0.5) * f.cell,
+                );
+                let _ = writeln!(s, "v {x} {y} {e}");
+            }
+        }
+    }
+    let mut tris = 0;
+    for j in 0..f.ny.saturating_sub(1) {
+        for i in 0..f.nx.saturating_sub(1) {
+            let q = [
+                index[j * f.nx + i],
+                index[j * f.nx + i + 1],
+                index[(j + 1) * f.nx + i + 1],
+                index[(j + 1) * f.nx + i],
+            ];
+            if q.iter().all(|&k| k > 0) {
+                let _ = writeln!(
+                    s,
+                    "f {} {} {}\nf {} {} {}",
+                    q[0], q[1], q[2], q[0], q[2], q[3]
+                );
+                tris += 2;
+            }
+        }
+    }
+    (s.into_bytes(), tris)
+}
