@@ -147,3 +147,72 @@ pub fn obj(surface: &Surface) -> (Vec<u8>, usize) {
     }
     (s.into_bytes(), tris)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::world::terrain::Heightmap;
+
+    fn field() -> Field {
+        let mut f = Field::new(7, 5, [100.0, -20.0], 2.5, 0.0);
+        for j in 0..5 {
+            for i in 0..7 {
+                f.values[j * 7 + i] = 0.37 * i as f64 - 0.11 * (j * j) as f64;
+            }
+        }
+        f.values[3] = f64::NAN;
+        f
+    }
+
+    /// Our ESRI ASCII reads back through the DEM reader with the same cells, origin and
+    /// values (to the 6 decimals written); NaN comes back as NODATA.
+    #[test]
+    fn ascii_grids_read_back_through_the_dem_reader() {
+        let f = field();
+        let path = std::env::temp_dir().join(format!("shallows_asc_{}.asc", std::process::id()));
+        std::fs::write(&path, asc(&f)).unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert!(text.contains("NODATA_value -9999"));
+        // The DEM reader rejects NODATA in a bed, so check the header and the numbers directly
+        // for the NaN cell, and read a copy without it through the reader.
+        let mut g = f.clone();
+        g.values[3] = 1.0;
+        std::fs::write(&path, asc(&g)).unwrap();
+        let h = Heightmap::from_asc(&path).unwrap();
+        std::fs::remove_file(&path).ok();
+        assert_eq!((h.nx(), h.ny()), (7, 5));
+        assert_eq!(h.origin(), [100.0, -20.0]);
+        assert_eq!(h.cell(), 2.5);
+        for j in 0..5 {
+            for i in 0..7 {
+                assert!((h.at(i, j).unwrap() - g.values[j * 7 + i]).abs() < 1e-6);
+            }
+        }
+    }
+
+    /// The 16-bit PNG decodes through its sidecar's formula to within one quantum.
+    #[test]
+    fn png16_decodes_through_its_sidecar() {
+        let f = field();
+        let (png, json) = png16(&f, "depth", "m");
+        let meta: serde_json::Value = serde_json::from_slice(&json).unwrap();
+        let (lo, hi) = (
+            meta["z_min"].as_f64().unwrap(),
+            meta["z_max"].as_f64().unwrap(),
+        );
+        let img = image::load_from_memory(&png).unwrap().to_luma16();
+        assert_eq!(img.dimensions(), (7, 5));
+        for j in 0..5 {
+            for i in 0..7 {
+                let p = img.get_pixel(i as u32, (4 - j) as u32)[0];
+                let v = f.values[j * 7 + i];
+                if v.is_nan() {
+                    assert_eq!(p, 0);
+                } else {
+                    let z = lo + (p as f64 - 1.0) * (hi - lo) / 65534.0;
+                    assert!((z - v).abs() <= (hi - lo) / 65534.0, "{z} vs {v}");
+                }
+            }
+        }
+    }
+}

@@ -2,6 +2,7 @@
 #![allow(dead_code)]
 
 use shallows::analytic::{ritter_depth, ritter_front, ritter_valid_from};
+use shallows::world::terrain::{Heightmap, Terrain};
 use shallows::{Scene, Simulation};
 use std::path::Path;
 
@@ -74,4 +75,49 @@ pub fn ritter_front_at(sim: &Simulation, y: f64, frac: f64) -> (f64, f64) {
     let c0 = G.sqrt();
     let xi = 2.0 * (c0 - (9.0 * G * frac / 4.0).sqrt());
     (x, 2.0 + xi * t)
+}
+
+/// A valley of two planes of slope 0.1 joined by a rounded bottom, b = 0.1 √(x² + 0.1²),
+/// periodic in y, filled to η₀ = 0.15 m: the shorelines (|x| ≈ 1.5 m) lie on the planes.
+/// (Without walls, a single plane cannot hold a lake.)
+pub fn valley() -> (Terrain, f64, [f64; 4]) {
+    let (nx, cell) = (81, 0.05);
+    let z: Vec<f64> = (0..nx * 3)
+        .map(|k| 0.1 * (-2.0 + cell * (k % nx) as f64).hypot(0.1))
+        .collect();
+    let hm = Heightmap::new(nx, 3, [-2.0 - 0.5 * cell, -0.5], cell, z);
+    (Terrain::Grid(hm), 0.15, [-1.6, 0.0, 1.6, 1.0])
+}
+
+/// A bowl of depth 0.5 m with the relief of the shipped Jacksboro DEM (a 40 × 40 cell patch,
+/// scaled to ±5 cm) on top, filled to η₀ = 0.45 m.
+pub fn bumpy_bowl() -> (Terrain, f64, [f64; 4]) {
+    let dem = Heightmap::from_asc(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/terrains/jacksboro/jacksboro_fault.asc"
+    )))
+    .expect("shipped DEM");
+    let (n, cell) = (101, 0.1);
+    let mut patch = Vec::with_capacity(n * n);
+    for j in 0..n {
+        for i in 0..n {
+            // 40 DEM cells (3 km) over the 10 m bowl.
+            let (dx, dy) = (dem.cell() * 0.4 * i as f64, dem.cell() * 0.4 * j as f64);
+            let o = dem.origin();
+            patch.push(dem.elevation(o[0] + 8000.0 + dx, o[1] + 12000.0 + dy));
+        }
+    }
+    let mean = patch.iter().sum::<f64>() / patch.len() as f64;
+    let amp = patch.iter().map(|z| (z - mean).abs()).fold(0.0, f64::max);
+    let z: Vec<f64> = patch
+        .iter()
+        .enumerate()
+        .map(|(k, zd)| {
+            let (x, y) = (cell * (k % n) as f64, cell * (k / n) as f64);
+            let r2 = (x - 5.0).powi(2) + (y - 5.0).powi(2);
+            0.5 * r2 / 16.0 + 0.05 * (zd - mean) / amp
+        })
+        .collect();
+    let hm = Heightmap::new(n, n, [-0.5 * cell, -0.5 * cell], cell, z);
+    (Terrain::Grid(hm), 0.45, [0.0, 0.0, 10.0, 10.0])
 }
