@@ -102,3 +102,50 @@ fn on_a_flat_bed_the_surface_depth_stays_within_the_particles_depths() {
     assert_eq!(outside, 0);
     assert!(matches!(sim.terrain(), Terrain::Flat(_)));
 }
+
+/// The bowl lake with a square island (a wall loop, land inside) standing in it, so walls cut
+/// the water over the DEM relief: after 10⁴ steps the surface is still flat.
+#[test]
+#[ignore = "issue 5 open: generation settles to 8.3e-5, but without shifting (which undoes F1 over a slope) the lattice cut by the island clumps: 4.4 after 10⁴ steps"]
+fn a_walled_lake_over_dem_relief_stays_flat_for_ten_thousand_steps() {
+    let (terrain, level, region) = bumpy_bowl();
+    let spec = scene(&format!(
+        "[terrain]\nkind = \"flat\"\n[model]\ndx = 0.2\n[time]\nend = 1.0\n[[wall]]\nloop = [[4.0, 4.3], [5.7, 4.0], [6.0, 5.7], [4.3, 6.0]]\ninterior = \"land\"\n[[fluid]]\nrectangle = {{ min = [{}, {}], max = [{}, {}] }}\nlevel = {level}\n",
+        region[0], region[1], region[2], region[3]
+    ));
+    let mut p = Particles::default();
+    fluid::fill(&spec.fluid[0], 0.2, 2, &terrain, &mut p);
+    let hmax = p.h.iter().cloned().fold(0.0, f64::max);
+    let walls = shallows::world::walls::Walls::from_specs(
+        &spec.wall,
+        Vec::new(),
+        std::path::Path::new("."),
+        std::path::Path::new("inline.toml"),
+    )
+    .unwrap();
+    let mut sim = Simulation::with_walls(terrain, Some(walls), p, spec.model.model()).unwrap();
+    let targets: Vec<f64> = {
+        let p = sim.particles();
+        let mut t = vec![f64::NAN; p.len()];
+        for i in 0..p.len() {
+            t[p.id[i] as usize] = level - sim.terrain().elevation(p.x[i], p.y[i]);
+        }
+        t
+    };
+    sim.settle_volumes(&targets);
+    let e0 = eta_error(&sim, level) / hmax;
+    let mut worst = 0.0f64;
+    for step in 1..=10_000 {
+        sim.step(f64::INFINITY).unwrap();
+        if step % 250 == 0 {
+            worst = worst.max(eta_error(&sim, level) / hmax);
+        }
+    }
+    println!(
+        "bowl with an island: {} particles; max |η − η₀| / depth {e0:.2e} after generation, {worst:.2e} over 10⁴ steps to t = {:.1} s",
+        sim.particles().len(),
+        sim.time()
+    );
+    assert!(e0 <= 1e-4, "{e0}");
+    assert!(worst <= 1e-3, "{worst}");
+}

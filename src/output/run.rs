@@ -48,6 +48,9 @@ pub struct Summary {
     pub wall_segments: usize,
     /// Particle-steps in which non-penetration moved a particle back from a wall.
     pub wall_corrections: u64,
+    /// Largest relative height mismatch that generation to a level (F1) left; 0 if no body
+    /// was filled to a level. Above 1e-4 still water does not start flat.
+    pub generation_mismatch: f64,
     /// Worker threads.
     pub threads: usize,
     /// Files written, relative to the output folder.
@@ -136,6 +139,7 @@ pub fn run(scene: &Scene, out: &Path, progress: &mut dyn Progress) -> Result<Sum
         singular_fallbacks: sim.singular_fallbacks(),
         wall_segments: sim.walls().map_or(0, |w| w.segments()),
         wall_corrections: sim.wall_corrections(),
+        generation_mismatch: sim.generation_mismatch(),
         threads: rayon::current_num_threads(),
         files,
     };

@@ -236,6 +236,10 @@ fn wall_groups<const N: usize>(
     let mut groups = [(f64::INFINITY, [0.0f64; 2], 0.0f64); N];
     let mut n = 0;
     walls.for_each_segment_near(p, l, |d, nv, dl, _| {
+        if dl < 0.0 {
+            // A loop segment seen from its land side is behind land already.
+            return;
+        }
         for grp in groups[..n].iter_mut() {
             if grp.1[0] * nv[0] + grp.1[1] * nv[1] > 0.866 {
                 if d < grp.0 {
@@ -341,6 +345,9 @@ pub struct Mirror {
     pub q: [f64; 2],
     /// Linear part of the reflection(s), row-major.
     pub l: [f64; 4],
+    /// Normals (into the fluid) of the walls it reflects across, one or two.
+    normals: [[f64; 2]; 2],
+    n_normals: u8,
 }
 
 /// What one particle sees of the walls near it: the mirror images of its neighbourhood behind
@@ -409,13 +416,41 @@ impl WallView {
         s
     }
 
-    /// True when the line from `a` to `b` meets a wall segment near the particle, touching
-    /// included: a ghost seen exactly through a corner vertex is behind the corner.
+    /// True when the first wall segment that the line from `a` (the particle) to the ghost
+    /// `b` meets, touching included, faces the particle along one of the mirror's walls
+    /// (within 30°). So a ghost stands behind the wall it was reflected across, and a point
+    /// behind two walls (inside an island, near its corner) is imaged once, by the wall the
+    /// particle sees it through.
     #[inline]
-    fn hidden(&self, a: [f64; 2], b: [f64; 2]) -> bool {
-        self.occluders[..self.n_occluders as usize]
-            .iter()
-            .any(|&[c, d]| meets(a, b, c, d))
+    fn behind(&self, a: [f64; 2], b: [f64; 2], m: &Mirror) -> bool {
+        let (mut first, mut normal) = (f64::INFINITY, [0.0; 2]);
+        for &[c, d] in &self.occluders[..self.n_occluders as usize] {
+            if !meets(a, b, c, d) {
+                continue;
+            }
+            // Parameter of the crossing along a → b.
+            let (ex, ey) = (b[0] - a[0], b[1] - a[1]);
+            let (fx, fy) = (d[0] - c[0], d[1] - c[1]);
+            let den = ex * fy - ey * fx;
+            let t = if den != 0.0 {
+                ((c[0] - a[0]) * fy - (c[1] - a[1]) * fx) / den
+            } else {
+                0.0
+            };
+            if t < first {
+                first = t;
+                let len = fx.hypot(fy);
+                let mut n = [-fy / len, fx / len];
+                if n[0] * (a[0] - c[0]) + n[1] * (a[1] - c[1]) < 0.0 {
+                    n = [-n[0], -n[1]];
+                }
+                normal = n;
+            }
+        }
+        first.is_finite()
+            && m.normals[..m.n_normals as usize]
+                .iter()
+                .any(|g| g[0] * normal[0] + g[1] * normal[1] > 0.866)
     }
 }
 
@@ -502,16 +537,28 @@ pub fn wall_views(walls: &Walls, p: &Particles, images: bool, out: &mut Vec<Wall
             m.images[k] = Mirror {
                 q: reflect(pi, c),
                 l: reflection(grp.1),
+                normals: [grp.1, [0.0; 2]],
+                n_normals: 1,
             };
             k += 1;
         }
-        if n == 2 && (groups[0].1[0] * groups[1].1[0] + groups[0].1[1] * groups[1].1[1]).abs() < 0.5
+        // The double reflection fills the quadrant behind both walls of a concave corner, where
+        // the particle's foot lies on both segments. Past a wall's end (a convex corner, an
+        // island's tip) that quadrant is the obstacle, which the single reflections already
+        // fill: a third image there counted it three times (heights 30 % high around an island).
+        let on_segment = |c: usize| groups[c].0 - groups[c].2 <= 1e-9 * (1.0 + p.l[i]);
+        if n == 2
+            && (groups[0].1[0] * groups[1].1[0] + groups[0].1[1] * groups[1].1[1]).abs() < 0.5
+            && on_segment(0)
+            && on_segment(1)
         {
             // p_i − M2(M1(p_j)) = R2 R1 (q − p_j) with q = M1(M2(p_i)).
             let q = reflect(reflect(pi, 1), 0);
             m.images[k] = Mirror {
                 q,
                 l: mul(reflection(groups[1].1), reflection(groups[0].1)),
+                normals: [groups[0].1, groups[1].1],
+                n_normals: 2,
             };
             k += 1;
         }
@@ -539,7 +586,7 @@ pub fn for_each_ghost(
     grid.for_each_run(qx, qy, reach, |lo, hi| {
         grid.scan(qx, qy, x, y, lo, hi, reach * reach, |j, dx, dy, r2| {
             let (gx, gy) = (m.l[0] * dx + m.l[1] * dy, m.l[2] * dx + m.l[3] * dy);
-            if view.sees(at, [x[j], y[j]]) && view.hidden(at, [at[0] - gx, at[1] - gy]) {
+            if view.sees(at, [x[j], y[j]]) && view.behind(at, [at[0] - gx, at[1] - gy], m) {
                 f(j, gx, gy, r2);
             }
         });
