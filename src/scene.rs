@@ -206,6 +206,8 @@ pub struct OutputSpec {
     pub particles: bool,
     /// An animated GIF of the PNG frames, `animation.gif`.
     pub gif: bool,
+    /// Per frame, an oblique 3D view of terrain and water, `oblique_NNNN.png`.
+    pub oblique: bool,
 }
 
 impl Default for OutputSpec {
@@ -221,6 +223,7 @@ impl Default for OutputSpec {
             mesh: false,
             particles: false,
             gif: true,
+            oblique: false,
         }
     }
 }

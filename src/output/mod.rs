@@ -4,6 +4,7 @@
 //! stopped leaves only whole files behind.
 
 pub mod fields;
+pub mod oblique;
 pub mod render;
 pub mod run;
 pub mod surface;

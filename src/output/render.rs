@@ -707,7 +707,7 @@ fn relative_shade(hs: f64) -> f64 {
 }
 
 /// Colour of bare terrain of elevation `b` (finite) and hillshade `hs`, sRGB in [0, 1].
-fn terrain_colour(b: f64, hs: f64, range: (f64, f64)) -> [f64; 3] {
+pub fn terrain_colour(b: f64, hs: f64, range: (f64, f64)) -> [f64; 3] {
     let (lo, hi) = range;
     let t = if hi > lo { (b - lo) / (hi - lo) } else { 0.5 };
     let f = 0.3 + 0.7 * relative_shade(hs);

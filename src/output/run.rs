@@ -3,7 +3,7 @@
 
 use super::render::{TopDown, render_top_down};
 use super::surface::{self, Surface};
-use super::{fields, particles_csv, write_atomic};
+use super::{fields, oblique, particles_csv, write_atomic};
 use crate::error::{Error, Result};
 use crate::scene::Scene;
 use crate::sim::{DtStats, Simulation};
@@ -205,9 +205,19 @@ fn write_frame(
         files.push(name);
     }
     let two_d = sim.model().kernel.dim() == 2;
-    if two_d && (scene.output.fields || scene.output.mesh) {
+    if two_d && (scene.output.fields || scene.output.mesh || scene.output.oblique) {
         let cells = (scene.output.image_size as usize / 2).clamp(64, 1024);
         let s = surface::reconstruct(sim, region, cells);
+        if scene.output.oblique {
+            let view = oblique::default_view(&s.bed, scene.output.image_size, depth_scale);
+            let img = oblique::render(&s, &view);
+            let mut png = Vec::new();
+            let name = format!("oblique_{k:04}.png");
+            img.write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+                .map_err(|e| Error::io(out.join(&name), std::io::Error::other(e)))?;
+            write_atomic(&out.join(&name), &png)?;
+            files.push(name);
+        }
         if scene.output.fields {
             for (field, what) in [(&s.depth, "depth"), (&s.eta, "surface")] {
                 let name = format!("{what}_{k:04}.asc");
