@@ -287,6 +287,11 @@ impl Simulation {
         self.generation_mismatch
     }
 
+    /// Sets the clock (s), for a state rebuilt from saved particles.
+    pub fn set_time(&mut self, t: f64) {
+        self.time = t;
+    }
+
     /// Simulated time (s).
     pub fn time(&self) -> f64 {
         self.time

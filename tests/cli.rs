@@ -129,3 +129,47 @@ fn bad_scene_fails_with_file_line_and_key() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("missing.toml"));
 }
+
+/// `shallows render DIR` rebuilds a deleted frame from the run's CSVs: same size, and the
+/// pixels agree with the original to a mean of 2 grey levels (heights are recomputed from
+/// positions and volumes, so they match the run's to its own iteration tolerance), and the
+/// field files and GIF the scene asks for appear.
+#[test]
+fn render_rebuilds_frames_from_a_finished_run() {
+    let dir = tmp("render");
+    let scene = SCENE.replace("[output]\n", "[output]\nfields = true\noblique = true\n");
+    std::fs::write(dir.join("s.toml"), scene).unwrap();
+    let run = |args: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_shallows"))
+            .args(args)
+            .current_dir(&dir)
+            .status()
+            .unwrap()
+            .success()
+    };
+    assert!(run(&["run", "s.toml", "--quiet", "--out", "o"]));
+    let original = image::open(dir.join("o/frame_0002.png")).unwrap().to_rgb8();
+    for f in [
+        "oblique_0002.png",
+        "depth_0002.asc",
+        "surface_0002.json",
+        "animation.gif",
+    ] {
+        assert!(dir.join("o").join(f).is_file(), "{f} missing");
+    }
+    std::fs::remove_file(dir.join("o/frame_0002.png")).unwrap();
+    assert!(run(&["render", "o"]));
+    let again = image::open(dir.join("o/frame_0002.png")).unwrap().to_rgb8();
+    assert_eq!(original.dimensions(), again.dimensions());
+    let diff: f64 = original
+        .as_raw()
+        .iter()
+        .zip(again.as_raw())
+        .map(|(a, b)| (f64::from(*a) - f64::from(*b)).abs())
+        .sum::<f64>()
+        / original.as_raw().len() as f64;
+    println!("re-rendered frame: mean |Δ| = {diff:.3} grey levels");
+    assert!(diff < 2.0, "{diff}");
+    // A folder that is not a run is a clear error.
+    assert!(!run(&["render", "."]));
+}

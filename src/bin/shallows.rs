@@ -59,6 +59,12 @@ enum Command {
         /// The scene file.
         scene: PathBuf,
     },
+    /// Re-renders a finished run from its particle CSVs without simulating it again (after
+    /// changing the scene's [output] section, say).
+    Render {
+        /// The run's output folder (holding summary.json and particles_NNNN.csv).
+        dir: PathBuf,
+    },
 }
 
 struct Bar(ProgressBar);
@@ -208,6 +214,11 @@ fn main() -> ExitCode {
                 sim.particles().len(),
                 sim.model().kernel.support()
             );
+            Ok(())
+        })(),
+        Command::Render { dir } => (|| {
+            let files = shallows::output::run::rerender(&dir)?;
+            println!("{}: {} files re-rendered", dir.display(), files.len());
             Ok(())
         })(),
     };

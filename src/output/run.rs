@@ -8,6 +8,8 @@ use crate::error::{Error, Result};
 use crate::scene::Scene;
 use crate::sim::{DtStats, Simulation};
 use crate::step::{StageTimes, Terms};
+use crate::world::particles::Particles;
+use crate::world::walls::Walls;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -17,6 +19,8 @@ use std::time::Instant;
 pub struct Summary {
     /// Scene name.
     pub scene: String,
+    /// The scene file, absolute, so that `shallows render` can find it again.
+    pub scene_file: String,
     /// "completed", or "failed: <reason>" when the run was stopped early.
     pub status: String,
     /// Number of particles.
@@ -120,6 +124,10 @@ pub fn run(scene: &Scene, out: &Path, progress: &mut dyn Progress) -> Result<Sum
     let n = sim.particles().len();
     let summary = Summary {
         scene: scene.name.clone(),
+        scene_file: std::fs::canonicalize(&scene.path)
+            .unwrap_or_else(|_| scene.path.clone())
+            .display()
+            .to_string(),
         status,
         particles: n,
         steps: sim.steps(),
@@ -335,4 +343,89 @@ pub fn default_out_dir(scene_path: &Path) -> PathBuf {
         .and_then(|s| s.to_str())
         .unwrap_or("run");
     PathBuf::from("out").join(stem)
+}
+
+/// Re-renders a finished run in `dir` from its particle CSVs, without simulating: reads the
+/// scene named in `dir/summary.json`, rebuilds each frame's particles from
+/// `particles_NNNN.csv` (heights and supports are recomputed from positions and volumes, so
+/// they match the run's), and writes the frames the scene's `[output]` asks for, and the GIF.
+/// Returns the files written.
+pub fn rerender(dir: &Path) -> Result<Vec<String>> {
+    let summary_path = dir.join("summary.json");
+    let text = std::fs::read_to_string(&summary_path).map_err(|e| Error::io(&summary_path, e))?;
+    let summary: serde_json::Value = serde_json::from_str(&text).map_err(|e| {
+        Error::input(
+            &summary_path,
+            format!("line {}", e.line()),
+            format!("not a summary.json: {e}"),
+            "point `shallows render` at a folder written by `shallows run`",
+        )
+    })?;
+    let Some(scene_file) = summary["scene_file"].as_str() else {
+        return Err(Error::input(
+            &summary_path,
+            "scene_file",
+            "the summary does not name its scene file (written by an older shallows)",
+            "run the scene again with this version",
+        ));
+    };
+    let scene = Scene::load(scene_file)?;
+    let first = Simulation::from_scene(&scene)?;
+    let region = render_region(&scene, &first);
+    let depth_scale = scene
+        .output
+        .depth_scale
+        .unwrap_or_else(|| first.particles().h.iter().cloned().fold(0.0, f64::max));
+    let mut files = Vec::new();
+    let frames = scene.time.frames;
+    for k in 0..=frames {
+        let csv = dir.join(format!("particles_{k:04}.csv"));
+        if !csv.exists() {
+            break;
+        }
+        let p = read_particles(&csv)?;
+        let walls = first.walls().map(|w| Walls::new(w.walls().to_vec()));
+        let terrain = scene.terrain.build_for_scene(&scene.path)?;
+        let mut sim = Simulation::with_walls(terrain, walls, p, first.model().clone())?;
+        sim.set_time(scene.time.end * k as f64 / frames as f64);
+        let mut spec = scene.clone();
+        spec.output.csv = false;
+        spec.output.vtk = false;
+        files.append(&mut write_frame(&spec, &sim, dir, k, region, depth_scale)?);
+    }
+    if scene.output.gif && scene.output.png && files.iter().any(|f| f.starts_with("frame_")) {
+        animation(dir, &files)?;
+        files.push("animation.gif".into());
+    }
+    Ok(files)
+}
+
+/// Particles from a `particles_NNNN.csv` (`x,y,u,v,h,V`).
+fn read_particles(path: &Path) -> Result<Particles> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let mut p = Particles::default();
+    for (n, line) in text.lines().enumerate().skip(1) {
+        let v: Vec<f64> = line
+            .split(',')
+            .map(|s| s.trim().parse::<f64>())
+            .collect::<std::result::Result<_, _>>()
+            .map_err(|e| {
+                Error::input(
+                    path,
+                    format!("line {}", n + 1),
+                    format!("not a number: {e}"),
+                    "the CSV must be x,y,u,v,h,V as `shallows run` writes it",
+                )
+            })?;
+        if v.len() != 6 || v.iter().any(|x| !x.is_finite()) {
+            return Err(Error::input(
+                path,
+                format!("line {}", n + 1),
+                format!("expected 6 finite numbers, found {}", v.len()),
+                "the CSV must be x,y,u,v,h,V as `shallows run` writes it",
+            ));
+        }
+        p.push([v[0], v[1]], [v[2], v[3]], v[5], v[4]);
+    }
+    Ok(p)
 }
