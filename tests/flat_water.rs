@@ -149,3 +149,36 @@ fn a_walled_lake_over_dem_relief_stays_flat_for_ten_thousand_steps() {
     assert!(e0 <= 1e-4, "{e0}");
     assert!(worst <= 1e-3, "{worst}");
 }
+
+/// Generation to a level inside walls cut at an angle (a 3 m × 1.6 m box rotated 17° over an
+/// axis-aligned lattice, flat bed, shifting D = 0.02): right after generation and over 10⁴
+/// steps, max |h − d| / d stays within the goals (1e-4, 1e-3).
+#[test]
+fn generation_inside_rotated_walls_stays_flat_for_ten_thousand_steps() {
+    let spec = scene(
+        "[terrain]\nkind = \"flat\"\n[model]\ndx = 0.05\nshifting = 0.02\n[time]\nend = 1.0\n[[wall]]\nloop = [[0.30, -0.40], [3.17, 0.47], [2.70, 2.00], [-0.17, 1.13]]\n[[fluid]]\nrectangle = { min = [-1, -1], max = [4, 2.6] }\nlevel = 0.4\n",
+    );
+    let mut sim = Simulation::from_scene(&spec).unwrap();
+    let err = |sim: &Simulation| {
+        let p = sim.particles();
+        (0..p.len())
+            .map(|i| (p.h[i] - 0.4).abs())
+            .fold(0.0, f64::max)
+            / 0.4
+    };
+    let e0 = err(&sim);
+    let mut worst = 0.0f64;
+    for step in 1..=10_000 {
+        sim.step(f64::INFINITY).unwrap();
+        if step % 250 == 0 {
+            worst = worst.max(err(&sim));
+        }
+    }
+    println!(
+        "rotated box: {} particles; max |h − d| / d {e0:.2e} after generation, {worst:.2e} over 10⁴ steps to t = {:.0} s",
+        sim.particles().len(),
+        sim.time()
+    );
+    assert!(e0 <= 1e-4, "{e0}");
+    assert!(worst <= 1e-3, "{worst}");
+}
