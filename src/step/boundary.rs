@@ -32,6 +32,22 @@ pub struct WallTables {
     unit: Kernel,
 }
 
+/// ∫_q^1 f at the table points q = k/(TABLE − 1), by the midpoint rule on 16 sub-intervals
+/// between neighbouring points.
+fn tail_integral(f: impl Fn(f64) -> f64) -> Vec<f64> {
+    let mut t = vec![0.0; TABLE];
+    for i in (0..TABLE - 1).rev() {
+        let (a, b) = (
+            i as f64 / (TABLE - 1) as f64,
+            (i + 1) as f64 / (TABLE - 1) as f64,
+        );
+        let m = 16;
+        let h = (b - a) / m as f64;
+        t[i] = t[i + 1] + (0..m).map(|j| f(a + (j as f64 + 0.5) * h)).sum::<f64>() * h;
+    }
+    t
+}
+
 /// Six-point Gauss–Legendre nodes and weights on [−1, 1]: exact for polynomials of degree
 /// 11, so the piecewise-polynomial kernels integrate to ~1e-6 along a segment.
 const GAUSS: [(f64, f64); 6] = [
@@ -60,35 +76,8 @@ impl WallTables {
         let lambda: Vec<f64> = (0..TABLE)
             .map(|i| lam(i as f64 / (TABLE - 1) as f64))
             .collect();
-        let mut gamma = vec![0.0; TABLE];
-        // Γ by Simpson-like trapezoids on a fine grid between table points.
-        for i in (0..TABLE - 1).rev() {
-            let (a, b) = (
-                i as f64 / (TABLE - 1) as f64,
-                (i + 1) as f64 / (TABLE - 1) as f64,
-            );
-            let m = 16;
-            let h = (b - a) / m as f64;
-            let seg: f64 = (0..m).map(|j| lam(a + (j as f64 + 0.5) * h)).sum::<f64>() * h;
-            gamma[i] = gamma[i + 1] + seg;
-        }
-        let mut radial = vec![0.0; TABLE];
-        for i in (0..TABLE - 1).rev() {
-            let (a, b) = (
-                i as f64 / (TABLE - 1) as f64,
-                (i + 1) as f64 / (TABLE - 1) as f64,
-            );
-            let m = 16;
-            let h = (b - a) / m as f64;
-            let seg: f64 = (0..m)
-                .map(|j| {
-                    let u = a + (j as f64 + 0.5) * h;
-                    k.w(u) * u
-                })
-                .sum::<f64>()
-                * h;
-            radial[i] = radial[i + 1] + seg;
-        }
+        let gamma = tail_integral(lam);
+        let radial = tail_integral(|u| k.w(u) * u);
         WallTables {
             gamma,
             lambda,
