@@ -1,19 +1,20 @@
-//! The wall handler (design.md §4): per particle near a wall, the distance d and the normal n
-//! (into the fluid) from parry, then
-//! - B1, height compensation: h_i ← h_i / (1 − Γ(d)), Γ the kernel mass behind a straight
-//!   wall at distance d, since the region behind the wall is treated as fluid at the
-//!   particle's own height;
-//! - B2, the boundary term of the divergence theorem for the non-difference pressure form:
-//!   a_i += g h_i Λ(d) n with Λ(d) = ∫ W dS along the wall, which cancels E4's push into the
-//!   wall for constant h. The difference form needs no such term: it is zero for a flat
-//!   surface whatever the neighbourhood;
-//! - non-penetration: a particle whose step crossed a wall is stopped short of it along its
-//!   own path (so it cannot be pushed through a second wall at an acute corner), one closer
-//!   than d_min is pushed out to d_min, and either loses its velocity into the wall (free
-//!   slip).
+//! The wall handler (design.md §4). Per particle near a wall:
+//! - a [`WallView`]: the segments within its support, which hide the neighbours behind them
+//!   from every SPH sum, and, in the mirror model, the mirror images of its neighbourhood
+//!   behind the walls (Vacondio-style, generated on the fly from parry's nearest points);
+//! - in the `tables` model, B1, height compensation h_i ← h_i / (1 − Γ_i), and B2,
+//!   a_i += g h_i Σ Λ n for the non-difference pressure form, both from per-segment integrals
+//!   ([`WallTables::segment`]): the region behind a wall is treated as fluid at the particle's
+//!   own height. The difference form needs no B2: it is zero for a flat surface whatever the
+//!   neighbourhood;
+//! - in the `penalty` model, a distance push ([`penalty`]);
+//! - in every model, non-penetration: a particle whose step crossed a wall is stopped short of
+//!   it along its own path (so it cannot be pushed through a second wall at an acute corner),
+//!   one closer than d_min is pushed out to d_min, and either loses its velocity into the wall
+//!   (free slip).
 //!
-//! Γ and Λ are tabulated once, in units of the support l, so one table serves every
-//! particle's own support.
+//! The straight-wall Γ(d), Λ(d) and the radial integral the per-segment Γ needs are tabulated
+//! once, in units of the support l, so one table serves every particle's own support.
 
 use crate::kernel::Kernel;
 use crate::world::particles::Particles;

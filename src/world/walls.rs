@@ -4,8 +4,9 @@
 //! (a thin wall). Loops are stored with a normalised winding: the outline counter-clockwise,
 //! islands clockwise, so that the fluid is always on the left of each segment. parry's
 //! `PolylineFlags::ORIENTED` then answers "is this point in the fluid?" with pseudo-normals,
-//! and its BVH-pruned nearest-point query with a maximum distance skips the many particles
-//! far from any wall. Chains have no inside; a particle's normal is the direction from the
+//! and its BVH-pruned nearest-point query with a maximum distance serves particles near a
+//! wall. A coarse raster of the cells near walls (`set_reach`) answers first for the many
+//! particles far from every wall, without touching the BVH. Chains have no inside; a particle's normal is the direction from the
 //! nearest point to it.
 
 use crate::error::{Error, Result};
