@@ -170,6 +170,16 @@ fn render_rebuilds_frames_from_a_finished_run() {
         / original.as_raw().len() as f64;
     println!("re-rendered frame: mean |Δ| = {diff:.3} grey levels");
     assert!(diff < 2.0, "{diff}");
-    // A folder that is not a run is a clear error.
-    assert!(!run(&["render", "."]));
+    // A folder that is not a run is a clear error that says what to do.
+    let out = Command::new(env!("CARGO_BIN_EXE_shallows"))
+        .args(["render", "."])
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("summary.json") && err.contains("shallows run"),
+        "{err}"
+    );
 }

@@ -352,6 +352,14 @@ pub fn default_out_dir(scene_path: &Path) -> PathBuf {
 /// Returns the files written.
 pub fn rerender(dir: &Path) -> Result<Vec<String>> {
     let summary_path = dir.join("summary.json");
+    if !summary_path.is_file() {
+        return Err(Error::input(
+            dir,
+            "summary.json",
+            "this folder holds no summary.json, so it is not the output of a run",
+            "point `shallows render` at a folder written by `shallows run`",
+        ));
+    }
     let text = std::fs::read_to_string(&summary_path).map_err(|e| Error::io(&summary_path, e))?;
     let summary: serde_json::Value = serde_json::from_str(&text).map_err(|e| {
         Error::input(
