@@ -113,6 +113,13 @@ fn main() -> ExitCode {
                 summary.volume_relative_error,
                 out.display()
             );
+            if summary.generation_mismatch > 1e-4 {
+                eprintln!(
+                    "warning: {}: generation to a level left heights off their targets by up to {:.1e} (goal 1e-4). That is expected at a free edge (a body that ends in the open, as at a dam: its edge cannot be flat); for still water, close the body with walls, refine dx where walls or steep terrain cut it, and set [model] shifting = 0.02 in a walled flat-bed scene",
+                    scene.display(),
+                    summary.generation_mismatch
+                );
+            }
             Ok(())
         })(),
         Command::Bench {
@@ -209,10 +216,11 @@ fn main() -> ExitCode {
             let s = Scene::load(&scene)?;
             let sim = shallows::Simulation::from_scene(&s)?;
             println!(
-                "{}: ok, {} particles, support {:.4} m",
+                "{}: ok, {} particles, support {:.4} m, generation mismatch {:.1e}",
                 scene.display(),
                 sim.particles().len(),
-                sim.model().kernel.support()
+                sim.model().kernel.support(),
+                sim.generation_mismatch()
             );
             Ok(())
         })(),
