@@ -3,7 +3,7 @@
 //! Run with `cargo run --release --example quickstart`; writes `quickstart.png`.
 
 use shallows::output::render::{TopDown, render_top_down};
-use shallows::output::sample_fields;
+use shallows::output::surface;
 use shallows::scene::{FluidSpec, ModelSpec, OutputSpec, Rect, Scene, TimeSpec};
 use shallows::world::terrain::TerrainSpec;
 use shallows::{Result, Simulation};
@@ -56,7 +56,7 @@ fn main() -> Result<()> {
         );
     }
     let region = [-2.5, -2.5, 2.5, 2.5];
-    let (bed, depth) = sample_fields(&sim, region, 300);
+    let surface::Surface { bed, depth, .. } = surface::reconstruct(&sim, region, 300);
     let img = render_top_down(
         &TopDown {
             bed: &bed,

@@ -317,6 +317,11 @@ impl Simulation {
         self.walls.as_ref()
     }
 
+    /// The kernel integrals behind walls (Γ, Λ, per segment), when the scene has walls.
+    pub fn wall_tables(&self) -> Option<&crate::step::boundary::WallTables> {
+        self.stepper.wall_tables()
+    }
+
     /// Particle-steps in which non-penetration moved a particle back from a wall.
     pub fn wall_corrections(&self) -> u64 {
         self.stepper.wall_corrections

@@ -130,10 +130,10 @@ fn bad_scene_fails_with_file_line_and_key() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("missing.toml"));
 }
 
-/// `shallows render DIR` rebuilds a deleted frame from the run's CSVs: same size, and the
-/// pixels agree with the original to a mean of 2 grey levels (heights are recomputed from
-/// positions and volumes, so they match the run's to its own iteration tolerance), and the
-/// field files and GIF the scene asks for appear.
+/// `shallows render DIR` rebuilds a deleted frame from the run's CSVs. The heights and supports
+/// are recomputed from the saved positions and volumes (iterated to convergence, where the run
+/// took two Newton sweeps a step), so a pixel may round the other way, by one level at most;
+/// measured: 4 of 222 720 bytes. The field files and GIF the scene asks for appear too.
 #[test]
 fn render_rebuilds_frames_from_a_finished_run() {
     let dir = tmp("render");
@@ -161,15 +161,20 @@ fn render_rebuilds_frames_from_a_finished_run() {
     assert!(run(&["render", "o"]));
     let again = image::open(dir.join("o/frame_0002.png")).unwrap().to_rgb8();
     assert_eq!(original.dimensions(), again.dimensions());
-    let diff: f64 = original
-        .as_raw()
+    let (a, b) = (original.as_raw(), again.as_raw());
+    let differing = a.iter().zip(b).filter(|(x, y)| x != y).count();
+    let max = a
         .iter()
-        .zip(again.as_raw())
-        .map(|(a, b)| (f64::from(*a) - f64::from(*b)).abs())
-        .sum::<f64>()
-        / original.as_raw().len() as f64;
-    println!("re-rendered frame: mean |Δ| = {diff:.3} grey levels");
-    assert!(diff < 2.0, "{diff}");
+        .zip(b)
+        .map(|(x, y)| x.abs_diff(*y))
+        .max()
+        .unwrap_or(0);
+    println!(
+        "re-rendered frame: {differing} of {} bytes differ, by at most {max}",
+        a.len()
+    );
+    assert!(max <= 1, "a pixel differs by {max} levels");
+    assert!(differing * 1000 < a.len(), "{differing} bytes differ");
     // A folder that is not a run is a clear error that says what to do.
     let out = Command::new(env!("CARGO_BIN_EXE_shallows"))
         .args(["render", "."])

@@ -106,8 +106,8 @@ pub fn vtk(sim: &Simulation) -> Vec<u8> {
 }
 
 /// The wet surface as a Wavefront OBJ triangle mesh: a vertex at (x, y, η) per wet raster
-/// cell, two triangles per 2 × 2 block of wet cells. Returns the bytes and the triangle count.
-pub fn obj(surface: &Surface) -> (Vec<u8>, usize) {
+/// cell, two triangles per 2 × 2 block of wet cells.
+pub fn obj(surface: &Surface) -> Vec<u8> {
     let f = &surface.eta;
     let mut index = vec![0usize; f.nx * f.ny];
     let mut s = String::from("# shallows water surface (F2), metres\n");
@@ -126,7 +126,6 @@ pub fn obj(surface: &Surface) -> (Vec<u8>, usize) {
             }
         }
     }
-    let mut tris = 0;
     for j in 0..f.ny.saturating_sub(1) {
         for i in 0..f.nx.saturating_sub(1) {
             let q = [
@@ -141,11 +140,10 @@ pub fn obj(surface: &Surface) -> (Vec<u8>, usize) {
                     "f {} {} {}\nf {} {} {}",
                     q[0], q[1], q[2], q[0], q[2], q[3]
                 );
-                tris += 2;
             }
         }
     }
-    (s.into_bytes(), tris)
+    s.into_bytes()
 }
 
 #[cfg(test)]

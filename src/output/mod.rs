@@ -11,8 +11,6 @@ pub mod surface;
 
 use crate::error::{Error, Result};
 use crate::sim::Simulation;
-use rayon::prelude::*;
-use render::Field;
 use std::io::Write;
 use std::path::Path;
 
@@ -54,38 +52,4 @@ pub fn particles_csv(sim: &Simulation) -> Result<Vec<u8>> {
         );
     }
     Ok(s.into_bytes())
-}
-
-/// Samples the bed and the SPH water depth (E3 at each cell centre) on a raster covering
-/// `region` = [xmin, ymin, xmax, ymax] with about `cells` cells on its longer side.
-pub fn sample_fields(sim: &Simulation, region: [f64; 4], cells: usize) -> (Field, Field) {
-    let (w, h) = (region[2] - region[0], region[3] - region[1]);
-    let cell = w.max(h) / cells.max(1) as f64;
-    let nx = ((w / cell).round() as usize).max(1);
-    let ny = ((h / cell).round() as usize).max(1);
-    let origin = [region[0], region[1]];
-    let mut bed = Field::new(nx, ny, origin, cell, 0.0);
-    let mut depth = Field::new(nx, ny, origin, cell, 0.0);
-    let centre = |k: usize| {
-        let (i, j) = (k % nx, k / nx);
-        (
-            origin[0] + (i as f64 + 0.5) * cell,
-            origin[1] + (j as f64 + 0.5) * cell,
-        )
-    };
-    bed.values.par_iter_mut().enumerate().for_each(|(k, b)| {
-        let (x, y) = centre(k);
-        *b = sim.terrain().elevation(x, y);
-    });
-    // Kernel sums reach a support past a wall; there is no water on land.
-    let walls = sim.walls();
-    depth.values.par_iter_mut().enumerate().for_each(|(k, d)| {
-        let (x, y) = centre(k);
-        *d = if walls.is_some_and(|w| !w.contains([x, y])) {
-            0.0
-        } else {
-            sim.height_at(x, y)
-        };
-    });
-    (bed, depth)
 }

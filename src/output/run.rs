@@ -78,11 +78,7 @@ pub fn run(scene: &Scene, out: &Path, progress: &mut dyn Progress) -> Result<Sum
     let wall = Instant::now();
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
     let mut sim = Simulation::from_scene(scene)?;
-    let region = render_region(scene, &sim);
-    let depth_scale = scene
-        .output
-        .depth_scale
-        .unwrap_or_else(|| sim.particles().h.iter().cloned().fold(0.0, f64::max));
+    let (region, depth_scale) = render_frame(scene, &sim);
     let mut files = Vec::new();
     let frames = scene.time.frames;
     let mut status = "completed".to_string();
@@ -242,7 +238,7 @@ fn write_frame(
         }
         if scene.output.mesh {
             let name = format!("surface_{k:04}.obj");
-            write_atomic(&out.join(&name), &fields::obj(&s).0)?;
+            write_atomic(&out.join(&name), &fields::obj(&s))?;
             files.push(name);
         }
     }
@@ -276,6 +272,16 @@ fn animation(out: &Path, files: &[String]) -> Result<()> {
         }
     }
     write_atomic(&out.join("animation.gif"), &bytes)
+}
+
+/// The region every frame of a run shows and the depth at the top of its colour bar (the
+/// scene's, else the initial maximum depth), both fixed at t = 0 so the frames compare.
+fn render_frame(scene: &Scene, sim: &Simulation) -> ([f64; 4], f64) {
+    let depth_scale = scene
+        .output
+        .depth_scale
+        .unwrap_or_else(|| sim.particles().h.iter().cloned().fold(0.0, f64::max));
+    (render_region(scene, sim), depth_scale)
 }
 
 /// The scene's render region, else the terrain's extent, else the bounding box of the walls
@@ -379,11 +385,7 @@ pub fn rerender(dir: &Path) -> Result<Vec<String>> {
     };
     let scene = Scene::load(scene_file)?;
     let first = Simulation::from_scene(&scene)?;
-    let region = render_region(&scene, &first);
-    let depth_scale = scene
-        .output
-        .depth_scale
-        .unwrap_or_else(|| first.particles().h.iter().cloned().fold(0.0, f64::max));
+    let (region, depth_scale) = render_frame(&scene, &first);
     let mut files = Vec::new();
     let frames = scene.time.frames;
     for k in 0..=frames {
@@ -393,7 +395,7 @@ pub fn rerender(dir: &Path) -> Result<Vec<String>> {
         }
         let p = read_particles(&csv)?;
         let walls = first.walls().map(|w| Walls::new(w.walls().to_vec()));
-        let terrain = scene.terrain.build_for_scene(&scene.path)?;
+        let terrain = first.terrain().clone();
         let mut sim = Simulation::with_walls(terrain, walls, p, first.model().clone())?;
         sim.set_time(scene.time.end * k as f64 / frames as f64);
         let mut spec = scene.clone();

@@ -13,7 +13,6 @@
 
 use super::render::Field;
 use crate::sim::Simulation;
-use crate::step::boundary::WallTables;
 use rayon::prelude::*;
 
 /// The reconstructed surface on one raster.
@@ -52,7 +51,7 @@ pub fn reconstruct(sim: &Simulation, region: [f64; 4], cells: usize) -> Surface 
         .map(|j| terrain.elevation(p.x[j], p.y[j]) + p.h[j])
         .collect();
     let walls = sim.walls();
-    let tables = walls.map(|_| WallTables::new(&kernel));
+    let tables = sim.wall_tables();
     let l0 = kernel.support();
     let centre = |k: usize| {
         [
@@ -84,7 +83,7 @@ pub fn reconstruct(sim: &Simulation, region: [f64; 4], cells: usize) -> Surface 
                 return;
             }
             let mut gamma = 0.0;
-            if let (Some(w), Some(t)) = (walls, &tables) {
+            if let (Some(w), Some(t)) = (walls, tables) {
                 w.for_each_segment_near(x, l0, |_, _, d_line, seg| {
                     if d_line >= 0.0 {
                         gamma += t.segment(x, l0, seg, d_line).0;

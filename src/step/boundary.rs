@@ -216,14 +216,10 @@ pub fn enforce(walls: &Walls, d_min: f64, old: &[[f64; 2]], p: &mut Particles) -
 
 /// The walls within `l` of `p`: segments grouped by normal (within 30° is the same wall, which
 /// keeps its nearest segment), as (distance, normal into the fluid, distance to that
-/// segment's line); at most `N` walls. A straight or gently curved wall of many segments
-/// counts once, a corner as two walls.
-fn wall_groups<const N: usize>(
-    walls: &Walls,
-    p: [f64; 2],
-    l: f64,
-) -> ([(f64, [f64; 2], f64); N], usize) {
-    let mut groups = [(f64::INFINITY, [0.0f64; 2], 0.0f64); N];
+/// segment's line); at most two walls, all a mirror set reflects. A straight or gently curved
+/// wall of many segments counts once, a corner as two walls.
+fn wall_groups(walls: &Walls, p: [f64; 2], l: f64) -> ([(f64, [f64; 2], f64); 2], usize) {
+    let mut groups = [(f64::INFINITY, [0.0f64; 2], 0.0f64); 2];
     let mut n = 0;
     walls.for_each_segment_near(p, l, |d, nv, dl, _| {
         if dl < 0.0 {
@@ -238,7 +234,7 @@ fn wall_groups<const N: usize>(
                 return;
             }
         }
-        if n < N {
+        if n < groups.len() {
             groups[n] = (d, nv, dl);
             n += 1;
         }
@@ -512,7 +508,7 @@ pub fn wall_views(walls: &Walls, p: &Particles, images: bool, out: &mut Vec<Wall
         if !images || m.n_occluders == 0 {
             return;
         }
-        let (groups, n) = wall_groups::<2>(walls, pi, p.l[i]);
+        let (groups, n) = wall_groups(walls, pi, p.l[i]);
         // M_c(x) = x − 2((x − f_c)·n_c) n_c with f_c = p_i − d_c n_c on wall c's line. The
         // line distance, not the distance to the segment: near a corner the nearest point of
         // the other wall is its end vertex, off the line.

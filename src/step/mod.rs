@@ -209,6 +209,11 @@ impl Stepper {
         &self.terms
     }
 
+    /// The kernel integrals behind straight and per-segment walls, when the scene has walls.
+    pub fn wall_tables(&self) -> Option<&WallTables> {
+        self.tables.as_ref()
+    }
+
     /// The neighbour grid, valid for the particle order after the last step.
     pub fn grid(&self) -> &CellGrid {
         &self.grid

@@ -13,7 +13,7 @@
 use crate::error::{Error, Result};
 use crate::scene::Rect;
 use crate::world::terrain::Terrain;
-use crate::world::walls::{Interior, Wall, clean};
+use crate::world::walls::{Interior, Wall, clean, signed_area as ring_area};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -168,16 +168,6 @@ pub fn walls_from_terrain(
         }
     }
     Ok(walls)
-}
-
-/// Signed area of a ring (m², counter-clockwise positive); a repeated closing vertex adds 0.
-fn ring_area(p: &[[f64; 2]]) -> f64 {
-    0.5 * (0..p.len())
-        .map(|i| {
-            let (a, b) = (p[i], p[(i + 1) % p.len()]);
-            a[0] * b[1] - b[0] * a[1]
-        })
-        .sum::<f64>()
 }
 
 /// Douglas–Peucker on a closed ring (a repeated closing vertex is dropped): split at the

@@ -464,16 +464,11 @@ pub fn clean(
                 pts.len()
             ));
         }
-        let area2: f64 = (0..pts.len())
-            .map(|i| {
-                let (a, b) = (pts[i], pts[(i + 1) % pts.len()]);
-                a[0] * b[1] - b[0] * a[1]
-            })
-            .sum();
-        if area2.abs() <= tol * tol {
+        let area = signed_area(&pts);
+        if 2.0 * area.abs() <= tol * tol {
             return Err("the loop encloses no area (all vertices collinear)".into());
         }
-        let ccw = area2 > 0.0;
+        let ccw = area > 0.0;
         if ccw != (interior == Interior::Water) {
             pts.reverse();
         }
@@ -484,6 +479,17 @@ pub fn clean(
         points: pts,
         closed,
     })
+}
+
+/// Signed area of a closed ring (m², counter-clockwise positive); a repeated closing vertex
+/// adds nothing.
+pub fn signed_area(p: &[[f64; 2]]) -> f64 {
+    0.5 * (0..p.len())
+        .map(|i| {
+            let (a, b) = (p[i], p[(i + 1) % p.len()]);
+            a[0] * b[1] - b[0] * a[1]
+        })
+        .sum::<f64>()
 }
 
 /// Segments of all walls, with (wall, index) labels.
