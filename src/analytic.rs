@@ -50,9 +50,104 @@ pub fn ritter_valid_from(t: f64, h0: f64, x0: f64, len: f64, g: f64) -> f64 {
     }
 }
 
+/// Stoker's dam break over a wet bed: depth `hl` (m) for x < `x0`, `hr` < `hl` beyond, at
+/// rest at t = 0. A rarefaction runs back into the reservoir and a bore forward; between them
+/// lies a uniform middle state.
+#[derive(Debug, Clone, Copy)]
+pub struct Stoker {
+    /// Reservoir depth (m).
+    pub hl: f64,
+    /// Downstream depth (m).
+    pub hr: f64,
+    /// Dam position (m).
+    pub x0: f64,
+    /// Gravity (m/s²).
+    pub g: f64,
+    /// Middle-state depth (m).
+    pub hm: f64,
+    /// Middle-state velocity (m/s).
+    pub um: f64,
+    /// Bore speed (m/s).
+    pub shock_speed: f64,
+}
+
+impl Stoker {
+    /// Solves for the middle state: the rarefaction gives u_m = 2(√(g h_l) − √(g h_m)), the
+    /// bore's mass and momentum jumps give u_m = (h_m − h_r) √(g (h_m + h_r) / (2 h_m h_r)).
+    /// The difference of the two is monotone in h_m on (h_r, h_l), so bisection is exact to
+    /// round-off.
+    pub fn new(hl: f64, hr: f64, x0: f64, g: f64) -> Stoker {
+        let cl = (g * hl).sqrt();
+        let gap = |hm: f64| {
+            2.0 * (cl - (g * hm).sqrt()) - (hm - hr) * (g * (hm + hr) / (2.0 * hm * hr)).sqrt()
+        };
+        let (mut lo, mut hi) = (hr, hl);
+        for _ in 0..200 {
+            let mid = 0.5 * (lo + hi);
+            if gap(mid) > 0.0 {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        let hm = 0.5 * (lo + hi);
+        let um = 2.0 * (cl - (g * hm).sqrt());
+        Stoker {
+            hl,
+            hr,
+            x0,
+            g,
+            hm,
+            um,
+            shock_speed: hm * um / (hm - hr),
+        }
+    }
+
+    /// The rarefaction's head and tail and the bore at time `t` (m).
+    pub fn waves(&self, t: f64) -> [f64; 3] {
+        let cl = (self.g * self.hl).sqrt();
+        let cm = (self.g * self.hm).sqrt();
+        [
+            self.x0 - cl * t,
+            self.x0 + (self.um - cm) * t,
+            self.x0 + self.shock_speed * t,
+        ]
+    }
+
+    /// Depth (m) at `x` and time `t` > 0 (s).
+    pub fn depth(&self, x: f64, t: f64) -> f64 {
+        let [head, tail, shock] = self.waves(t);
+        if x <= head {
+            self.hl
+        } else if x <= tail {
+            let xi = (x - self.x0) / t;
+            (2.0 * (self.g * self.hl).sqrt() - xi).powi(2) / (9.0 * self.g)
+        } else if x <= shock {
+            self.hm
+        } else {
+            self.hr
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn stoker_matches_the_design_values() {
+        // design.md §7: h_l = 10 m, h_r = 5 m, dam at 1000 m, t = 50 s.
+        let s = Stoker::new(10.0, 5.0, 1000.0, 9.81);
+        assert!((s.hm - 7.26920).abs() < 1e-5, "{}", s.hm);
+        assert!((s.um - 2.91993).abs() < 1e-5, "{}", s.um);
+        let [head, tail, shock] = s.waves(50.0);
+        assert!((head - 504.77).abs() < 5e-3, "{head}");
+        assert!((tail - 723.77).abs() < 5e-3, "{tail}");
+        assert!((shock - 1467.69).abs() < 5e-3, "{shock}");
+        // The fan joins both neighbouring states continuously.
+        assert!((s.depth(head + 1e-9, 50.0) - 10.0).abs() < 1e-6);
+        assert!((s.depth(tail - 1e-9, 50.0) - s.hm).abs() < 1e-6);
+    }
 
     #[test]
     fn ritter_front_speed_matches_design_value() {

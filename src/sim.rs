@@ -136,6 +136,12 @@ impl Simulation {
     /// Builds the world a scene describes: terrain, then particles from each fluid body.
     pub fn from_scene(scene: &Scene) -> Result<Simulation> {
         let terrain = scene.terrain.build_for_scene(&scene.path)?;
+        Simulation::from_scene_over(scene, terrain)
+    }
+
+    /// Like [`Simulation::from_scene`], over a bed built in code instead of the scene's
+    /// `[terrain]` (validation cases and tests use analytic beds this way).
+    pub fn from_scene_over(scene: &Scene, terrain: Terrain) -> Result<Simulation> {
         let mut particles = Particles::default();
         // Target depths of particles filled to a level (F1), NaN for fixed-depth bodies.
         let mut targets = Vec::new();
