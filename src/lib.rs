@@ -26,6 +26,7 @@
 //!     g: 9.81,
 //!     viscosity: 0.0,
 //!     artificial_viscosity: 0.0,
+//!     bore_viscosity: 0.0,
 //!     kernel: Kernel::new(KernelKind::Wendland, 1.3 * 0.05),
 //!     cfl: 0.25,
 //!     dx: 0.05,
@@ -48,6 +49,7 @@ pub mod output;
 pub mod scene;
 pub mod sim;
 pub mod step;
+pub mod validate;
 pub mod world;
 
 pub use error::{Error, Result};

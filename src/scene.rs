@@ -59,6 +59,11 @@ pub struct ModelSpec {
     /// Numerical viscosity α (dimensionless): μ += α l √(g h). Needed for stability by the
     /// difference pressure form, which has no repulsion between particles.
     pub artificial_viscosity: f64,
+    /// Bore viscosity (dimensionless, default 0 = off; 0.5 is the tested value): approaching
+    /// particles in a bore add this times the bore sensor (0 in still water and expansions,
+    /// ≈ 0.3 in a bore) to α. It removes the oscillations behind a bore (Stoker: 1.5 % → 0.6 %
+    /// mean error at Δx = 5 m, README "Validation"), but it also smooths a reflected crest.
+    pub bore_viscosity: f64,
     /// `"wendland"` (default) or `"cubic_spline"`.
     pub kernel: KernelKind,
     /// Particle spacing Δx (m).
@@ -95,6 +100,7 @@ impl Default for ModelSpec {
             g: 9.81,
             viscosity: 0.0,
             artificial_viscosity: 0.005,
+            bore_viscosity: 0.0,
             kernel: KernelKind::Wendland,
             dx: 0.05,
             smoothing_ratio: 1.3,
@@ -122,6 +128,7 @@ impl ModelSpec {
             g: self.g,
             viscosity: self.viscosity,
             artificial_viscosity: self.artificial_viscosity,
+            bore_viscosity: self.bore_viscosity,
             kernel: self.kernel(),
             cfl: self.cfl,
             dx: self.dx,

@@ -59,6 +59,21 @@ enum Command {
         /// The scene file.
         scene: PathBuf,
     },
+    /// Runs the validation suite (Ritter, Stoker, Thacker, lakes at rest, cylindrical dam
+    /// break) for every model mode and wall variant at several resolutions; writes
+    /// validation.csv, validation.md and PNG plots. A run that blows up is reported in its
+    /// row, not as an error.
+    Validate {
+        /// The subset the test suite runs: two modes, the cheap resolutions.
+        #[arg(long)]
+        quick: bool,
+        /// Output folder.
+        #[arg(long, default_value = "out/validation")]
+        out: PathBuf,
+        /// Only the cases whose names contain this (e.g. "ritter").
+        #[arg(long)]
+        only: Option<String>,
+    },
     /// Re-renders a finished run from its particle CSVs without simulating it again (after
     /// changing the scene's [output] section, say).
     Render {
@@ -87,6 +102,40 @@ fn main() -> ExitCode {
         return ExitCode::FAILURE;
     }
     let result = match cli.command {
+        Command::Validate { quick, out, only } => (|| {
+            use shallows::validate;
+            let jobs: Vec<validate::Job> = validate::suite(quick)
+                .into_iter()
+                .filter(|j| {
+                    only.as_ref()
+                        .is_none_or(|o| j.case.name().contains(o.as_str()))
+                })
+                .collect();
+            let rows = validate::run_suite(&jobs, |k, n, r| {
+                println!(
+                    "[{k:>3}/{n}] {:<17} {:<13} dx = {:<8} L1 = {:.3e}  L∞ = {:.3e}  {:.1} s  {}",
+                    r.case.name(),
+                    r.mode,
+                    r.dx,
+                    r.l1,
+                    r.linf,
+                    r.wall_s,
+                    r.status
+                )
+            });
+            for p in validate::write_all(&rows, quick, &out)? {
+                println!("wrote {}", p.display());
+            }
+            let failed = rows.iter().filter(|r| r.status != "ok").count();
+            if failed > 0 {
+                // A mode that blows up on a case is a measurement, not a tool failure.
+                println!(
+                    "{failed} of {} runs stopped early; their rows say why",
+                    rows.len()
+                );
+            }
+            Ok(())
+        })(),
         Command::Run { scene, out, quiet } => (|| {
             let s = Scene::load(&scene)?;
             let out = out.unwrap_or_else(|| run::default_out_dir(&scene));

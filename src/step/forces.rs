@@ -31,12 +31,49 @@ pub fn pressure_and_slope(
         });
 }
 
+/// The bore sensor s_i ∈ [0, 1] of the numerical viscosity: s_i = min(1, max(0, −∇·u_i)
+/// l_i / √(g h_i)), the compression rate over the rate a wave crosses the support. It is
+/// about 0.3 in a bore a support wide and 0 in still water and in expansions, so bores get
+/// the damping they need while still water and rarefactions get none. ∇·u_i is the
+/// difference-form SPH divergence Σ_j A_j (u_j − u_i)·∇W_ij over the neighbours i sees.
+pub fn bore_sensor(
+    grid: &CellGrid,
+    kernel: &Kernel,
+    g: f64,
+    views: Option<&[WallView]>,
+    p: &Particles,
+    out: &mut Vec<f64>,
+) {
+    let (x, y, u, v, h, vol, l) = (&p.x, &p.y, &p.u, &p.v, &p.h, &p.vol, &p.l);
+    out.resize(p.len(), 0.0);
+    out.par_iter_mut().enumerate().for_each(|(i, s)| {
+        let view = views.map(|w| &w[i]).filter(|w| w.near_wall());
+        let k = kernel.with_support(l[i]);
+        let mut div = 0.0;
+        grid.for_each_run(x[i], y[i], l[i], |lo, hi| {
+            grid.scan(x[i], y[i], x, y, lo, hi, l[i] * l[i], |j, dx, dy, r2| {
+                if view.is_none_or(|w| w.sees([x[i], y[i]], [x[i] - dx, y[i] - dy])) {
+                    let dw = k.dw_over_r(r2.sqrt());
+                    div += vol[j] / h[j] * dw * ((u[j] - u[i]) * dx + (v[j] - v[i]) * dy);
+                }
+            });
+        });
+        let c = (g * h[i]).sqrt().max(1e-12);
+        *s = (-div * l[i] / c).clamp(0.0, 1.0);
+    });
+}
+
 /// Adds the viscous acceleration (E5), with the Laplacian in Brookshaw's form,
 /// ∇²u_i ≈ Σ_j A_ij (u_j − u_i) · (−2 W'(r)/r), symmetrised with A_ij = 2V_j/(h_i + h_j)
 /// so that the pair forces cancel (Σ_i V_i f_i = 0) and momentum is conserved.
 /// `mu` is the kinematic viscosity (m²/s). `alpha` adds a numerical viscosity
 /// μ_ij = α l̄_ij √(g h̄_ij) that scales with the resolution and the wave speed; it damps the
-/// particle-scale modes that the difference pressure form has no repulsion against.
+/// particle-scale modes that the difference pressure form has no repulsion against. With a
+/// bore sensor ([`bore_sensor`]) and coefficient `bore`, approaching pairs
+/// ((u_i − u_j)·(x_i − x_j) < 0, a condition symmetric in i and j) add
+/// `bore` · max(s_i, s_j) to α (after Monaghan's artificial viscosity, switched on by
+/// compression as Morris & Monaghan 1997 do): bores lose their post-shock oscillations, and
+/// the rest of the flow keeps the small background α.
 /// With adaptive supports the pair uses the mean support (l_i + l_j)/2, which keeps it
 /// symmetric.
 ///
@@ -45,6 +82,7 @@ pub fn viscosity(
     grid: &CellGrid,
     kernel: &Kernel,
     (mu, alpha, g): (f64, f64, f64),
+    bore: Option<(f64, &[f64])>,
     views: Option<&[WallView]>,
     p: &mut Particles,
 ) {
@@ -67,7 +105,13 @@ pub fn viscosity(
                         continue;
                     }
                     let k = kernel.with_support(lij);
-                    let nu = mu + alpha * lij * (0.5 * g * (h[i] + h[j])).sqrt();
+                    let mut a = alpha;
+                    if let Some((coefficient, s)) = bore
+                        && (u[i] - u[j]) * dx + (v[i] - v[j]) * dy < 0.0
+                    {
+                        a += coefficient * s[i].max(s[j]);
+                    }
+                    let nu = mu + a * lij * (0.5 * g * (h[i] + h[j])).sqrt();
                     let f = -2.0 * nu * k.dw_over_r(r2.sqrt()) * 2.0 * vol[j] / (h[i] + h[j]);
                     sx += f * (u[j] - u[i]);
                     sy += f * (v[j] - v[i]);

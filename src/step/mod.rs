@@ -45,6 +45,9 @@ pub struct Model {
     /// Numerical viscosity α: adds μ = α l √(g h) to E5 (see [`forces::viscosity`]). The
     /// viscosity pass is off only when both are 0.
     pub artificial_viscosity: f64,
+    /// Bore viscosity: approaching pairs in a bore add this times the bore sensor to α
+    /// (see [`forces::bore_sensor`]); 0 switches the sensor off.
+    pub bore_viscosity: f64,
     /// Smoothing kernel, with its smoothing length.
     pub kernel: Kernel,
     /// CFL number C of dt = C min_i l_i / (√(g h_i) + |u_i|) (design.md §6).
@@ -156,6 +159,8 @@ pub struct Stepper {
     wall_b2: Vec<[f64; 2]>,
     /// Per particle: the shift to apply after the next drift.
     shift: Vec<[f64; 2]>,
+    /// Per particle: the bore sensor of the numerical viscosity.
+    bore: Vec<f64>,
     /// Positions before the drift, for the wall-crossing test.
     old: Vec<[f64; 2]>,
     /// Particle-steps in which non-penetration moved a particle, summed over the run.
@@ -175,7 +180,9 @@ impl Stepper {
         let terms = Terms {
             pressure: true,
             terrain_slope: !terrain.is_flat(),
-            viscosity: model.viscosity > 0.0 || model.artificial_viscosity > 0.0,
+            viscosity: model.viscosity > 0.0
+                || model.artificial_viscosity > 0.0
+                || model.bore_viscosity > 0.0,
             corrections: model.corrections,
             walls: has_walls,
         };
@@ -193,6 +200,7 @@ impl Stepper {
             wall_b2: Vec::new(),
             old: Vec::new(),
             shift: Vec::new(),
+            bore: Vec::new(),
             wall_corrections: 0,
             times: StageTimes::default(),
             singular_fallbacks: 0,
@@ -360,10 +368,21 @@ impl Stepper {
         }
         if self.terms.viscosity {
             let m = &self.model;
+            if m.bore_viscosity > 0.0 {
+                forces::bore_sensor(
+                    &self.grid,
+                    &m.kernel,
+                    m.g,
+                    self.terms.walls.then_some(&self.views[..]),
+                    p,
+                    &mut self.bore,
+                );
+            }
             forces::viscosity(
                 &self.grid,
                 &m.kernel,
                 (m.viscosity, m.artificial_viscosity, m.g),
+                (m.bore_viscosity > 0.0).then_some((m.bore_viscosity, &self.bore[..])),
                 self.terms.walls.then_some(&self.views[..]),
                 p,
             );
@@ -450,8 +469,8 @@ impl Stepper {
         if self.terms.viscosity {
             // The numerical part is bounded by α l c, so its limit is 0.125 l / (α c).
             let l = self.model.kernel.support();
-            let nu =
-                self.model.viscosity + self.model.artificial_viscosity * l * lim.max_wave_speed;
+            let alpha = self.model.artificial_viscosity + self.model.bore_viscosity;
+            let nu = self.model.viscosity + alpha * l * lim.max_wave_speed;
             dt = dt.min(0.125 * l * l / nu);
         }
         lim.dt = dt;

@@ -1,0 +1,328 @@
+//! `shallows validate`: the reference cases of design.md §7, run for every model mode and
+//! wall variant at several resolutions, measured against their analytic solutions, and
+//! reported as a CSV, a Markdown report and PNG plots (the speed–accuracy trade).
+//!
+//! Each case is a function from (mode, Δx) to a [`Row`] of errors and costs; [`suite`] lists
+//! the runs, [`run_suite`] runs them and [`report`] writes what they measured.
+
+mod cases;
+mod plot;
+pub mod report;
+
+use crate::scene::Scene;
+use crate::sim::Simulation;
+use crate::step::WallModel;
+use crate::step::correction::{Corrections, GradientModel, HeightModel, PressureForm};
+use serde::Serialize;
+use std::time::Instant;
+
+pub use report::{Order, orders, write_all};
+
+/// A model mode: the corrected-kernel choices and the wall variant.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Mode {
+    /// Short name used in the CSV and the plots.
+    pub name: &'static str,
+    /// Height model, kernel gradient and pressure form.
+    pub corrections: Corrections,
+    /// How walls enter the sums (only cases with walls tell the variants apart).
+    pub walls: WallModel,
+    /// The bore viscosity (`[model] bore_viscosity`; 0 = off).
+    pub bore_viscosity: f64,
+}
+
+/// The correction modes every case runs with (mirror walls).
+pub fn modes() -> Vec<Mode> {
+    let c = |height, gradient, pressure| Corrections {
+        height,
+        gradient,
+        pressure,
+    };
+    let mirror = |name, corrections| Mode {
+        name,
+        corrections,
+        walls: WallModel::Mirror,
+        bore_viscosity: 0.0,
+    };
+    vec![
+        mirror("default", Corrections::default()),
+        mirror("lee_han", Corrections::LEE_HAN),
+        mirror(
+            "corrected_e4",
+            c(
+                HeightModel::Sum,
+                GradientModel::Corrected,
+                PressureForm::NonDifference,
+            ),
+        ),
+        mirror(
+            "shepard",
+            c(
+                HeightModel::Shepard,
+                GradientModel::Corrected,
+                PressureForm::Difference,
+            ),
+        ),
+        Mode {
+            bore_viscosity: 0.5,
+            ..mirror("default_bore", Corrections::default())
+        },
+        Mode {
+            bore_viscosity: 0.5,
+            ..mirror("lee_han_bore", Corrections::LEE_HAN)
+        },
+    ]
+}
+
+/// The wall variants the cases with walls also run with (default corrections).
+pub fn wall_variants() -> Vec<Mode> {
+    [
+        ("tables", WallModel::Tables),
+        ("penalty", WallModel::Penalty),
+    ]
+    .into_iter()
+    .map(|(name, walls)| Mode {
+        name,
+        corrections: Corrections::default(),
+        walls,
+        bore_viscosity: 0.0,
+    })
+    .collect()
+}
+
+/// The reference cases.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Case {
+    /// Ritter's dry-bed dam break in a 1D channel, h₀ = 1 m, t = 0.4 s.
+    Ritter1d,
+    /// The same across a periodic strip 0.5 m wide, in 2D.
+    Ritter2d,
+    /// Stoker's wet-bed dam break, 10 m onto 5 m, t = 50 s (1D).
+    Stoker,
+    /// Thacker's planar oscillation in a paraboloid, one period (2D, moving shoreline).
+    Thacker,
+    /// Lake at rest over an immersed hump (1D, periodic).
+    LakeHump,
+    /// Lake at rest over a raised block with vertical steps (1D, periodic).
+    LakeStep,
+    /// Lake at rest over bumpy 2D terrain inside walls cut at 17°.
+    LakeBumpyWalls,
+    /// Cylindrical dam break inside a circular wall, t = 0.3 s (after the reflection).
+    Cylindrical,
+}
+
+impl Case {
+    /// Every case, in report order.
+    pub const ALL: [Case; 8] = [
+        Case::Ritter1d,
+        Case::Ritter2d,
+        Case::Stoker,
+        Case::Thacker,
+        Case::LakeHump,
+        Case::LakeStep,
+        Case::LakeBumpyWalls,
+        Case::Cylindrical,
+    ];
+
+    /// Name used in the CSV, the report and the plot files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Case::Ritter1d => "ritter_1d",
+            Case::Ritter2d => "ritter_2d",
+            Case::Stoker => "stoker",
+            Case::Thacker => "thacker",
+            Case::LakeHump => "lake_hump",
+            Case::LakeStep => "lake_step",
+            Case::LakeBumpyWalls => "lake_bumpy_walls",
+            Case::Cylindrical => "cylindrical",
+        }
+    }
+
+    /// True for the cases with walls, which also run every wall variant.
+    pub fn has_walls(self) -> bool {
+        matches!(self, Case::LakeBumpyWalls | Case::Cylindrical)
+    }
+
+    /// Particle spacings (m), coarse to fine: the full run, or the `--quick` subset.
+    pub fn resolutions(self, quick: bool) -> Vec<f64> {
+        let (full, fast): (&[f64], &[f64]) = match self {
+            Case::Ritter1d => (&[0.05, 0.025, 0.0125, 0.00625], &[0.05, 0.025]),
+            Case::Ritter2d => (&[0.05, 0.025, 0.0125], &[0.05]),
+            Case::Stoker => (&[10.0, 5.0, 2.5, 1.25], &[10.0, 5.0]),
+            Case::Thacker => (&[150.0, 100.0, 50.0], &[150.0]),
+            Case::LakeHump | Case::LakeStep => (&[0.2, 0.1, 0.05], &[0.2, 0.1]),
+            Case::LakeBumpyWalls => (&[0.1, 0.05, 0.025], &[0.1]),
+            Case::Cylindrical => (&[0.04, 0.02, 0.01], &[0.04]),
+        };
+        if quick { fast } else { full }.to_vec()
+    }
+
+    /// What the `front` column holds for this case.
+    pub fn front_meaning(self) -> &'static str {
+        match self {
+            Case::Ritter1d | Case::Ritter2d => "1 %-depth front − Ritter's (m)",
+            Case::Stoker => "bore position − Stoker's (m)",
+            Case::Thacker => "shoreline radius − R (m)",
+            Case::LakeHump | Case::LakeStep | Case::LakeBumpyWalls => "max |u| / √(g h)",
+            Case::Cylindrical => "front radius spread at t = 0.06 s (max − min)/mean",
+        }
+    }
+
+    /// What the depth errors are relative to.
+    pub fn error_meaning(self) -> &'static str {
+        match self {
+            Case::Ritter1d | Case::Ritter2d => "|h − h_Ritter| / h₀ on the fan",
+            Case::Stoker => "|h − h_Stoker| / h_l over [0, 2000] m",
+            Case::Thacker => "|h − h_Thacker| / z₀ at the particles",
+            Case::LakeHump | Case::LakeStep | Case::LakeBumpyWalls => "|η − η₀| / η₀",
+            Case::Cylindrical => "|h − azimuthal mean| / h₀ (axisymmetry)",
+        }
+    }
+}
+
+/// One run: a case in one mode at one resolution, what it measured and what it cost.
+/// Metrics a case does not define are NaN (empty in the CSV).
+#[derive(Debug, Clone, Serialize)]
+pub struct Row {
+    /// The case.
+    pub case: Case,
+    /// The mode's name.
+    pub mode: &'static str,
+    /// Particle spacing Δx (m).
+    pub dx: f64,
+    /// Particle count.
+    pub particles: usize,
+    /// Steps taken.
+    pub steps: u64,
+    /// Mean depth error (see [`Case::error_meaning`]).
+    pub l1: f64,
+    /// Largest depth error.
+    pub linf: f64,
+    /// Front or shock error (see [`Case::front_meaning`]).
+    pub front: f64,
+    /// Thacker: |water centroid − analytic| / ζ.
+    pub centroid: f64,
+    /// Thacker: angle between the mean velocity and the analytic one (rad).
+    pub phase: f64,
+    /// |V_end − V_start| / V_start.
+    pub volume_error: f64,
+    /// Wall time of generation and stepping (s).
+    pub wall_s: f64,
+    /// Particles × steps / stepping wall time.
+    pub particle_steps_per_s: f64,
+    /// "ok", or why the run stopped.
+    pub status: String,
+    /// Depth along the case's profile line: (x, SPH, analytic), for the plots.
+    #[serde(skip)]
+    pub profile: Vec<[f64; 3]>,
+}
+
+impl Row {
+    fn new(case: Case, mode: &Mode, dx: f64) -> Row {
+        Row {
+            case,
+            mode: mode.name,
+            dx,
+            particles: 0,
+            steps: 0,
+            l1: f64::NAN,
+            linf: f64::NAN,
+            front: f64::NAN,
+            centroid: f64::NAN,
+            phase: f64::NAN,
+            volume_error: f64::NAN,
+            wall_s: 0.0,
+            particle_steps_per_s: f64::NAN,
+            status: "ok".into(),
+            profile: Vec::new(),
+        }
+    }
+}
+
+/// One planned run.
+#[derive(Debug, Clone, Copy)]
+pub struct Job {
+    /// The case.
+    pub case: Case,
+    /// The mode.
+    pub mode: Mode,
+    /// Particle spacing (m).
+    pub dx: f64,
+}
+
+/// Every run of the full suite, or of the `--quick` subset (the default mode, Lee & Han and
+/// the default with bore viscosity, on the cheap resolutions, and the mirror walls only).
+pub fn suite(quick: bool) -> Vec<Job> {
+    let mut jobs = Vec::new();
+    for case in Case::ALL {
+        let mut ms = modes();
+        if quick {
+            ms.retain(|m| ["default", "lee_han", "default_bore"].contains(&m.name));
+        } else if case.has_walls() {
+            ms.extend(wall_variants());
+        }
+        for mode in ms {
+            for dx in case.resolutions(quick) {
+                jobs.push(Job { case, mode, dx });
+            }
+        }
+    }
+    jobs
+}
+
+/// Runs one job. A run that fails (a blow-up, a NaN) gives a row whose status says why;
+/// it never stops the suite.
+pub fn run(job: &Job) -> Row {
+    let start = Instant::now();
+    let mut row = Row::new(job.case, &job.mode, job.dx);
+    let result = match job.case {
+        Case::Ritter1d => cases::ritter(&job.mode, job.dx, 1, &mut row),
+        Case::Ritter2d => cases::ritter(&job.mode, job.dx, 2, &mut row),
+        Case::Stoker => cases::stoker(&job.mode, job.dx, &mut row),
+        Case::Thacker => cases::thacker(&job.mode, job.dx, &mut row),
+        Case::LakeHump => cases::lake_1d(&job.mode, job.dx, cases::Bed::Hump, &mut row),
+        Case::LakeStep => cases::lake_1d(&job.mode, job.dx, cases::Bed::Step, &mut row),
+        Case::LakeBumpyWalls => cases::lake_bumpy_walls(&job.mode, job.dx, &mut row),
+        Case::Cylindrical => cases::cylindrical(&job.mode, job.dx, &mut row),
+    };
+    if let Err(e) = result {
+        row.status = format!("failed: {e}");
+    }
+    row.wall_s = start.elapsed().as_secs_f64();
+    row
+}
+
+/// Runs every job in order, calling `progress(done, total, row)` after each.
+pub fn run_suite(jobs: &[Job], mut progress: impl FnMut(usize, usize, &Row)) -> Vec<Row> {
+    let mut rows = Vec::with_capacity(jobs.len());
+    for (k, job) in jobs.iter().enumerate() {
+        let row = run(job);
+        progress(k + 1, jobs.len(), &row);
+        rows.push(row);
+    }
+    rows
+}
+
+/// Applies a mode to a parsed scene.
+fn with_mode(mut scene: Scene, mode: &Mode) -> Scene {
+    scene.model.corrections = mode.corrections;
+    scene.model.walls = mode.walls;
+    scene.model.bore_viscosity = mode.bore_viscosity;
+    scene
+}
+
+/// Steps `sim` to `end` (s), timing the stepping alone into the row.
+fn advance(sim: &mut Simulation, end: f64, row: &mut Row) -> crate::Result<()> {
+    let t0 = Instant::now();
+    let steps0 = sim.steps();
+    let result = sim.advance_to(end);
+    let dt = t0.elapsed().as_secs_f64();
+    row.particles = sim.particles().len();
+    row.steps = sim.steps();
+    let steps = (sim.steps() - steps0) as f64;
+    row.particle_steps_per_s = sim.particles().len() as f64 * steps / dt.max(1e-9);
+    let v0 = sim.volume_start();
+    row.volume_error = (sim.particles().total_volume() - v0).abs() / v0;
+    result
+}
