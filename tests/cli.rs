@@ -82,7 +82,10 @@ fn flat_bed_without_viscosity_skips_those_terms() {
     let dir = tmp("terms");
     let scene = SCENE
         .replace("kind = \"plane\"\nslope = [0.01, 0.0]", "kind = \"flat\"")
-        .replace("viscosity = 0.001\n", "artificial_viscosity = 0.0\nbore_viscosity = 0.0\n");
+        .replace(
+            "viscosity = 0.001\n",
+            "artificial_viscosity = 0.0\nbore_viscosity = 0.0\n",
+        );
     std::fs::write(dir.join("s.toml"), scene).unwrap();
     let st = Command::new(env!("CARGO_BIN_EXE_shallows"))
         .args(["run", "s.toml", "--quiet", "--out", "o"])

@@ -281,8 +281,9 @@ fn still_water_errors(sim: &Simulation, level: f64, row: &mut Row) {
 /// The cylindrical dam break of issue 4: a column r = 0.5 m, h = 1 m, inside a circular wall
 /// of radius 1 m (256 segments). The exact solution is axisymmetric, so the errors are the
 /// departures from the run's own azimuthal mean, over 24 radii × 64 angles at t = 0.3 s
-/// (after the reflection); the front column is the spread of the front radius (0.05 m depth)
-/// over 64 angles at t = 0.06 s, before the front reaches the wall.
+/// (after the reflection); the front column is the spread (max − min)/mean of the front
+/// radius over 24 sectors at t = 0.05 s, before the front reaches the wall (the
+/// 99th-percentile particle radius of each sector, as in the wall tests).
 pub fn cylindrical(mode: &Mode, dx: f64, row: &mut Row) -> Result<()> {
     let ring = |radius: f64, n: usize| {
         let pts: Vec<String> = (0..n)
@@ -299,21 +300,29 @@ pub fn cylindrical(mode: &Mode, dx: f64, row: &mut Row) -> Result<()> {
         ring(0.5, 128)
     ));
     let mut sim = Simulation::from_scene(&with_mode(scene, mode))?;
-    advance(&mut sim, 0.06, row)?;
-    let angles = 64;
-    let radii: Vec<f64> = (0..angles)
-        .map(|k| {
-            let a = 2.0 * PI * k as f64 / angles as f64;
-            let mut r = 0.99;
-            while r > 0.0 && sim.height_at(r * a.cos(), r * a.sin()) < 0.05 {
-                r -= 1e-3;
-            }
-            r
+    advance(&mut sim, 0.05, row)?;
+    // The front per sector: the 99th-percentile particle radius in each of 24 sectors.
+    let sectors = 24;
+    let p = sim.particles();
+    let mut by_sector: Vec<Vec<f64>> = vec![Vec::new(); sectors];
+    for i in 0..p.len() {
+        let a = p.y[i].atan2(p.x[i]).rem_euclid(2.0 * PI);
+        let k = ((a / (2.0 * PI) * sectors as f64) as usize).min(sectors - 1);
+        by_sector[k].push(p.x[i].hypot(p.y[i]));
+    }
+    let radii: Vec<f64> = by_sector
+        .iter_mut()
+        .map(|r| {
+            r.sort_by(f64::total_cmp);
+            r.get((r.len() as f64 * 0.99) as usize)
+                .copied()
+                .unwrap_or(0.0)
         })
         .collect();
-    let mean = radii.iter().sum::<f64>() / angles as f64;
-    let spread =
-        radii.iter().cloned().fold(0.0, f64::max) - radii.iter().cloned().fold(1.0, f64::min);
+    let mean = radii.iter().sum::<f64>() / sectors as f64;
+    let spread = radii.iter().cloned().fold(0.0, f64::max)
+        - radii.iter().cloned().fold(f64::INFINITY, f64::min);
+    let angles = 64;
     advance(&mut sim, 0.3, row)?;
     row.front = spread / mean;
     let (mut sum, mut max, mut n) = (0.0, 0.0f64, 0usize);

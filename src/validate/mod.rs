@@ -153,7 +153,7 @@ impl Case {
             Case::Thacker => (&[150.0, 100.0, 50.0], &[150.0]),
             Case::LakeHump | Case::LakeStep => (&[0.2, 0.1, 0.05], &[0.2, 0.1]),
             Case::LakeBumpyWalls => (&[0.1, 0.05, 0.025], &[0.1]),
-            Case::Cylindrical => (&[0.04, 0.02, 0.01], &[0.04]),
+            Case::Cylindrical => (&[0.04, 0.02, 0.01], &[0.02]),
         };
         if quick { fast } else { full }.to_vec()
     }
@@ -165,7 +165,9 @@ impl Case {
             Case::Stoker => "bore position − Stoker's (m)",
             Case::Thacker => "shoreline radius − R (m)",
             Case::LakeHump | Case::LakeStep | Case::LakeBumpyWalls => "max |u| / √(g h)",
-            Case::Cylindrical => "front radius spread at t = 0.06 s (max − min)/mean",
+            Case::Cylindrical => {
+                "front radius spread over 24 sectors at t = 0.05 s, (max − min)/mean"
+            }
         }
     }
 

@@ -193,6 +193,7 @@ pub fn markdown(rows: &[Row], quick: bool) -> String {
         } else {
             format!(" ({:.1}× the target)", v / bound)
         };
+        let what = what.replace('|', "\\|");
         let _ = writeln!(
             s,
             "| {what} | {target} | {} | {}{miss} |",

@@ -1,0 +1,90 @@
+//! Per-pass benchmarks of one step at 20 000 particles (a periodic lake, Δx = 0.05 m), so a
+//! regression in one pass shows by itself: `cargo bench --bench passes`.
+//!
+//! Passes: neighbours (binning and reordering), height (E3 and its plain gradient), the
+//! corrected difference gradient (E8–E9), forces (pressure and viscosity), walls (the wall
+//! views of a circular wall of 10⁴ segments around the lake) and integrate (kick and drift);
+//! and the whole step for reference.
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use shallows::bench::lake;
+use shallows::step::correction::{self, Corrections};
+use shallows::step::neighbours::CellGrid;
+use shallows::step::{Smoothing, boundary, forces, height, integrate};
+use shallows::world::walls::{Interior, Walls, clean};
+use std::hint::black_box;
+
+const N: usize = 20_000;
+
+fn passes(c: &mut Criterion) {
+    let mut sim = lake(N, Smoothing::Fixed, Corrections::default());
+    sim.step(f64::INFINITY).expect("step");
+    let kernel = sim.model().kernel;
+    let period = sim.model().period;
+    let mut p = sim.particles().clone();
+    let mut grid = CellGrid::new(kernel.support(), period);
+    grid.rebuild(&mut p);
+    let mut grad = vec![[0.0; 2]; p.len()];
+    let mut g = c.benchmark_group("pass");
+    g.sample_size(20);
+    g.bench_function("neighbours", |b| b.iter(|| grid.rebuild(black_box(&mut p))));
+    g.bench_function("height", |b| {
+        b.iter(|| height::height_and_gradient(&grid, &kernel, None, &mut p, &mut grad))
+    });
+    g.bench_function("corrected_gradient", |b| {
+        b.iter(|| {
+            correction::gradient(
+                &grid,
+                &kernel,
+                Corrections::default(),
+                (true, false),
+                correction::Around::default(),
+                &mut p,
+                &mut grad,
+            )
+        })
+    });
+    g.bench_function("forces", |b| {
+        b.iter(|| {
+            forces::pressure_and_slope(9.81, &grad, None, &mut p);
+            forces::viscosity(&grid, &kernel, (0.0, 0.005, 9.81), None, None, &mut p);
+        })
+    });
+    // A circular wall of 10⁴ segments just inside the lake's square: most particles are far
+    // from it, as in a real domain, and the near-wall mask lets them skip the queries.
+    let side = (N as f64).sqrt() * 0.05;
+    let ring: Vec<[f64; 2]> = (0..10_000)
+        .map(|k| {
+            let a = 2.0 * std::f64::consts::PI * k as f64 / 10_000.0;
+            [
+                0.5 * side * (1.0 + 0.98 * a.cos()),
+                0.5 * side * (1.0 + 0.98 * a.sin()),
+            ]
+        })
+        .collect();
+    let mut walls = Walls::new(vec![clean(&ring, true, Interior::Water).expect("ring")]);
+    walls.set_reach(kernel.support());
+    let mut views = Vec::new();
+    g.bench_function("walls", |b| {
+        b.iter(|| boundary::wall_views(&walls, &p, true, &mut views))
+    });
+    g.bench_function("integrate", |b| {
+        b.iter(|| {
+            integrate::kick(&mut p, 1e-9);
+            integrate::drift(&mut p, 1e-9);
+        })
+    });
+    g.bench_function("step", |b| {
+        b.iter(|| sim.step(sim.time() + 1e-6).expect("step"))
+    });
+    g.finish();
+}
+
+// Criterion's HTML plots would need a system font (plotters is built here with a bundled
+// one for `shallows validate`); the numbers are what matters.
+criterion_group! {
+    name = benches;
+    config = Criterion::default().without_plots();
+    targets = passes
+}
+criterion_main!(benches);
