@@ -124,7 +124,7 @@ fn on_a_flat_bed_the_surface_depth_stays_within_the_particles_depths() {
 /// The bowl lake with a square island (a wall loop, land inside) standing in it, so walls cut
 /// the water over the DEM relief: after 10⁴ steps the surface is still flat.
 #[test]
-#[ignore = "issue 5 open: generation settles to 8.3e-5, but without shifting (which undoes F1 over a slope) the lattice cut by the island clumps: 4.4 after 10⁴ steps"]
+#[ignore = "issue 5 blocked: generation settles to 8.3e-5, but the island leaves ∇C ≠ 0 and the difference form's g h ∇C term clumps the lattice: 4.4 after 10⁴ steps (README, Limits)"]
 fn a_walled_lake_over_dem_relief_stays_flat_for_ten_thousand_steps() {
     let (mut sim, level, hmax) = bowl_lake(
         "[[wall]]\nloop = [[4.0, 4.3], [5.7, 4.0], [6.0, 5.7], [4.3, 6.0]]\ninterior = \"land\"\n",

@@ -283,7 +283,7 @@ fn cylindrical_dam_break_in_a_circular_wall_stays_round() {
 /// generation to 9e-5 and starts at 1.2e-6 g (mirrors with adaptive supports leave 0.4, with
 /// ghosts and supports of up to 4 l₀ at the jagged coasts).
 #[test]
-#[ignore = "issue 4 open: starts at 1.2e-6 g, but a disturbance grows with an e-folding time of about 100 s (independent of the CFL number and of α) to |u| ≈ c by t = 2300 s"]
+#[ignore = "issue 4 blocked: starts at 1.2e-6 g, then the difference form's g h ∇C term at the coast grows with an e-folding time of about 100 s (independent of the CFL number and of α) to |u| ≈ c by t = 2300 s (README, Limits)"]
 fn faroe_coastline_holds_still_water_without_leaks() {
     let s = scene(&format!(
         "[terrain]\nkind = \"flat\"\n[model]\ndx = 1000.0\nwalls = \"tables\"\nsmoothing = {{ kind = \"fixed\" }}\n[time]\nend = 1.0\n[[wall]]\nfile = \"{}/terrains/faroe/faroe_islands.json\"\n[[wall]]\nloop = [[-50000, -85000], [35000, -85000], [35000, 45000], [-50000, 45000]]\n[[fluid]]\nrectangle = {{ min = [-50000, -85000], max = [35000, 45000] }}\nlevel = 50.0\n",
@@ -347,4 +347,45 @@ fn shipped_scenes_build_with_every_particle_inside_the_walls() {
         n += 1;
     }
     assert!(n >= 4, "found {n} scenes");
+}
+
+/// The mirror model is the method of images: in a rectangular box, the heights and
+/// accelerations it computes must equal, to round-off, those of the box's particles
+/// reflected into a periodic domain of twice the box's size with no walls at all (the exact
+/// symmetric extension of still water at a straight wall and a right-angled corner).
+#[test]
+fn mirror_walls_equal_the_explicit_symmetric_extension() {
+    use shallows::world::particles::Particles;
+    let (w, h) = (20_000.0, 12_000.0);
+    let s = scene(&format!(
+        "[terrain]\nkind = \"flat\"\n[model]\ndx = 1000.0\nsmoothing = {{ kind = \"fixed\" }}\n[time]\nend = 1.0\n[[wall]]\nloop = [[0, 0], [{w}, 0], [{w}, {h}], [0, {h}]]\n[[fluid]]\nrectangle = {{ min = [-5000, -5000], max = [25000, 17000] }}\nlevel = 50.0\n"
+    ));
+    let walled = Simulation::from_scene(&s).unwrap();
+    let q = walled.particles();
+    let n = q.len();
+    let mut p = Particles::default();
+    for (sx, sy) in [(1.0, 1.0), (-1.0, 1.0), (1.0, -1.0), (-1.0, -1.0)] {
+        for i in 0..n {
+            p.push([sx * q.x[i], sy * q.y[i]], [0.0, 0.0], q.vol[i], q.h[i]);
+        }
+    }
+    let mut open = s.clone();
+    open.wall.clear();
+    open.model.periodic_x = Some([-w, w]);
+    open.model.periodic_y = Some([-h, h]);
+    let ext = Simulation::new(walled.terrain().clone(), p, open.model.model()).unwrap();
+    let e = ext.particles();
+    // The extension's first copy holds ids 0..n in the walled simulation's storage order.
+    let mut at = vec![0; e.len()];
+    for k in 0..e.len() {
+        at[e.id[k] as usize] = k;
+    }
+    let (mut dh, mut da) = (0.0f64, 0.0f64);
+    for (i, &k) in at.iter().enumerate().take(n) {
+        assert_eq!((e.x[k], e.y[k]), (q.x[i], q.y[i]));
+        dh = dh.max((e.h[k] - q.h[i]).abs() / 50.0);
+        da = da.max((e.ax[k] - q.ax[i]).hypot(e.ay[k] - q.ay[i]) / G);
+    }
+    println!("mirror vs symmetric extension, {n} particles: |Δh|/h {dh:.1e}, |Δa|/g {da:.1e}");
+    assert!(dh < 1e-12 && da < 1e-12, "{dh} {da}");
 }

@@ -161,14 +161,32 @@ pub fn goals(rows: &[Row], ords: &[Order]) -> Vec<(String, String, f64, f64, boo
             r.centroid <= 0.02,
         ));
     }
+    // An order is only meaningful against an analytic reference (not the cylindrical case's
+    // axisymmetry) and where the error falls at every refinement (not from a blow-up at a
+    // coarse Δx to a settled fine one).
     for o in ords.iter().filter(|o| o.mode == "default" && o.points >= 3) {
-        g.push((
-            format!("{}: observed order of L1", o.case.name()),
-            "≥ 1".into(),
-            o.order,
-            1.0,
-            o.order >= 1.0,
-        ));
+        if o.case == Case::Cylindrical {
+            continue;
+        }
+        let mut l1: Vec<(f64, f64)> = rows
+            .iter()
+            .filter(|r| r.case == o.case && r.mode == "default" && r.status == "ok")
+            .map(|r| (r.dx, r.l1))
+            .collect();
+        l1.sort_by(|a, b| b.0.total_cmp(&a.0));
+        let monotone = l1.windows(2).all(|w| w[1].1 < w[0].1);
+        let what = format!("{}: observed order of L1", o.case.name());
+        if monotone {
+            g.push((what, "≥ 1".into(), o.order, 1.0, o.order >= 1.0));
+        } else {
+            g.push((
+                format!("{what} (the error does not fall at every refinement)"),
+                "≥ 1".into(),
+                f64::NAN,
+                1.0,
+                false,
+            ));
+        }
     }
     g
 }
