@@ -280,6 +280,14 @@ impl Scene {
         let bad = |table: &str, key: &str, msg: String, fix: &str| {
             Error::input(path, place_of(text, table, key), msg, fix)
         };
+        if self.fluid.is_empty() {
+            return Err(Error::input(
+                path,
+                "[[fluid]]",
+                "the scene has no water: it holds no [[fluid]] table",
+                "add a body, e.g. [[fluid]] with rectangle = { min = [0, 0], max = [1, 1] } and depth = 0.5",
+            ));
+        }
         let m = &self.model;
         let positive = |v: f64| v.is_finite() && v > 0.0;
         if !positive(m.dx) {
@@ -535,6 +543,15 @@ depth = 1.0
         let e = err_of(&RITTER.replace("dx = 0.1", "dx = 0.1\nviscosty = 0.1"));
         assert!(
             e.contains("s.toml") && e.contains("line 7") && e.contains("viscosty"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn a_scene_without_water_says_so() {
+        let e = err_of("[terrain]\nkind = \"flat\"\n[time]\nend = 1.0\n");
+        assert!(
+            e.contains("s.toml") && e.contains("no [[fluid]] table"),
             "{e}"
         );
     }

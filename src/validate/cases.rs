@@ -3,7 +3,7 @@
 use super::{Mode, Row, advance, with_mode};
 use crate::Result;
 use crate::analytic::{Stoker, ritter_depth, ritter_front, ritter_valid_from};
-use crate::scene::Scene;
+use crate::scene::{ModelSpec, Scene};
 use crate::sim::Simulation;
 use crate::world::particles::Particles;
 use crate::world::terrain::{Heightmap, Terrain};
@@ -144,11 +144,15 @@ pub fn thacker(mode: &Mode, dx: f64, row: &mut Row) -> Result<()> {
         }
     }
     let targets: Vec<f64> = p.h.clone();
-    let scene = parse(&format!(
-        "[terrain]\nkind = \"flat\"\n[model]\ndx = {dx}\n[time]\nend = 1.0\n"
-    ));
-    let scene = with_mode(scene, mode);
-    let mut sim = Simulation::new(terrain, p, scene.model.model())?;
+    let model = ModelSpec {
+        dx,
+        corrections: mode.corrections,
+        walls: mode.walls,
+        bore_viscosity: mode.bore_viscosity,
+        ..ModelSpec::default()
+    }
+    .model();
+    let mut sim = Simulation::new(terrain, p, model)?;
     sim.settle_volumes(&targets);
     advance(&mut sim, period, row)?;
     let t = sim.time();
