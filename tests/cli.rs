@@ -191,3 +191,39 @@ fn render_rebuilds_frames_from_a_finished_run() {
         "{err}"
     );
 }
+
+/// A reader that stops early (`shallows validate | head -1`) ends the program quietly,
+/// without a panic about a broken pipe, and with the status a closed pipe gives.
+#[test]
+fn a_closed_stdout_ends_the_program_without_a_panic() {
+    use std::io::{BufRead, BufReader};
+    use std::process::Stdio;
+    let out = std::env::temp_dir().join(format!("shallows-cli-{}-pipe", std::process::id()));
+    let mut child = Command::new(env!("CARGO_BIN_EXE_shallows"))
+        .args(["validate", "--quick", "--only", "lake_hump", "--out"])
+        .arg(&out)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut first = String::new();
+    BufReader::new(child.stdout.take().unwrap())
+        .read_line(&mut first)
+        .unwrap();
+    assert!(first.contains("lake_hump"), "{first}");
+    // The reader is dropped here: the pipe closes after the first line.
+    let result = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    #[cfg(unix)]
+    {
+        use std::os::unix::process::ExitStatusExt;
+        assert_eq!(
+            result.status.signal(),
+            Some(libc::SIGPIPE),
+            "{:?}",
+            result.status
+        );
+    }
+    let _ = std::fs::remove_dir_all(&out);
+}

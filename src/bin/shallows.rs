@@ -92,6 +92,14 @@ impl Progress for Bar {
 }
 
 fn main() -> ExitCode {
+    // A closed pipe (`shallows validate | head`) should end the program quietly, as it does
+    // C tools; Rust ignores SIGPIPE, so println! would panic instead.
+    #[cfg(unix)]
+    // SAFETY: called first thing in main, before any other thread exists, with a valid
+    // signal number and the default disposition.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = Cli::parse();
     if let Some(n) = cli.threads
         && let Err(e) = rayon::ThreadPoolBuilder::new()
