@@ -56,6 +56,9 @@ pub struct Simulation {
     generation_mismatch: f64,
 }
 
+/// The steepest bed slope the model is meant for: 1, that is 45°.
+pub const STEEPEST_VALID_SLOPE: f64 = 1.0;
+
 impl Simulation {
     /// Builds a simulation from particles already placed, and evaluates heights and forces.
     pub fn new(terrain: Terrain, particles: Particles, model: Model) -> Result<Simulation> {
@@ -291,6 +294,20 @@ impl Simulation {
     /// Above 1e-4 the iteration did not converge and still water will not start flat.
     pub fn generation_mismatch(&self) -> f64 {
         self.generation_mismatch
+    }
+
+    /// The steepest bed slope |∇b| under the water now (dimensionless, rise over run).
+    /// The shallow water equations assume a hydrostatic, nearly horizontal flow; beyond
+    /// [`STEEPEST_VALID_SLOPE`] the bed term g ∇b is outside the model, and `shallows run`
+    /// warns (turn such terrain into walls with `[terrain_walls] slope`).
+    pub fn steepest_wet_slope(&self) -> f64 {
+        let p = &self.particles;
+        (0..p.len())
+            .map(|i| {
+                let [bx, by] = self.terrain.gradient(p.x[i], p.y[i]);
+                bx.hypot(by)
+            })
+            .fold(0.0, f64::max)
     }
 
     /// Sets the clock (s), for a state rebuilt from saved particles.

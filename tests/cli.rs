@@ -227,3 +227,29 @@ fn a_closed_stdout_ends_the_program_without_a_panic() {
     }
     let _ = std::fs::remove_dir_all(&out);
 }
+
+/// Water on a bed steeper than 45° (a plane of slope 1.5, 56°) runs, but the run says the bed
+/// is outside the model's validity, and summary.json records the slope.
+#[test]
+fn a_bed_steeper_than_45_degrees_is_reported() {
+    let dir = tmp("steep");
+    std::fs::write(
+        dir.join("steep.toml"),
+        "[terrain]\nkind = \"plane\"\nslope = [1.5, 0.0]\n[model]\ndx = 0.1\n[time]\nend = 0.05\nframes = 1\n[[fluid]]\nrectangle = { min = [0, 0], max = [1, 1] }\ndepth = 0.2\n",
+    )
+    .unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_shallows"))
+        .args(["run", "steep.toml", "--out", "o", "--quiet"])
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("as steep as 1.50") && err.contains("56°"),
+        "{err}"
+    );
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("o/summary.json")).unwrap()).unwrap();
+    assert!((summary["steepest_wet_slope"].as_f64().unwrap() - 1.5).abs() < 1e-12);
+}

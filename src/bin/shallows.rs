@@ -170,6 +170,14 @@ fn main() -> ExitCode {
                 summary.volume_relative_error,
                 out.display()
             );
+            if summary.steepest_wet_slope > shallows::sim::STEEPEST_VALID_SLOPE {
+                eprintln!(
+                    "warning: {}: the water starts on a bed as steep as {:.2} (rise over run, {:.0}°); the shallow water model assumes slopes below 1 (45°), so the flow there is not physical. Turn the steep terrain into walls with [terrain_walls] slope = 1.0, or smooth the DEM",
+                    scene.display(),
+                    summary.steepest_wet_slope,
+                    summary.steepest_wet_slope.atan().to_degrees()
+                );
+            }
             if summary.generation_mismatch > 1e-4 {
                 eprintln!(
                     "warning: {}: generation to a level left heights off their targets by up to {:.1e} (goal 1e-4). That is expected at a free edge (a body that ends in the open, as at a dam: its edge cannot be flat); for still water, close the body with walls, refine dx where walls or steep terrain cut it, and set [model] shifting = 0.02 in a walled flat-bed scene",
@@ -273,11 +281,12 @@ fn main() -> ExitCode {
             let s = Scene::load(&scene)?;
             let sim = shallows::Simulation::from_scene(&s)?;
             println!(
-                "{}: ok, {} particles, support {:.4} m, generation mismatch {:.1e}",
+                "{}: ok, {} particles, support {:.4} m, generation mismatch {:.1e}, steepest wet slope {:.2}",
                 scene.display(),
                 sim.particles().len(),
                 sim.model().kernel.support(),
-                sim.generation_mismatch()
+                sim.generation_mismatch(),
+                sim.steepest_wet_slope()
             );
             Ok(())
         })(),

@@ -55,6 +55,9 @@ pub struct Summary {
     /// Largest relative height mismatch that generation to a level (F1) left; 0 if no body
     /// was filled to a level. Above 1e-4 still water does not start flat.
     pub generation_mismatch: f64,
+    /// The steepest bed slope under the water at the start (rise over run); above 1 (45°)
+    /// the bed is outside the shallow water model.
+    pub steepest_wet_slope: f64,
     /// Worker threads.
     pub threads: usize,
     /// Files written, relative to the output folder.
@@ -78,6 +81,7 @@ pub fn run(scene: &Scene, out: &Path, progress: &mut dyn Progress) -> Result<Sum
     let wall = Instant::now();
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
     let mut sim = Simulation::from_scene(scene)?;
+    let steepest_wet_slope = sim.steepest_wet_slope();
     let (region, depth_scale) = render_frame(scene, &sim);
     let mut files = Vec::new();
     let frames = scene.time.frames;
@@ -144,6 +148,7 @@ pub fn run(scene: &Scene, out: &Path, progress: &mut dyn Progress) -> Result<Sum
         wall_segments: sim.walls().map_or(0, |w| w.segments()),
         wall_corrections: sim.wall_corrections(),
         generation_mismatch: sim.generation_mismatch(),
+        steepest_wet_slope,
         threads: rayon::current_num_threads(),
         files,
     };
