@@ -102,7 +102,7 @@ fn still_water_at_straight_and_rotated_walls() {
 }
 
 #[test]
-#[ignore = "issue 4 open: B1/B2 from per-segment integrals leave |a| ≈ 4.4 g next to the walls at t = 0, the lattice truncation the continuum integrals do not see (design.md §4)"]
+#[ignore = "issue 4 (blocked): B1/B2 from per-segment integrals leave |a| ≈ 4.4 g next to the walls at t = 0, the lattice truncation the continuum integrals do not see (design.md §4)"]
 fn lee_han_with_b2_at_a_wall_is_reported() {
     // The non-difference form needs B2 to cancel its push into the wall; measured, not asserted
     // below 1e-3 g (README): the lattice truncation leaves 5–10 % of the push (design.md §4).
