@@ -271,6 +271,40 @@ mod tests {
         }
     }
 
+    proptest::proptest! {
+        /// Over supports from 2 mm to 20 km, in 1D and 2D: W_h(r) = W_1(r/h) / h^dim (the
+        /// kernel is one shape, scaled), W ≥ 0 falls monotonically to exactly 0 at r = 2h,
+        /// and dW/dr ≤ 0 agrees with the fused evaluation the passes use.
+        #[test]
+        fn kernels_are_one_scaled_decreasing_shape(
+            h in 1e-3f64..1e4,
+            q in 0.0f64..2.4,
+            dq in 1e-6f64..0.5,
+            wendland in proptest::bool::ANY,
+            dim in 1u8..=2,
+        ) {
+            let kind = if wendland { KernelKind::Wendland } else { KernelKind::CubicSpline };
+            let (k, unit) = (Kernel::with_dim(kind, h, dim), Kernel::with_dim(kind, 1.0, dim));
+            let scale = h.powi(dim as i32);
+            proptest::prop_assert!(
+                (k.w(q * h) * scale - unit.w(q)).abs() <= 1e-12 * unit.w(0.0)
+            );
+            proptest::prop_assert!(unit.w(q) >= 0.0 && unit.w(q) >= unit.w(q + dq));
+            proptest::prop_assert!(unit.dw(q) <= 0.0);
+            if q >= 2.0 {
+                proptest::prop_assert!(unit.w(q) == 0.0 && unit.dw(q) == 0.0);
+            } else {
+                proptest::prop_assert!(unit.w(q) > 0.0);
+            }
+            let r = q * h;
+            let (w, d) = k.w_and_dw_over_r(r);
+            proptest::prop_assert!((w - k.w(r)).abs() <= 1e-13 * k.w(0.0));
+            if r > 0.0 {
+                proptest::prop_assert!((d * r - k.dw(r)).abs() <= 1e-12 * unit.dw(1.0).abs() / (h * scale));
+            }
+        }
+    }
+
     #[test]
     fn support_is_compact_and_w_is_positive_inside() {
         for kind in KINDS {
