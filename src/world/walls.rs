@@ -903,6 +903,52 @@ mod tests {
         }
     }
 
+    proptest::proptest! {
+        /// Random star-shaped loops (concave, 12–60 vertices, radii 0.3–1) and random points:
+        /// the pruned nearest query (through the near-wall mask) finds the brute-force
+        /// distance to 1e-12 whenever a wall is within the query radius, and nothing
+        /// otherwise; and the segment listing holds exactly the segments within it.
+        #[test]
+        fn wall_queries_match_brute_force_on_random_loops(
+            radii in proptest::collection::vec(0.3f64..1.0, 12..60),
+            px in -1.5f64..1.5,
+            py in -1.5f64..1.5,
+            reach in 0.02f64..0.5,
+        ) {
+            let n = radii.len();
+            let ring: Vec<[f64; 2]> = radii
+                .iter()
+                .enumerate()
+                .map(|(k, r)| {
+                    let a = 2.0 * std::f64::consts::PI * k as f64 / n as f64;
+                    [r * a.cos(), r * a.sin()]
+                })
+                .collect();
+            let mut walls = Walls::new(vec![clean(&ring, true, Interior::Water).unwrap()]);
+            walls.set_reach(reach);
+            let p = [px, py];
+            let seg_dist = |a: [f64; 2], b: [f64; 2]| {
+                let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+                let t = (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / (dx * dx + dy * dy))
+                    .clamp(0.0, 1.0);
+                (p[0] - a[0] - t * dx).hypot(p[1] - a[1] - t * dy)
+            };
+            let dists: Vec<f64> = (0..n).map(|s| seg_dist(ring[s], ring[(s + 1) % n])).collect();
+            let brute = dists.iter().cloned().fold(f64::MAX, f64::min);
+            match walls.nearest(p, reach) {
+                Some(h) => proptest::prop_assert!((h.d - brute).abs() < 1e-12, "{} vs {}", h.d, brute),
+                None => proptest::prop_assert!(brute >= reach - 1e-12, "missed a wall at {}", brute),
+            }
+            let mut listed = 0;
+            walls.for_each_segment_near(p, reach, |d, _, _, _| {
+                assert!(d < reach + 1e-12);
+                listed += 1;
+            });
+            let within = dists.iter().filter(|&&d| d < reach).count();
+            proptest::prop_assert_eq!(listed, within);
+        }
+    }
+
     #[test]
     fn rings_and_geojson_files_parse() {
         let rings: serde_json::Value = serde_json::json!({
