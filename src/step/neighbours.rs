@@ -247,6 +247,7 @@ impl CellGrid {
         if far <= self.support
             && self.dense
             && (self.period[0].is_none() || (ix > 0 && ix < nx - 1))
+            && (self.period[1].is_none() || ny >= 3)
         {
             let c0 = (ix - 1).max(0);
             let c1 = (ix + 1).min(nx - 1);
@@ -269,19 +270,21 @@ impl CellGrid {
             }
             return;
         }
-        let mut rings = [
-            (far * self.inv_cell[0]).ceil() as i64,
-            (far * self.inv_cell[1]).ceil() as i64,
-        ];
+        // Cell offsets [−lo, hi] per axis. On a periodic axis they span at most its
+        // `dims` cells, so no cell is visited twice (which would count its particles twice)
+        // and none is left out when `dims` is even (two cells: offsets 0 and +1).
+        let mut rings = [[0i64; 2]; 2];
         for (axis, r) in rings.iter_mut().enumerate() {
+            let reach = (far * self.inv_cell[axis]).ceil() as i64;
+            *r = [reach, reach];
             if self.period[axis].is_some() {
-                *r = (*r).min((self.dims[axis] - 1) / 2);
+                let lo = reach.min((self.dims[axis] - 1) / 2);
+                *r = [lo, reach.min(self.dims[axis] - 1 - lo)];
             }
         }
-        for dr in -rings[1]..=rings[1] {
+        for dr in -rings[1][0]..=rings[1][1] {
             let row_u = iy + dr;
-            let y_lo = self.origin[1] + row_u as f64 * cell[1];
-            let gap_y = (y_lo - py).max(py - (y_lo + cell[1])).max(0.0);
+            let gap_y = self.gap(1, row_u, py, cell[1]);
             if gap_y >= far {
                 continue;
             }
@@ -295,7 +298,7 @@ impl CellGrid {
             let base = row as u64 * nx as u64;
             // Neighbouring cells of a row merge into one run of memory.
             let mut open: Option<(usize, usize)> = None;
-            for dc in -rings[0]..=rings[0] {
+            for dc in -rings[0][0]..=rings[0][1] {
                 let col_u = ix + dc;
                 let col = if self.period[0].is_some() {
                     col_u.rem_euclid(nx)
@@ -304,8 +307,7 @@ impl CellGrid {
                 } else {
                     col_u
                 };
-                let x_lo = self.origin[0] + col_u as f64 * cell[0];
-                let gap_x = (x_lo - px).max(px - (x_lo + cell[0])).max(0.0);
+                let gap_x = self.gap(0, col_u, px, cell[0]);
                 let (s, e, lm) = self.cell(base + col as u64);
                 let lim = reach.max(lm);
                 if s == e || gap_x * gap_x + gap_y * gap_y >= lim * lim {
@@ -323,6 +325,22 @@ impl CellGrid {
             if let Some((lo, hi)) = open {
                 run(lo, hi);
             }
+        }
+    }
+
+    /// The distance along `axis` from the coordinate `at` to the cell of (unwrapped) index
+    /// `k`, of side `side`: on a periodic axis, to the cell's nearest image, since each cell
+    /// is visited once whichever image the offset loop reached it by.
+    fn gap(&self, axis: usize, k: i64, at: f64, side: f64) -> f64 {
+        let to = |k: i64| {
+            let lo = self.origin[axis] + k as f64 * side;
+            (lo - at).max(at - (lo + side)).max(0.0)
+        };
+        if self.period[axis].is_some() {
+            let n = self.dims[axis];
+            to(k).min(to(k - n)).min(to(k + n))
+        } else {
+            to(k)
         }
     }
 
@@ -460,6 +478,35 @@ mod tests {
             assert_eq!(found, brute(p, i, l, &g), "particle {i}");
         }
         g.is_dense()
+    }
+
+    proptest::proptest! {
+        /// Random clouds (1–400 particles, spreads 0.1–50 supports, with an optional far
+        /// clump that makes the grid sparse, and either axis periodic): the grid finds exactly
+        /// the brute-force neighbours of every particle.
+        #[test]
+        fn matches_brute_force_on_random_clouds(
+            n in 1usize..400,
+            spread in 0.1f64..50.0,
+            seed in 1u64..u64::MAX,
+            far in proptest::bool::ANY,
+            wrap in 0u8..4,
+        ) {
+            let l = 1.0;
+            let mut p = scattered(n, spread, seed);
+            if far && wrap == 0 {
+                let q = scattered(n, spread, seed ^ 0x9e37_79b9);
+                for k in 0..q.len() {
+                    p.push([q.x[k] + 1e6, q.y[k] - 4e5], [0.0; 2], 1.0, 1.0);
+                }
+            }
+            let side = spread.max(2.5 * l);
+            let period = [
+                (wrap & 1 == 1).then_some([0.0, side]),
+                (wrap & 2 == 2).then_some([0.0, side]),
+            ];
+            check(&mut p, l, period);
+        }
     }
 
     #[test]
