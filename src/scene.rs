@@ -547,6 +547,29 @@ depth = 1.0
         );
     }
 
+    proptest::proptest! {
+        /// The parser never panics: a valid scene cut at a random place, with random bytes
+        /// spliced in, either parses or gives an error that names the file. (A stand-in for
+        /// `cargo fuzz`, which needs a nightly toolchain; this runs in CI.)
+        #[test]
+        fn mutated_scenes_parse_or_fail_cleanly(
+            cut in 0usize..200,
+            len in 0usize..40,
+            junk in proptest::collection::vec(proptest::prelude::any::<u8>(), 0..24),
+        ) {
+            let bytes = RITTER.as_bytes();
+            let at = cut.min(bytes.len());
+            let end = (at + len).min(bytes.len());
+            let mut text = bytes[..at].to_vec();
+            text.extend_from_slice(&junk);
+            text.extend_from_slice(&bytes[end..]);
+            let text = String::from_utf8_lossy(&text);
+            if let Err(e) = Scene::parse(&text, Path::new("fuzz.toml")) {
+                proptest::prop_assert!(e.to_string().contains("fuzz.toml"), "{}", e);
+            }
+        }
+    }
+
     #[test]
     fn a_scene_without_water_says_so() {
         let e = err_of("[terrain]\nkind = \"flat\"\n[time]\nend = 1.0\n");
