@@ -144,15 +144,12 @@ pub fn thacker(mode: &Mode, dx: f64, row: &mut Row) -> Result<()> {
         }
     }
     let targets: Vec<f64> = p.h.clone();
-    let model = ModelSpec {
+    let mut spec = ModelSpec {
         dx,
-        corrections: mode.corrections,
-        walls: mode.walls,
-        bore_viscosity: mode.bore_viscosity,
         ..ModelSpec::default()
-    }
-    .model();
-    let mut sim = Simulation::new(terrain, p, model)?;
+    };
+    mode.apply(&mut spec);
+    let mut sim = Simulation::new(terrain, p, spec.model())?;
     sim.settle_volumes(&targets);
     advance(&mut sim, period, row)?;
     let t = sim.time();

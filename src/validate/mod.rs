@@ -9,7 +9,7 @@ mod cases;
 mod plot;
 pub mod report;
 
-use crate::scene::Scene;
+use crate::scene::{ModelSpec, Scene};
 use crate::sim::Simulation;
 use crate::step::WallModel;
 use crate::step::correction::{Corrections, GradientModel, HeightModel, PressureForm};
@@ -306,11 +306,18 @@ pub fn run_suite(jobs: &[Job], mut progress: impl FnMut(usize, usize, &Row)) -> 
     rows
 }
 
+impl Mode {
+    /// Sets this mode's choices in a model spec.
+    fn apply(&self, spec: &mut ModelSpec) {
+        spec.corrections = self.corrections;
+        spec.walls = self.walls;
+        spec.bore_viscosity = self.bore_viscosity;
+    }
+}
+
 /// Applies a mode to a parsed scene.
 fn with_mode(mut scene: Scene, mode: &Mode) -> Scene {
-    scene.model.corrections = mode.corrections;
-    scene.model.walls = mode.walls;
-    scene.model.bore_viscosity = mode.bore_viscosity;
+    mode.apply(&mut scene.model);
     scene
 }
 

@@ -8,18 +8,24 @@ use crate::{Error, Result};
 use plotters::prelude::*;
 use plotters::style::{FontStyle, register_font};
 use std::path::{Path, PathBuf};
-use std::sync::Once;
+use std::sync::OnceLock;
 
 const FONT: &str = "sans-serif";
 
-fn register() {
-    static ONCE: Once = Once::new();
-    ONCE.call_once(|| {
+fn register(path: &Path) -> Result<()> {
+    static FONT_OK: OnceLock<bool> = OnceLock::new();
+    let ok = *FONT_OK.get_or_init(|| {
         let bytes: &'static [u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
-        // The font is bundled and known to parse; if it ever did not, text would be missing
-        // from the plots, which the render test would show.
-        let _ = register_font(FONT, FontStyle::Normal, bytes);
+        register_font(FONT, FontStyle::Normal, bytes).is_ok()
     });
+    if ok {
+        Ok(())
+    } else {
+        Err(fail(
+            path,
+            "the bundled font assets/fonts/DejaVuSans.ttf does not parse",
+        ))
+    }
 }
 
 fn colour(k: usize) -> RGBColor {
@@ -54,7 +60,7 @@ fn modes_of<'a>(rows: impl Iterator<Item = &'a Row>) -> Vec<&'static str> {
 
 /// Writes every plot into `dir`; returns their paths.
 pub fn all(rows: &[Row], ords: &[Order], dir: &Path) -> Result<Vec<PathBuf>> {
-    register();
+    register(dir)?;
     let mut out = Vec::new();
     for case in Case::ALL {
         if case == Case::LakeBumpyWalls {

@@ -102,8 +102,78 @@ pub fn csv(rows: &[Row]) -> String {
     s
 }
 
+/// One goal of issue 6: a measured value against a bound, from above or from below.
+#[derive(Debug, Clone)]
+pub struct Goal {
+    /// What is measured, and where.
+    pub what: String,
+    /// The bound.
+    pub bound: f64,
+    /// True for a lower bound (an order of convergence), false for an upper one (an error).
+    pub at_least: bool,
+    /// The measured value; NaN where there is nothing meaningful to measure.
+    pub measured: f64,
+}
+
+impl Goal {
+    fn at_most(what: impl Into<String>, measured: f64, bound: f64) -> Goal {
+        Goal {
+            what: what.into(),
+            bound,
+            at_least: false,
+            measured,
+        }
+    }
+
+    fn at_least(what: impl Into<String>, measured: f64, bound: f64) -> Goal {
+        Goal {
+            at_least: true,
+            ..Goal::at_most(what, measured, bound)
+        }
+    }
+
+    /// True when the measured value is within the bound (never for NaN).
+    pub fn met(&self) -> bool {
+        if self.at_least {
+            self.measured >= self.bound
+        } else {
+            self.measured <= self.bound
+        }
+    }
+
+    /// The bound as the report writes it.
+    fn target(&self) -> String {
+        let (sign, b) = (if self.at_least { "≥" } else { "≤" }, self.bound);
+        if !self.at_least && b >= 1e-3 {
+            // Rounded so that 0.007 prints as 0.7, not 0.7000000000000001.
+            format!("{sign} {} %", (1e6 * 100.0 * b).round() / 1e6)
+        } else {
+            format!("{sign} {}", short_bound(b))
+        }
+    }
+
+    /// By how much a missed goal is missed ("" when met or unmeasured).
+    fn miss(&self) -> String {
+        if self.met() || !self.measured.is_finite() {
+            String::new()
+        } else if self.at_least {
+            format!(" (short by {:.2})", self.bound - self.measured)
+        } else {
+            format!(" ({:.1}× the target)", self.measured / self.bound)
+        }
+    }
+}
+
+fn short_bound(b: f64) -> String {
+    if b >= 0.1 {
+        format!("{b}")
+    } else {
+        format!("{b:.0e}")
+    }
+}
+
 /// The goals of issue 6 for the default mode, each against what the rows measured.
-pub fn goals(rows: &[Row], ords: &[Order]) -> Vec<(String, String, f64, f64, bool)> {
+pub fn goals(rows: &[Row], ords: &[Order]) -> Vec<Goal> {
     let find = |case: Case, dx: f64| {
         rows.iter()
             .find(|r| r.case == case && r.mode == "default" && (r.dx - dx).abs() < 1e-12)
@@ -114,51 +184,36 @@ pub fn goals(rows: &[Row], ords: &[Order]) -> Vec<(String, String, f64, f64, boo
             .min_by(|a, b| a.dx.total_cmp(&b.dx))
     };
     let mut g = Vec::new();
-    if let Some(r) = find(Case::Ritter1d, 0.05) {
-        g.push((
-            "Ritter 1D, Δx = 0.05 m: mean |Δh|/h₀".into(),
-            "≤ 0.7 %".into(),
-            r.l1,
-            0.007,
-            r.l1 <= 0.007,
-        ));
-    }
-    if let Some(r) = find(Case::Ritter2d, 0.05) {
-        g.push((
-            "Ritter 2D, Δx = 0.05 m: mean |Δh|/h₀".into(),
-            "≤ 0.7 %".into(),
-            r.l1,
-            0.007,
-            r.l1 <= 0.007,
-        ));
+    for (case, name) in [(Case::Ritter1d, "Ritter 1D"), (Case::Ritter2d, "Ritter 2D")] {
+        if let Some(r) = find(case, 0.05) {
+            g.push(Goal::at_most(
+                format!("{name}, Δx = 0.05 m: mean |Δh|/h₀"),
+                r.l1,
+                0.007,
+            ));
+        }
     }
     if let Some(r) = finest(Case::Stoker) {
-        g.push((
+        g.push(Goal::at_most(
             format!("Stoker, Δx = {} m: mean |Δh|/h_l", r.dx),
-            "≤ 0.3 %".into(),
             r.l1,
             0.003,
-            r.l1 <= 0.003,
         ));
     }
     for case in [Case::LakeHump, Case::LakeStep, Case::LakeBumpyWalls] {
         if let Some(r) = finest(case) {
-            g.push((
+            g.push(Goal::at_most(
                 format!("{}, Δx = {} m: max |η − η₀|/η₀", case.name(), r.dx),
-                "≤ 1e-4".into(),
                 r.linf,
                 1e-4,
-                r.linf <= 1e-4,
             ));
         }
     }
     if let Some(r) = finest(Case::Thacker) {
-        g.push((
+        g.push(Goal::at_most(
             format!("Thacker, Δx = {} m, one period: centroid error / ζ", r.dx),
-            "≤ 2 %".into(),
             r.centroid,
             0.02,
-            r.centroid <= 0.02,
         ));
     }
     // An order is only meaningful against an analytic reference (not the cylindrical case's
@@ -174,17 +229,14 @@ pub fn goals(rows: &[Row], ords: &[Order]) -> Vec<(String, String, f64, f64, boo
             .map(|r| (r.dx, r.l1))
             .collect();
         l1.sort_by(|a, b| b.0.total_cmp(&a.0));
-        let monotone = l1.windows(2).all(|w| w[1].1 < w[0].1);
         let what = format!("{}: observed order of L1", o.case.name());
-        if monotone {
-            g.push((what, "≥ 1".into(), o.order, 1.0, o.order >= 1.0));
+        if l1.windows(2).all(|w| w[1].1 < w[0].1) {
+            g.push(Goal::at_least(what, o.order, 1.0));
         } else {
-            g.push((
+            g.push(Goal::at_least(
                 format!("{what} (the error does not fall at every refinement)"),
-                "≥ 1".into(),
                 f64::NAN,
                 1.0,
-                false,
             ));
         }
     }
@@ -203,20 +255,15 @@ pub fn markdown(rows: &[Row], quick: bool) -> String {
     );
     let _ = writeln!(s, "## Goals (default mode)\n");
     let _ = writeln!(s, "| goal | target | measured | met |\n|---|---|---|---|");
-    for (what, target, v, bound, ok) in goals(rows, &ords) {
-        let miss = if ok || !v.is_finite() {
-            String::new()
-        } else if bound > 0.0 && what.contains("order") {
-            format!(" (short by {:.2})", bound - v)
-        } else {
-            format!(" ({:.1}× the target)", v / bound)
-        };
-        let what = what.replace('|', "\\|");
+    for goal in goals(rows, &ords) {
         let _ = writeln!(
             s,
-            "| {what} | {target} | {} | {}{miss} |",
-            short(v),
-            if ok { "yes" } else { "no" }
+            "| {} | {} | {} | {}{} |",
+            goal.what.replace('|', "\\|"),
+            goal.target(),
+            short(goal.measured),
+            if goal.met() { "yes" } else { "no" },
+            goal.miss()
         );
     }
     for case in Case::ALL {
