@@ -37,6 +37,34 @@ const RELAX_SETTLED: f64 = 1e-3;
 /// the wall (the Faroe sea box: F1 could not settle it, and still water ran at 5 c).
 const START_CLEARANCE: f64 = 0.4;
 
+/// Everything a run carries from one step to the next, bit for bit: what a checkpoint
+/// saves, so that a resumed run continues exactly as the uninterrupted one would have.
+#[derive(Debug, Clone)]
+pub struct Snapshot {
+    /// The particles in their current (cell) order, with heights, supports and accelerations.
+    pub particles: Particles,
+    /// Shifts computed by the last evaluation, applied after the next drift (m).
+    pub shift: Vec<[f64; 2]>,
+    /// Simulated time (s).
+    pub time: f64,
+    /// Steps taken.
+    pub steps: u64,
+    /// Smallest and largest step so far (s).
+    pub dt_range: [f64; 2],
+    /// Volume at the start (m³).
+    pub volume_start: f64,
+    /// Blow-up threshold on the wave speed (m/s), fixed at the start.
+    pub runaway_speed: f64,
+    /// What generation to a level left (relative).
+    pub generation_mismatch: f64,
+    /// Non-penetration corrections and singular-matrix fallbacks so far.
+    pub wall_corrections: u64,
+    /// Singular-matrix fallbacks so far.
+    pub singular_fallbacks: u64,
+    /// Time per stage so far.
+    pub stage_times: StageTimes,
+}
+
 /// A simulation in progress.
 pub struct Simulation {
     terrain: Terrain,
@@ -54,6 +82,29 @@ pub struct Simulation {
     limit: Option<crate::step::StepLimit>,
     /// Largest relative height mismatch F1 left, 0 when no body was filled to a level.
     generation_mismatch: f64,
+}
+
+/// The walls a scene describes, from its `[[wall]]` tables and its `[terrain_walls]`.
+fn scene_walls(scene: &Scene, terrain: &Terrain) -> Result<Option<Walls>> {
+    let from_terrain = match &scene.terrain_walls {
+        Some(spec) => {
+            terrain_walls::walls_from_terrain(spec, terrain, scene.model.dx, &scene.path)?
+        }
+        None => Vec::new(),
+    };
+    if scene.wall.is_empty() && from_terrain.is_empty() {
+        return Ok(None);
+    }
+    Walls::from_specs(&scene.wall, from_terrain, &scene.base_dir, &scene.path).map(Some)
+}
+
+/// How far from a particle walls can matter: the largest support a particle can have.
+fn wall_reach(model: &Model) -> f64 {
+    let ratio = match model.smoothing {
+        crate::step::Smoothing::Adaptive { max_ratio } => max_ratio.max(1.0),
+        crate::step::Smoothing::Fixed => 1.0,
+    };
+    ratio * model.kernel.support()
 }
 
 /// The steepest bed slope the model is meant for: 1, that is 45°.
@@ -77,11 +128,7 @@ impl Simulation {
         let mut particles = particles;
         let mut walls = walls;
         if let Some(w) = &mut walls {
-            let reach = match model.smoothing {
-                crate::step::Smoothing::Adaptive { max_ratio } => max_ratio.max(1.0),
-                crate::step::Smoothing::Fixed => 1.0,
-            } * model.kernel.support();
-            w.set_reach(reach);
+            w.set_reach(wall_reach(&model));
         }
         if let Some(w) = &walls {
             let keep: Vec<bool> = (0..particles.len())
@@ -136,6 +183,77 @@ impl Simulation {
         })
     }
 
+    /// The state to save in a checkpoint.
+    pub fn snapshot(&self) -> Snapshot {
+        Snapshot {
+            particles: self.particles.clone(),
+            shift: self.stepper.pending_shift().to_vec(),
+            time: self.time,
+            steps: self.steps,
+            dt_range: [self.dt_min, self.dt_max],
+            volume_start: self.volume_start,
+            runaway_speed: self.runaway_speed,
+            generation_mismatch: self.generation_mismatch,
+            wall_corrections: self.stepper.wall_corrections,
+            singular_fallbacks: self.stepper.singular_fallbacks,
+            stage_times: self.stepper.times.clone(),
+        }
+    }
+
+    /// Takes up a saved state in the world `scene` describes (its terrain and walls; the
+    /// fluid bodies are not generated again). The next step is bitwise the step the saved
+    /// run would have taken.
+    pub fn resume(scene: &Scene, state: Snapshot) -> Result<Simulation> {
+        let terrain = scene.terrain.build_for_scene(&scene.path)?;
+        let mut walls = scene_walls(scene, &terrain)?;
+        let model = scene.model.model();
+        if let Some(w) = &mut walls {
+            w.set_reach(wall_reach(&model));
+        }
+        let Snapshot {
+            mut particles,
+            shift,
+            time,
+            steps,
+            dt_range,
+            volume_start,
+            runaway_speed,
+            generation_mismatch,
+            wall_corrections,
+            singular_fallbacks,
+            stage_times,
+        } = state;
+        let domain = Domain {
+            terrain: &terrain,
+            walls: walls.as_ref(),
+        };
+        let mut stepper = Stepper::new(model, domain);
+        if !stepper.restore(&mut particles, shift) {
+            return Err(Error::Numerical(
+                "the saved particles are not in cell order, so the state was not saved after \
+                 a step; the checkpoint cannot continue the run exactly"
+                    .into(),
+            ));
+        }
+        stepper.wall_corrections = wall_corrections;
+        stepper.singular_fallbacks = singular_fallbacks;
+        stepper.times = stage_times;
+        Ok(Simulation {
+            terrain,
+            walls,
+            particles,
+            stepper,
+            time,
+            steps,
+            dt_min: dt_range[0],
+            dt_max: dt_range[1],
+            volume_start,
+            runaway_speed,
+            limit: None,
+            generation_mismatch,
+        })
+    }
+
     /// Builds the world a scene describes: terrain, then particles from each fluid body.
     pub fn from_scene(scene: &Scene) -> Result<Simulation> {
         let terrain = scene.terrain.build_for_scene(&scene.path)?;
@@ -172,22 +290,7 @@ impl Simulation {
                     .map(|&d| if by_level { d } else { f64::NAN }),
             );
         }
-        let from_terrain = match &scene.terrain_walls {
-            Some(spec) => {
-                terrain_walls::walls_from_terrain(spec, &terrain, scene.model.dx, &scene.path)?
-            }
-            None => Vec::new(),
-        };
-        let walls = if scene.wall.is_empty() && from_terrain.is_empty() {
-            None
-        } else {
-            Some(Walls::from_specs(
-                &scene.wall,
-                from_terrain,
-                &scene.base_dir,
-                &scene.path,
-            )?)
-        };
+        let walls = scene_walls(scene, &terrain)?;
         // Targets by id: particles dropped at the walls are renumbered, so filter alike.
         if let Some(w) = &walls {
             let keep = |i: usize| {

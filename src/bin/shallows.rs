@@ -30,6 +30,22 @@ enum Command {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
+        /// Save the whole state to OUT/checkpoint.bin after every N frames, so that
+        /// `shallows resume OUT` can continue a run that was killed (removed at the end).
+        #[arg(long, value_name = "N")]
+        checkpoint_every: Option<u32>,
+    },
+    /// Continues a run from the checkpoint in its output folder; the result is bitwise the
+    /// result of the uninterrupted run.
+    Resume {
+        /// The run's output folder (holding checkpoint.bin).
+        dir: PathBuf,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+        /// Checkpoint interval from here on (default: the one the run was started with).
+        #[arg(long, value_name = "N")]
+        checkpoint_every: Option<u32>,
     },
     /// Measures particle-steps per second on a periodic lake, for each size and thread count.
     Bench {
@@ -91,6 +107,48 @@ impl Progress for Bar {
     }
 }
 
+fn progress_bar(quiet: bool) -> Bar {
+    let bar = if quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(1000)
+    };
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40} {percent:>3}% {msg} [{elapsed} < {eta}]")
+            .expect("valid template"),
+    );
+    Bar(bar)
+}
+
+/// The one-line result of a run, and the warnings a user must not miss.
+fn report(s: &Scene, summary: &run::Summary, out: &std::path::Path) {
+    println!(
+        "{}: {} particles, {} steps to t = {} s in {:.2} s ({:.3e} particle-steps/s), volume error {:.1e}; outputs in {}",
+        if s.name.is_empty() { "scene" } else { &s.name },
+        summary.particles,
+        summary.steps,
+        summary.time,
+        summary.wall_time,
+        summary.particle_steps_per_second,
+        summary.volume_relative_error,
+        out.display()
+    );
+    let scene = s.path.display();
+    if summary.steepest_wet_slope > shallows::sim::STEEPEST_VALID_SLOPE {
+        eprintln!(
+            "warning: {scene}: the water starts on a bed as steep as {:.2} (rise over run, {:.0}°); the shallow water model assumes slopes below 1 (45°), so the flow there is not physical. Turn the steep terrain into walls with [terrain_walls] slope = 1.0, or smooth the DEM",
+            summary.steepest_wet_slope,
+            summary.steepest_wet_slope.atan().to_degrees()
+        );
+    }
+    if summary.generation_mismatch > 1e-4 {
+        eprintln!(
+            "warning: {scene}: generation to a level left heights off their targets by up to {:.1e} (goal 1e-4). That is expected at a free edge (a body that ends in the open, as at a dam: its edge cannot be flat); for still water, close the body with walls, refine dx where walls or steep terrain cut it, and set [model] shifting = 0.02 in a walled flat-bed scene",
+            summary.generation_mismatch
+        );
+    }
+}
+
 fn main() -> ExitCode {
     // A closed pipe (`shallows validate | head`) should end the program quietly, as it does
     // C tools; Rust ignores SIGPIPE, so println! would panic instead.
@@ -144,47 +202,32 @@ fn main() -> ExitCode {
             }
             Ok(())
         })(),
-        Command::Run { scene, out, quiet } => (|| {
+        Command::Run {
+            scene,
+            out,
+            quiet,
+            checkpoint_every,
+        } => (|| {
             let s = Scene::load(&scene)?;
             let out = out.unwrap_or_else(|| run::default_out_dir(&scene));
-            let bar = if quiet {
-                ProgressBar::hidden()
-            } else {
-                ProgressBar::new(1000)
-            };
-            bar.set_style(
-                ProgressStyle::with_template("{bar:40} {percent:>3}% {msg} [{elapsed} < {eta}]")
-                    .expect("valid template"),
-            );
-            let mut bar = Bar(bar);
-            let summary = run::run(&s, &out, &mut bar)?;
+            let mut bar = progress_bar(quiet);
+            let opts = run::RunOptions { checkpoint_every };
+            let summary = run::run_with(&s, &out, opts, &mut bar)?;
             bar.0.finish_and_clear();
-            println!(
-                "{}: {} particles, {} steps to t = {} s in {:.2} s ({:.3e} particle-steps/s), volume error {:.1e}; outputs in {}",
-                if s.name.is_empty() { "scene" } else { &s.name },
-                summary.particles,
-                summary.steps,
-                summary.time,
-                summary.wall_time,
-                summary.particle_steps_per_second,
-                summary.volume_relative_error,
-                out.display()
-            );
-            if summary.steepest_wet_slope > shallows::sim::STEEPEST_VALID_SLOPE {
-                eprintln!(
-                    "warning: {}: the water starts on a bed as steep as {:.2} (rise over run, {:.0}°); the shallow water model assumes slopes below 1 (45°), so the flow there is not physical. Turn the steep terrain into walls with [terrain_walls] slope = 1.0, or smooth the DEM",
-                    scene.display(),
-                    summary.steepest_wet_slope,
-                    summary.steepest_wet_slope.atan().to_degrees()
-                );
-            }
-            if summary.generation_mismatch > 1e-4 {
-                eprintln!(
-                    "warning: {}: generation to a level left heights off their targets by up to {:.1e} (goal 1e-4). That is expected at a free edge (a body that ends in the open, as at a dam: its edge cannot be flat); for still water, close the body with walls, refine dx where walls or steep terrain cut it, and set [model] shifting = 0.02 in a walled flat-bed scene",
-                    scene.display(),
-                    summary.generation_mismatch
-                );
-            }
+            report(&s, &summary, &out);
+            Ok(())
+        })(),
+        Command::Resume {
+            dir,
+            quiet,
+            checkpoint_every,
+        } => (|| {
+            let mut bar = progress_bar(quiet);
+            let opts = run::RunOptions { checkpoint_every };
+            let summary = run::resume(&dir, opts, &mut bar)?;
+            bar.0.finish_and_clear();
+            let s = Scene::load(&summary.scene_file)?;
+            report(&s, &summary, &dir);
             Ok(())
         })(),
         Command::Bench {

@@ -1,6 +1,7 @@
 //! Running a scene from start to end and writing its outputs: the job behind
 //! `shallows run`.
 
+use super::checkpoint::{self, Checkpoint};
 use super::render::{TopDown, render_top_down};
 use super::surface::{self, Surface};
 use super::{fields, oblique, particles_csv, write_atomic};
@@ -74,20 +75,133 @@ impl Progress for () {
     fn update(&mut self, _: f64, _: f64) {}
 }
 
+/// How a run saves itself as it goes.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct RunOptions {
+    /// Write `checkpoint.bin` after every this many frames (none if `None` or 0).
+    pub checkpoint_every: Option<u32>,
+}
+
 /// Runs `scene` to its end time and writes frames and `summary.json` into `out`.
 /// If the simulation fails part way, the frames written so far stay, `summary.json` says why
-/// it stopped, and the error is returned.
+/// it stopped, and the error is returned. A scene that cannot be built leaves no folder.
 pub fn run(scene: &Scene, out: &Path, progress: &mut dyn Progress) -> Result<Summary> {
+    run_with(scene, out, RunOptions::default(), progress)
+}
+
+/// [`run`], saving a checkpoint every `opts.checkpoint_every` frames.
+pub fn run_with(
+    scene: &Scene,
+    out: &Path,
+    opts: RunOptions,
+    progress: &mut dyn Progress,
+) -> Result<Summary> {
     let wall = Instant::now();
+    let sim = Simulation::from_scene(scene)?;
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
-    let mut sim = Simulation::from_scene(scene)?;
-    let steepest_wet_slope = sim.steepest_wet_slope();
-    let (region, depth_scale) = render_frame(scene, &sim);
-    let mut files = Vec::new();
+    let job = Job {
+        render: render_frame(scene, &sim),
+        steepest_wet_slope: sim.steepest_wet_slope(),
+        sim,
+        next_frame: 0,
+        files: Vec::new(),
+        wall_before: 0.0,
+        scene_digest: scene_digest(scene)?,
+    };
+    drive(scene, out, opts, job, wall, progress)
+}
+
+/// Continues the run whose output folder is `dir` from its `checkpoint.bin`, with the
+/// checkpoint interval it was started with unless `opts` gives one. The result is bitwise
+/// the uninterrupted run's. Refuses a scene file changed since the checkpoint was written.
+pub fn resume(dir: &Path, opts: RunOptions, progress: &mut dyn Progress) -> Result<Summary> {
+    let wall = Instant::now();
+    let path = dir.join(checkpoint::FILE_NAME);
+    let ck = checkpoint::read(&path)?;
+    let scene = Scene::load(&ck.scene_file)?;
+    let digest = scene_digest(&scene)?;
+    if digest != ck.scene_digest {
+        return Err(Error::input(
+            &ck.scene_file,
+            "",
+            format!(
+                "the scene changed since {} was written, so the saved state belongs to another scene",
+                path.display()
+            ),
+            "restore the scene file as it was, or run the changed scene from the start",
+        ));
+    }
+    remove_partial_files(dir)?;
+    let opts = RunOptions {
+        checkpoint_every: opts.checkpoint_every.or(Some(ck.every)),
+    };
+    let job = Job {
+        sim: Simulation::resume(&scene, ck.state)?,
+        next_frame: ck.next_frame,
+        files: ck.files,
+        wall_before: ck.wall_time,
+        render: ck.render,
+        steepest_wet_slope: ck.steepest_wet_slope,
+        scene_digest: digest,
+    };
+    drive(&scene, dir, opts, job, wall, progress)
+}
+
+/// A run between frames: what [`drive`] needs to go on, fresh or from a checkpoint.
+struct Job {
+    sim: Simulation,
+    next_frame: u32,
+    files: Vec<String>,
+    /// Wall-clock time spent before this process took the run up (s).
+    wall_before: f64,
+    render: ([f64; 4], f64),
+    steepest_wet_slope: f64,
+    scene_digest: u64,
+}
+
+/// The digest of the scene file's text that a checkpoint records.
+fn scene_digest(scene: &Scene) -> Result<u64> {
+    let text = std::fs::read(&scene.path).map_err(|e| Error::io(&scene.path, e))?;
+    Ok(checkpoint::digest(&text))
+}
+
+/// Deletes the temporary files (`*.part`) a killed run can leave: every output is written to
+/// one first and renamed, so they are never whole outputs.
+fn remove_partial_files(dir: &Path) -> Result<()> {
+    let entries = std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))?;
+    for entry in entries.flatten() {
+        let path = entry.path();
+        if path.extension().is_some_and(|e| e == "part") {
+            std::fs::remove_file(&path).map_err(|e| Error::io(&path, e))?;
+        }
+    }
+    Ok(())
+}
+
+/// Steps `job` frame by frame to the scene's end, writing outputs and checkpoints; writes
+/// `summary.json` at the end, whether the run completed or stopped.
+fn drive(
+    scene: &Scene,
+    out: &Path,
+    opts: RunOptions,
+    job: Job,
+    wall: Instant,
+    progress: &mut dyn Progress,
+) -> Result<Summary> {
+    let Job {
+        mut sim,
+        next_frame,
+        mut files,
+        wall_before,
+        render: (region, depth_scale),
+        steepest_wet_slope,
+        scene_digest,
+    } = job;
     let frames = scene.time.frames;
+    let every = opts.checkpoint_every.filter(|&n| n > 0);
     let mut status = "completed".to_string();
     let mut failure = None;
-    for k in 0..=frames {
+    for k in next_frame..=frames {
         let t = scene.time.end * k as f64 / frames as f64;
         while sim.time() < t {
             if let Err(e) = sim.step(t) {
@@ -102,7 +216,6 @@ pub fn run(scene: &Scene, out: &Path, progress: &mut dyn Progress) -> Result<Sum
         }
         let t0 = Instant::now();
         let written = write_frame(scene, &sim, out, k, region, depth_scale);
-        sim.add_output_time(t0.elapsed().as_secs_f64());
         match written {
             Ok(mut f) => files.append(&mut f),
             Err(e) => {
@@ -110,6 +223,31 @@ pub fn run(scene: &Scene, out: &Path, progress: &mut dyn Progress) -> Result<Sum
                 failure = Some(e);
                 break;
             }
+        }
+        if let Some(n) = every
+            && k < frames
+            && (k + 1) % n == 0
+        {
+            let ck = Checkpoint {
+                scene_file: absolute(&scene.path),
+                scene_digest,
+                next_frame: k + 1,
+                every: n,
+                files: files.clone(),
+                wall_time: wall_before + wall.elapsed().as_secs_f64(),
+                render: (region, depth_scale),
+                steepest_wet_slope,
+                state: sim.snapshot(),
+            };
+            checkpoint::write(&out.join(checkpoint::FILE_NAME), &ck)?;
+        }
+        sim.add_output_time(t0.elapsed().as_secs_f64());
+    }
+    if failure.is_none() {
+        // A finished run needs no checkpoint; a stopped one keeps its last.
+        let ck = out.join(checkpoint::FILE_NAME);
+        if ck.exists() {
+            std::fs::remove_file(&ck).map_err(|e| Error::io(&ck, e))?;
         }
     }
     if scene.output.gif && scene.output.png && files.iter().any(|f| f.starts_with("frame_")) {
@@ -124,16 +262,13 @@ pub fn run(scene: &Scene, out: &Path, progress: &mut dyn Progress) -> Result<Sum
     let n = sim.particles().len();
     let summary = Summary {
         scene: scene.name.clone(),
-        scene_file: std::fs::canonicalize(&scene.path)
-            .unwrap_or_else(|_| scene.path.clone())
-            .display()
-            .to_string(),
+        scene_file: absolute(&scene.path).display().to_string(),
         status,
         particles: n,
         steps: sim.steps(),
         time: sim.time(),
         dt: sim.dt_stats(),
-        wall_time: wall.elapsed().as_secs_f64(),
+        wall_time: wall_before + wall.elapsed().as_secs_f64(),
         particle_steps_per_second: if stepping > 0.0 {
             n as f64 * sim.steps() as f64 / stepping
         } else {
@@ -158,6 +293,10 @@ pub fn run(scene: &Scene, out: &Path, progress: &mut dyn Progress) -> Result<Sum
         Some(e) => Err(e),
         None => Ok(summary),
     }
+}
+
+fn absolute(path: &Path) -> PathBuf {
+    std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf())
 }
 
 /// Writes frame `k`'s PNG and CSV; returns their names.

@@ -126,7 +126,7 @@ pub struct Terms {
 }
 
 /// Wall-clock seconds spent in each stage, summed over the run.
-#[derive(Debug, Clone, Default, Serialize)]
+#[derive(Debug, Clone, Default, Serialize, serde::Deserialize)]
 pub struct StageTimes {
     /// Binning and reordering (s).
     pub neighbours: f64,
@@ -225,6 +225,25 @@ impl Stepper {
     /// The neighbour grid, valid for the particle order after the last step.
     pub fn grid(&self) -> &CellGrid {
         &self.grid
+    }
+
+    /// The shifts the last evaluation computed, to be applied after the next drift: the one
+    /// piece of a step's state that lives in the stepper, so a checkpoint saves it.
+    pub fn pending_shift(&self) -> &[[f64; 2]] {
+        &self.shift
+    }
+
+    /// Takes up a saved state exactly where it stopped, without evaluating: positions,
+    /// heights, supports and accelerations are the saved ones, and `shift` is what the
+    /// saved run's last evaluation computed. The grid is rebuilt over the particles, whose
+    /// saved order is already cell order, so the rebuild is the identity permutation and
+    /// every later sum runs in the order it would have run uninterrupted.
+    /// Returns false if the rebuild did reorder them (the state was not saved after a step).
+    pub fn restore(&mut self, p: &mut Particles, shift: Vec<[f64; 2]>) -> bool {
+        let before = p.id.clone();
+        self.grid.rebuild(p);
+        self.shift = shift;
+        before == p.id
     }
 
     /// Sets every support to the base support and, for adaptive supports, iterates the
