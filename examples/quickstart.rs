@@ -23,6 +23,7 @@ fn main() -> Result<()> {
         time: TimeSpec {
             end: 0.5,
             frames: 1,
+            dt: None,
         },
         fluid: vec![FluidSpec {
             rectangle: Some(Rect {

@@ -150,6 +150,10 @@ pub struct TimeSpec {
     /// Number of output frames after the initial one, evenly spaced up to `end`.
     #[serde(default = "default_frames")]
     pub frames: u32,
+    /// A fixed time step (s) instead of the adaptive one. A step above the stability limit
+    /// (CFL, force and viscous limits) is clamped to the limit, counted, and reported.
+    #[serde(default)]
+    pub dt: Option<f64>,
 }
 
 fn default_frames() -> u32 {
@@ -235,7 +239,85 @@ impl Default for OutputSpec {
     }
 }
 
+/// Coordinates beyond this (m) are worked in relative to a local origin: a float near
+/// 10⁷ m (UTM northings) resolves only 2e-9 m, which a dam break amplifies to 2.5e-6 m in
+/// depth within 0.2 s (`tests/extremes.rs`); below 10⁵ m the resolution is 1.5e-11 m.
+pub const LOCAL_ORIGIN_ABOVE: f64 = 1e5;
+
 impl Scene {
+    /// The origin the simulation works relative to (m, scene coordinates): `[0, 0]` for
+    /// scenes within ±10⁵ m, else the south-west corner of the fluid's bounding box,
+    /// rounded towards zero to whole kilometres. Outputs are written in scene coordinates.
+    pub fn local_origin(&self) -> [f64; 2] {
+        let mut b = [
+            f64::INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NEG_INFINITY,
+        ];
+        for f in &self.fluid {
+            let pts: Vec<[f64; 2]> = match (&f.rectangle, &f.polygon) {
+                (Some(r), _) => vec![r.min, r.max],
+                (None, Some(poly)) => poly.clone(),
+                (None, None) => Vec::new(),
+            };
+            for q in pts {
+                b = [
+                    b[0].min(q[0]),
+                    b[1].min(q[1]),
+                    b[2].max(q[0]),
+                    b[3].max(q[1]),
+                ];
+            }
+        }
+        if !b.iter().all(|v| v.is_finite()) || b.iter().all(|v| v.abs() <= LOCAL_ORIGIN_ABOVE) {
+            return [0.0, 0.0];
+        }
+        [(b[0] / 1e3).trunc() * 1e3, (b[1] / 1e3).trunc() * 1e3]
+    }
+
+    /// The scene with every coordinate it holds moved to the origin `o`: fluid bodies,
+    /// walls (through their offset), periodic bounds, the terrain-wall and render regions.
+    /// The terrain itself is built in scene coordinates and moved with
+    /// [`crate::world::terrain::Terrain::translated`].
+    pub fn to_local(&self, o: [f64; 2]) -> Scene {
+        let mut s = self.clone();
+        if o == [0.0, 0.0] {
+            return s;
+        }
+        let sub = |q: [f64; 2]| [q[0] - o[0], q[1] - o[1]];
+        for f in &mut s.fluid {
+            if let Some(r) = &mut f.rectangle {
+                r.min = sub(r.min);
+                r.max = sub(r.max);
+            }
+            if let Some(poly) = &mut f.polygon {
+                poly.iter_mut().for_each(|q| *q = sub(*q));
+            }
+        }
+        for w in &mut s.wall {
+            w.offset = sub(w.offset);
+        }
+        for (axis, per) in [&mut s.model.periodic_x, &mut s.model.periodic_y]
+            .into_iter()
+            .enumerate()
+        {
+            if let Some([a, b]) = per {
+                *per = Some([*a - o[axis], *b - o[axis]]);
+            }
+        }
+        if let Some(tw) = &mut s.terrain_walls
+            && let Some(r) = &mut tw.region
+        {
+            r.min = sub(r.min);
+            r.max = sub(r.max);
+        }
+        if let Some(r) = &mut s.output.region {
+            *r = [r[0] - o[0], r[1] - o[1], r[2] - o[0], r[3] - o[1]];
+        }
+        s
+    }
+
     /// Reads and checks a scene file.
     pub fn load(path: impl AsRef<Path>) -> Result<Scene> {
         let path = path.as_ref();
@@ -391,6 +473,16 @@ impl Scene {
                 "end",
                 format!("end = {} must be a positive time in seconds", self.time.end),
                 "e.g. end = 1.0",
+            ));
+        }
+        if let Some(dt) = self.time.dt
+            && !positive(dt)
+        {
+            return Err(bad(
+                "time",
+                "dt",
+                format!("dt = {dt} must be a positive time in seconds"),
+                "e.g. dt = 1e-3, or remove it to take the largest stable step",
             ));
         }
         if self.time.frames == 0 {

@@ -57,7 +57,9 @@ pub struct Snapshot {
     pub runaway_speed: f64,
     /// What generation to a level left (relative).
     pub generation_mismatch: f64,
-    /// Non-penetration corrections and singular-matrix fallbacks so far.
+    /// Steps whose fixed dt was clamped to the stability limit.
+    pub clamped_steps: u64,
+    /// Non-penetration corrections so far.
     pub wall_corrections: u64,
     /// Singular-matrix fallbacks so far.
     pub singular_fallbacks: u64,
@@ -82,6 +84,12 @@ pub struct Simulation {
     limit: Option<crate::step::StepLimit>,
     /// Largest relative height mismatch F1 left, 0 when no body was filled to a level.
     generation_mismatch: f64,
+    /// The scene's fixed step (s), if it asks for one.
+    fixed_dt: Option<f64>,
+    /// Steps where the fixed step exceeded the stability limit and was clamped to it.
+    clamped_steps: u64,
+    /// Scene coordinates of this simulation's origin (m); see [`Scene::local_origin`].
+    origin: [f64; 2],
 }
 
 /// The walls a scene describes, from its `[[wall]]` tables and its `[terrain_walls]`.
@@ -180,6 +188,9 @@ impl Simulation {
             runaway_speed,
             limit: None,
             generation_mismatch: 0.0,
+            fixed_dt: None,
+            clamped_steps: 0,
+            origin: [0.0, 0.0],
         })
     }
 
@@ -194,6 +205,7 @@ impl Simulation {
             volume_start: self.volume_start,
             runaway_speed: self.runaway_speed,
             generation_mismatch: self.generation_mismatch,
+            clamped_steps: self.clamped_steps,
             wall_corrections: self.stepper.wall_corrections,
             singular_fallbacks: self.stepper.singular_fallbacks,
             stage_times: self.stepper.times.clone(),
@@ -204,7 +216,12 @@ impl Simulation {
     /// fluid bodies are not generated again). The next step is bitwise the step the saved
     /// run would have taken.
     pub fn resume(scene: &Scene, state: Snapshot) -> Result<Simulation> {
-        let terrain = scene.terrain.build_for_scene(&scene.path)?;
+        let origin = scene.local_origin();
+        let terrain = scene
+            .terrain
+            .build_for_scene(&scene.path)?
+            .translated(origin);
+        let scene = &scene.to_local(origin);
         let mut walls = scene_walls(scene, &terrain)?;
         let model = scene.model.model();
         if let Some(w) = &mut walls {
@@ -219,6 +236,7 @@ impl Simulation {
             volume_start,
             runaway_speed,
             generation_mismatch,
+            clamped_steps,
             wall_corrections,
             singular_fallbacks,
             stage_times,
@@ -251,6 +269,9 @@ impl Simulation {
             runaway_speed,
             limit: None,
             generation_mismatch,
+            fixed_dt: scene.time.dt,
+            clamped_steps,
+            origin,
         })
     }
 
@@ -261,8 +282,32 @@ impl Simulation {
     }
 
     /// Like [`Simulation::from_scene`], over a bed built in code instead of the scene's
-    /// `[terrain]` (validation cases and tests use analytic beds this way).
+    /// `[terrain]` (validation cases and tests use analytic beds this way), in scene
+    /// coordinates.
     pub fn from_scene_over(scene: &Scene, terrain: Terrain) -> Result<Simulation> {
+        let origin = scene.local_origin();
+        let terrain = terrain.translated(origin);
+        let mut sim = Simulation::build(&scene.to_local(origin), terrain)?;
+        sim.origin = origin;
+        Ok(sim)
+    }
+
+    /// Scene coordinates (m) of the origin the simulation works relative to: particle
+    /// positions, the terrain, the walls and [`Simulation::height_at`] are all relative to
+    /// it. `[0, 0]` unless the scene lies beyond ±10⁵ m (UTM coordinates, say), where
+    /// absolute coordinates would cost precision; outputs add it back.
+    pub fn origin(&self) -> [f64; 2] {
+        self.origin
+    }
+
+    /// Places this simulation at `origin` in scene coordinates, for one rebuilt from
+    /// saved particles that are already local.
+    pub(crate) fn set_origin(&mut self, origin: [f64; 2]) {
+        self.origin = origin;
+    }
+
+    /// The world of a scene already in local coordinates.
+    fn build(scene: &Scene, terrain: Terrain) -> Result<Simulation> {
         let mut particles = Particles::default();
         // Target depths of particles filled to a level (F1), NaN for fixed-depth bodies.
         let mut targets = Vec::new();
@@ -303,6 +348,7 @@ impl Simulation {
                 .collect();
         }
         let mut sim = Simulation::with_walls(terrain, walls, particles, scene.model.model())?;
+        sim.fixed_dt = scene.time.dt;
         if sim.particles.is_empty() {
             return Err(Error::input(
                 &scene.path,
@@ -413,6 +459,17 @@ impl Simulation {
             .fold(0.0, f64::max)
     }
 
+    /// Steps where the scene's fixed `dt` exceeded the stability limit and was clamped to it.
+    pub fn clamped_steps(&self) -> u64 {
+        self.clamped_steps
+    }
+
+    /// Sets a fixed time step (s), clamped to the stability limit at every step; `None` for
+    /// the largest stable step.
+    pub fn set_fixed_dt(&mut self, dt: Option<f64>) {
+        self.fixed_dt = dt;
+    }
+
     /// Sets the clock (s), for a state rebuilt from saved particles.
     pub fn set_time(&mut self, t: f64) {
         self.time = t;
@@ -518,9 +575,18 @@ impl Simulation {
             None => self.stepper.stable_dt(&self.particles),
         };
         let remaining = t_max - self.time;
-        let mut dt = lim.dt.min(remaining);
+        let mut step = lim.dt;
+        if let Some(fixed) = self.fixed_dt {
+            // A fixed step above the limit would blow up: take the limit, and count it.
+            if fixed > lim.dt {
+                self.clamped_steps += 1;
+            } else {
+                step = fixed;
+            }
+        }
+        let mut dt = step.min(remaining);
         // Avoid a sliver step just before an output time: split the rest in two instead.
-        if lim.dt < remaining && remaining < 1.5 * lim.dt {
+        if step < remaining && remaining < 1.5 * step {
             dt = 0.5 * remaining;
         }
         if dt.is_nan() || dt <= 0.0 {
@@ -571,9 +637,21 @@ impl Simulation {
             )));
         }
         if lim.max_wave_speed > self.runaway_speed {
+            let [bx, by] = self.terrain.gradient(p.x[i], p.y[i]);
+            let cause = if bx.hypot(by) > STEEPEST_VALID_SLOPE {
+                format!(
+                    "the bed there is as steep as {:.2} (above 1, 45°), where the shallow water \
+                     model does not hold and water accelerates without bound; turn such \
+                     terrain into walls with [terrain_walls] slope = 1.0",
+                    bx.hypot(by)
+                )
+            } else {
+                "particles too close (pairing) or a CFL number too high; lower cfl or raise \
+                 artificial_viscosity"
+                    .to_string()
+            };
             return Err(Error::Numerical(format!(
-                "blow-up: wave speed {:.3e} m/s exceeds {:.3e} m/s at {at}; likely cause: \
-                 particles too close (pairing) or a CFL number too high",
+                "blow-up: wave speed {:.3e} m/s exceeds {:.3e} m/s at {at}; likely cause: {cause}",
                 lim.max_wave_speed, self.runaway_speed
             )));
         }

@@ -235,9 +235,7 @@ fn resume_refuses_a_changed_scene_and_a_folder_without_checkpoint() {
     sim.step(f64::INFINITY).unwrap();
     let ck = shallows::output::checkpoint::Checkpoint {
         scene_file: std::fs::canonicalize(dir.join("s.toml")).unwrap(),
-        scene_digest: shallows::output::checkpoint::digest(
-            &std::fs::read(dir.join("s.toml")).unwrap(),
-        ),
+        scene_digest: shallows::output::checkpoint::digest(&serde_json::to_vec(&s).unwrap()),
         next_frame: 1,
         every: 1,
         files: Vec::new(),

@@ -141,6 +141,14 @@ fn report(s: &Scene, summary: &run::Summary, out: &std::path::Path) {
             summary.steepest_wet_slope.atan().to_degrees()
         );
     }
+    if summary.dt_clamped_steps > 0 {
+        eprintln!(
+            "warning: {scene}: [time] dt was above the stability limit in {} of {} steps, which took the limit instead (smallest {:.3e} s); lower dt, or remove it to take the largest stable step",
+            summary.dt_clamped_steps,
+            summary.steps,
+            summary.dt.map_or(f64::NAN, |d| d.min)
+        );
+    }
     if summary.generation_mismatch > 1e-4 {
         eprintln!(
             "warning: {scene}: generation to a level left heights off their targets by up to {:.1e} (goal 1e-4). That is expected at a free edge (a body that ends in the open, as at a dam: its edge cannot be flat); for still water, close the body with walls, refine dx where walls or steep terrain cut it, and set [model] shifting = 0.02 in a walled flat-bed scene",

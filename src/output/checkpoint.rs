@@ -34,7 +34,7 @@ pub const FILE_NAME: &str = "checkpoint.bin";
 pub struct Checkpoint {
     /// The scene file, absolute.
     pub scene_file: PathBuf,
-    /// FNV-1a 64 digest of the scene file's text, so a resume refuses a changed scene.
+    /// FNV-1a 64 digest of the scene's content, so a resume refuses a changed scene.
     pub scene_digest: u64,
     /// The frame to write next.
     pub next_frame: u32,
@@ -72,6 +72,7 @@ struct Header {
     volume_start: u64,
     runaway_speed: u64,
     generation_mismatch: f64,
+    clamped_steps: u64,
     wall_corrections: u64,
     singular_fallbacks: u64,
     stage_times: StageTimes,
@@ -114,6 +115,7 @@ pub fn write(path: &Path, ck: &Checkpoint) -> Result<()> {
         volume_start: s.volume_start.to_bits(),
         runaway_speed: s.runaway_speed.to_bits(),
         generation_mismatch: s.generation_mismatch,
+        clamped_steps: s.clamped_steps,
         wall_corrections: s.wall_corrections,
         singular_fallbacks: s.singular_fallbacks,
         stage_times: s.stage_times.clone(),
@@ -237,6 +239,7 @@ pub fn read(path: &Path) -> Result<Checkpoint> {
             volume_start: f64::from_bits(h.volume_start),
             runaway_speed: f64::from_bits(h.runaway_speed),
             generation_mismatch: h.generation_mismatch,
+            clamped_steps: h.clamped_steps,
             wall_corrections: h.wall_corrections,
             singular_fallbacks: h.singular_fallbacks,
             stage_times: h.stage_times,
@@ -283,6 +286,7 @@ mod tests {
                 volume_start: 2.0f64.sqrt(),
                 runaway_speed: 313.0,
                 generation_mismatch: 1e-5,
+                clamped_steps: 3,
                 wall_corrections: 9,
                 singular_fallbacks: 2,
                 stage_times: StageTimes::default(),

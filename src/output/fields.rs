@@ -79,9 +79,10 @@ pub fn vtk(sim: &Simulation) -> Vec<u8> {
         "# vtk DataFile Version 3.0\nshallows particles at t = {} s\nASCII\nDATASET POLYDATA\nPOINTS {n} double\n",
         sim.time()
     );
+    let o = sim.origin();
     for i in 0..n {
         let z = sim.terrain().elevation(p.x[i], p.y[i]) + p.h[i];
-        let _ = writeln!(s, "{} {} {}", p.x[i], p.y[i], z);
+        let _ = writeln!(s, "{} {} {}", p.x[i] + o[0], p.y[i] + o[1], z);
     }
     let _ = writeln!(s, "VERTICES {n} {}", 2 * n);
     for i in 0..n {

@@ -28,16 +28,25 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
 }
 
-/// The particles as CSV, `x,y,u,v,h,V` (m, m/s, m, m³), in particle-id order.
+/// The particles as CSV, `x,y,u,v,h,V` (m, m/s, m, m³), in particle-id order, positions in
+/// scene coordinates.
 pub fn particles_csv(sim: &Simulation) -> Result<Vec<u8>> {
     let p = sim.particles();
+    let o = sim.origin();
     let mut order: Vec<usize> = (0..p.len()).collect();
     order.sort_unstable_by_key(|&i| p.id[i]);
     let mut s = String::with_capacity(64 * p.len() + 32);
     s.push_str("x,y,u,v,h,V\n");
     use std::fmt::Write as _;
     for i in order {
-        let row = [p.x[i], p.y[i], p.u[i], p.v[i], p.h[i], p.vol[i]];
+        let row = [
+            p.x[i] + o[0],
+            p.y[i] + o[1],
+            p.u[i],
+            p.v[i],
+            p.h[i],
+            p.vol[i],
+        ];
         if let Some(bad) = row.iter().position(|v| !v.is_finite()) {
             return Err(Error::Numerical(format!(
                 "particle {} has a non-finite {} at t = {} s; the CSV is not written",

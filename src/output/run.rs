@@ -59,6 +59,9 @@ pub struct Summary {
     /// The steepest bed slope under the water at the start (rise over run); above 1 (45°)
     /// the bed is outside the shallow water model.
     pub steepest_wet_slope: f64,
+    /// Steps where the scene's fixed `[time] dt` was above the stability limit and was
+    /// clamped to it (0 without a fixed dt).
+    pub dt_clamped_steps: u64,
     /// Worker threads.
     pub threads: usize,
     /// Files written, relative to the output folder.
@@ -159,10 +162,11 @@ struct Job {
     scene_digest: u64,
 }
 
-/// The digest of the scene file's text that a checkpoint records.
+/// The digest of the scene a checkpoint records: of its parsed content (comments and layout
+/// may change; a value may not), so scenes built in code have one too.
 fn scene_digest(scene: &Scene) -> Result<u64> {
-    let text = std::fs::read(&scene.path).map_err(|e| Error::io(&scene.path, e))?;
-    Ok(checkpoint::digest(&text))
+    let json = serde_json::to_vec(scene).expect("a scene serialises");
+    Ok(checkpoint::digest(&json))
 }
 
 /// Deletes the temporary files (`*.part`) a killed run can leave: every output is written to
@@ -284,6 +288,7 @@ fn drive(
         wall_corrections: sim.wall_corrections(),
         generation_mismatch: sim.generation_mismatch(),
         steepest_wet_slope,
+        dt_clamped_steps: sim.clamped_steps(),
         threads: rayon::current_num_threads(),
         files,
     };
@@ -355,7 +360,12 @@ fn write_frame(
     let two_d = sim.model().kernel.dim() == 2;
     if two_d && (scene.output.fields || scene.output.mesh || scene.output.oblique) {
         let cells = (scene.output.image_size as usize / 2).clamp(64, 1024);
-        let s = surface::reconstruct(sim, region, cells);
+        let mut s = surface::reconstruct(sim, region, cells);
+        // Field files are georeferenced in scene coordinates.
+        let o = sim.origin();
+        for f in [&mut s.bed, &mut s.depth, &mut s.eta] {
+            f.origin = [f.origin[0] + o[0], f.origin[1] + o[1]];
+        }
         if scene.output.oblique {
             let view = oblique::default_view(&s.bed, scene.output.image_size, depth_scale);
             let img = oblique::render(&s, &view);
@@ -433,7 +443,8 @@ fn render_frame(scene: &Scene, sim: &Simulation) -> ([f64; 4], f64) {
 /// size on every side.
 fn render_region(scene: &Scene, sim: &Simulation) -> [f64; 4] {
     if let Some(r) = scene.output.region {
-        return r;
+        let o = sim.origin();
+        return [r[0] - o[0], r[1] - o[1], r[2] - o[0], r[3] - o[1]];
     }
     if let Some(e) = sim.terrain().extent() {
         return e;
@@ -537,11 +548,12 @@ pub fn rerender(dir: &Path) -> Result<Vec<String>> {
         if !csv.exists() {
             break;
         }
-        let p = read_particles(&csv)?;
+        let p = read_particles(&csv, first.origin())?;
         let walls = first.walls().map(|w| Walls::new(w.walls().to_vec()));
         let terrain = first.terrain().clone();
         let mut sim = Simulation::with_walls(terrain, walls, p, first.model().clone())?;
         sim.set_time(scene.time.end * k as f64 / frames as f64);
+        sim.set_origin(first.origin());
         let mut spec = scene.clone();
         spec.output.csv = false;
         spec.output.vtk = false;
@@ -554,8 +566,9 @@ pub fn rerender(dir: &Path) -> Result<Vec<String>> {
     Ok(files)
 }
 
-/// Particles from a `particles_NNNN.csv` (`x,y,u,v,h,V`).
-fn read_particles(path: &Path) -> Result<Particles> {
+/// Particles from a `particles_NNNN.csv` (`x,y,u,v,h,V`, scene coordinates), moved to the
+/// simulation's `origin`.
+fn read_particles(path: &Path, origin: [f64; 2]) -> Result<Particles> {
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
     let mut p = Particles::default();
     for (n, line) in text.lines().enumerate().skip(1) {
@@ -579,7 +592,12 @@ fn read_particles(path: &Path) -> Result<Particles> {
                 "the CSV must be x,y,u,v,h,V as `shallows run` writes it",
             ));
         }
-        p.push([v[0], v[1]], [v[2], v[3]], v[5], v[4]);
+        p.push(
+            [v[0] - origin[0], v[1] - origin[1]],
+            [v[2], v[3]],
+            v[5],
+            v[4],
+        );
     }
     Ok(p)
 }

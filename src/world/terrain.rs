@@ -212,6 +212,29 @@ pub enum Terrain {
 }
 
 impl Terrain {
+    /// The same bed in coordinates whose origin is `o` (scene coordinates, m): the returned
+    /// terrain's b(x, y) is this one's b(x + o_x, y + o_y).
+    pub fn translated(&self, o: [f64; 2]) -> Terrain {
+        match self {
+            Terrain::Flat(z) => Terrain::Flat(*z),
+            Terrain::Plane { z0, slope } => Terrain::Plane {
+                z0: z0 + slope[0] * o[0] + slope[1] * o[1],
+                slope: *slope,
+            },
+            Terrain::Paraboloid { z0, radius, centre } => Terrain::Paraboloid {
+                z0: *z0,
+                radius: *radius,
+                centre: [centre[0] - o[0], centre[1] - o[1]],
+            },
+            Terrain::Grid(hm) => {
+                let mut hm = hm.clone();
+                let g = hm.origin();
+                hm.set_origin([g[0] - o[0], g[1] - o[1]]);
+                Terrain::Grid(hm)
+            }
+        }
+    }
+
     /// Bed elevation `b(x, y)` in metres at scene point `(x, y)` (metres).
     #[inline]
     pub fn elevation(&self, x: f64, y: f64) -> f64 {
