@@ -35,6 +35,7 @@
 //!     corrections: shallows::step::correction::Corrections::LEE_HAN,
 //!     wall_model: Default::default(),
 //!     shifting: 0.0,
+//!     friction: Default::default(),
 //! };
 //! let mut sim = Simulation::new(Terrain::Flat(0.0), p, model).unwrap();
 //! sim.advance_to(0.05).unwrap();

@@ -137,6 +137,7 @@ impl ModelSpec {
             corrections: self.corrections,
             wall_model: self.walls,
             shifting: self.shifting,
+            friction: Default::default(),
         }
     }
 }

@@ -157,6 +157,12 @@ pub fn read(path: &Path) -> Result<Checkpoint> {
             Error::io(path, e)
         }
     })?;
+    from_bytes(&bytes, path)
+}
+
+/// Decodes a checkpoint's bytes; `path` is only used in messages. Any byte string either
+/// decodes or gives an error (the fuzz target `checkpoint` drives this).
+pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Checkpoint> {
     let damaged = |what: &str| {
         Error::input(
             path,
@@ -178,12 +184,13 @@ pub fn read(path: &Path) -> Result<Checkpoint> {
         return Err(damaged("checksum"));
     }
     let hlen = u64::from_le_bytes(body[8..16].try_into().expect("8 bytes")) as usize;
-    let json = body.get(16..16 + hlen).ok_or_else(|| damaged("header"))?;
+    let end = 16usize.checked_add(hlen).ok_or_else(|| damaged("header"))?;
+    let json = body.get(16..end).ok_or_else(|| damaged("header"))?;
     let h: Header = serde_json::from_slice(json).map_err(|_| damaged("header"))?;
     let n = h.particles;
     let columns = 12 + if h.shift { 2 } else { 0 };
-    let mut rest = &body[16 + hlen..];
-    if rest.len() != n * (8 * columns + 4) {
+    let mut rest = &body[end..];
+    if n.checked_mul(8 * columns + 4) != Some(rest.len()) {
         return Err(damaged("particle arrays"));
     }
     let mut take_f64 = || {

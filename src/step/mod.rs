@@ -7,6 +7,7 @@
 pub mod boundary;
 pub mod correction;
 pub mod forces;
+pub mod friction;
 pub mod height;
 pub mod integrate;
 pub mod neighbours;
@@ -64,6 +65,8 @@ pub struct Model {
     pub wall_model: WallModel,
     /// Particle-shifting coefficient D (0: off); see [`shifting`].
     pub shifting: f64,
+    /// Bed friction (Manning), applied implicitly with each half kick.
+    pub friction: friction::Friction,
 }
 
 /// How the kernel support l_i is chosen.
@@ -76,7 +79,7 @@ pub enum Smoothing {
     /// l_i = η √(V_i/h_i) with η = l/Δx (Vacondio et al. 2013), so a thinning front spreads
     /// its particles' supports and its height can fall towards 0. Supports stay within
     /// [l/2, `max_ratio` · l]: the cap bounds the neighbour search and sets the floor
-    /// height of a lone particle to V W(0) / max_ratio².
+    /// height of a lone particle to V / (max_ratio Δx)².
     Adaptive {
         /// Largest support over the base support l.
         max_ratio: f64,
@@ -453,6 +456,7 @@ impl Stepper {
     pub fn step(&mut self, p: &mut Particles, domain: Domain, dt: f64) {
         let t0 = Instant::now();
         integrate::kick(p, 0.5 * dt);
+        friction::apply(p, &self.model.friction, self.model.g, 0.5 * dt);
         let walls = domain.walls.filter(|_| self.terms.walls);
         if walls.is_some() {
             self.old.resize(p.len(), [0.0; 2]);
@@ -476,6 +480,7 @@ impl Stepper {
         self.evaluate(p, domain);
         let t1 = Instant::now();
         integrate::kick(p, 0.5 * dt);
+        friction::apply(p, &self.model.friction, self.model.g, 0.5 * dt);
         self.times.integrate += t1.elapsed().as_secs_f64();
     }
 

@@ -2,6 +2,7 @@
 //! become particles.
 
 pub mod fluid;
+pub mod openings;
 pub mod particles;
 pub mod terrain;
 pub mod terrain_walls;

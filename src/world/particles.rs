@@ -77,6 +77,36 @@ impl Particles {
         s
     }
 
+    /// Keeps the particles whose `keep` entry is true, in order (outflow removes particles
+    /// this way between the drift and the evaluation of a step).
+    pub fn retain(&mut self, keep: &[bool]) {
+        debug_assert_eq!(keep.len(), self.len());
+        fn filter<T: Copy>(v: &mut Vec<T>, keep: &[bool]) {
+            let mut k = 0;
+            v.retain(|_| {
+                k += 1;
+                keep[k - 1]
+            });
+        }
+        for a in [
+            &mut self.x,
+            &mut self.y,
+            &mut self.u,
+            &mut self.v,
+            &mut self.vol,
+            &mut self.h,
+            &mut self.l,
+            &mut self.omega,
+            &mut self.area,
+            &mut self.div,
+            &mut self.ax,
+            &mut self.ay,
+        ] {
+            filter(a, keep);
+        }
+        filter(&mut self.id, keep);
+    }
+
     /// Applies a gather permutation to every array: new[k] = old[perm[k]].
     /// `scratch` is reused so that the step allocates nothing once warmed up.
     pub fn permute(&mut self, perm: &[u32], scratch: &mut Vec<f64>) {
