@@ -76,11 +76,12 @@ impl Progress for () {
 
 /// Runs `scene` to its end time and writes frames and `summary.json` into `out`.
 /// If the simulation fails part way, the frames written so far stay, `summary.json` says why
-/// it stopped, and the error is returned.
+/// it stopped, and the error is returned. The folder is created only once the scene has been
+/// built: a scene refused for bad input (a missing DEM, a crossing wall) leaves no folder.
 pub fn run(scene: &Scene, out: &Path, progress: &mut dyn Progress) -> Result<Summary> {
     let wall = Instant::now();
-    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
     let mut sim = Simulation::from_scene(scene)?;
+    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
     let steepest_wet_slope = sim.steepest_wet_slope();
     let (region, depth_scale) = render_frame(scene, &sim);
     let mut files = Vec::new();
