@@ -14,6 +14,10 @@ use crate::world::walls::WallSpec;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
+/// The most particles a scene may ask for: 100 times the largest benchmarked run (10⁶), far
+/// beyond what a run finishes on a workstation, so only a unit slip reaches it.
+pub const MAX_PARTICLES: f64 = 1e8;
+
 /// A whole scene, as written in the file.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -239,7 +243,7 @@ impl Scene {
     /// Reads and checks a scene file.
     pub fn load(path: impl AsRef<Path>) -> Result<Scene> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|e| {
+        let bytes = std::fs::read(path).map_err(|e| {
             if e.kind() == std::io::ErrorKind::NotFound {
                 Error::input(
                     path,
@@ -251,6 +255,18 @@ impl Scene {
                 Error::io(path, e)
             }
         })?;
+        // A scene saved in another encoding (or a binary passed by mistake) is an input
+        // error at a line, not an I/O failure: the file was read, its content is wrong.
+        let text = String::from_utf8(bytes).map_err(|e| {
+            let at = e.utf8_error().valid_up_to();
+            let line = e.as_bytes()[..at].iter().filter(|&&b| b == b'\n').count() + 1;
+            Error::input(
+                path,
+                format!("line {line}"),
+                "not UTF-8 text: is this really a TOML scene?",
+                "save the scene as UTF-8 text",
+            )
+        })?;
         let base = path.parent().unwrap_or(Path::new(".")).to_path_buf();
         let mut scene = Scene::parse(&text, path)?;
         scene.base_dir = base;
@@ -261,16 +277,29 @@ impl Scene {
     /// Parses and checks scene text; `path` is only used in messages.
     pub fn parse(text: &str, path: &Path) -> Result<Scene> {
         let scene: Scene = toml::from_str(text).map_err(|e| {
+            let message = e.message().trim().to_string();
             let place = e
                 .span()
-                .map(|s| format!("line {}", line_at(text, s.start)))
+                .map(|s| {
+                    // A missing top-level table has an empty span at the start of the file.
+                    if s.is_empty() && message.starts_with("missing field") {
+                        return "top level".to_string();
+                    }
+                    // In a table selected by `kind` ([terrain]) an unknown key's error points
+                    // at the table's header; the key's own line is the place to fix.
+                    let at = message
+                        .strip_prefix("unknown field `")
+                        .and_then(|m| m.split('`').next())
+                        .and_then(|k| key_line_in_table(text, s.start, k))
+                        .unwrap_or(s.start);
+                    match key_at(text, at) {
+                        Some(key) => format!("line {}, {key}", line_at(text, at)),
+                        None => format!("line {}", line_at(text, at)),
+                    }
+                })
                 .unwrap_or_default();
-            Error::input(
-                path,
-                place,
-                e.message().trim().to_string(),
-                "see the scene format in README.md",
-            )
+            let fix = toml_fix(&message);
+            Error::input(path, place, message, fix)
         })?;
         scene.check(text, path)?;
         Ok(scene)
@@ -454,6 +483,36 @@ impl Scene {
                 ));
             }
         }
+        // Building the scene starts by filling the bodies with particles, so a dx or a body
+        // in the wrong unit (dx in millimetres, coordinates in kilometres: 10¹⁰ particles)
+        // would hang the program for hours, or exhaust memory, before any other check.
+        let particles: f64 = self
+            .fluid
+            .iter()
+            .map(|f| {
+                let Some((lo, hi)) = crate::world::fluid::bounds(f) else {
+                    return 0.0;
+                };
+                if m.dimensions == 1 {
+                    (hi[0] - lo[0]) / m.dx
+                } else if let Some(p) = &f.polygon {
+                    crate::world::walls::signed_area(p).abs() / (m.dx * m.dx)
+                } else {
+                    (hi[0] - lo[0]) * (hi[1] - lo[1]) / (m.dx * m.dx)
+                }
+            })
+            .sum();
+        if particles.is_nan() || particles > MAX_PARTICLES {
+            return Err(bad(
+                "model",
+                "dx",
+                format!(
+                    "dx = {} m would fill the fluid bodies with about {particles:.1e} particles, more than the {MAX_PARTICLES:.0e} a scene may have",
+                    m.dx
+                ),
+                "dx and the fluid coordinates are in metres: check both for a unit slip, or coarsen dx",
+            ));
+        }
         if let Some(r) = self.output.region
             && !(r.iter().all(|v| v.is_finite()) && r[2] > r[0] && r[3] > r[1])
         {
@@ -482,6 +541,106 @@ impl Scene {
 /// 1-based line of a byte offset.
 fn line_at(text: &str, offset: usize) -> usize {
     text[..offset.min(text.len())].matches('\n').count() + 1
+}
+
+/// The key a TOML error at byte `offset` concerns, as "key [table] name" (or "[[table]]
+/// number k, key name" in an array of tables, "key name" at the top): the key written before
+/// the last `=` ahead of the offset on its line, else the key the line starts with (an unknown
+/// key's error points at the key itself). On a table header, "table [name]"; None on a line
+/// without a key.
+fn key_at(text: &str, offset: usize) -> Option<String> {
+    let before = text.get(..offset)?;
+    let start = before.rfind('\n').map_or(0, |i| i + 1);
+    let end = text[start..].find('\n').map_or(text.len(), |i| start + i);
+    let line = &text[start..end];
+    if line.trim_start().starts_with('[') {
+        // A missing key's error points at its table's header.
+        return Some(format!("table {}", line.trim()));
+    }
+    let head = &text[start..offset];
+    let key = match head.rfind('=') {
+        Some(eq) => {
+            let k = head[..eq].trim_end();
+            let from = k
+                .char_indices()
+                .rev()
+                .find(|&(_, c)| !(c.is_alphanumeric() || "_-.\"".contains(c)))
+                .map_or(0, |(i, c)| i + c.len_utf8());
+            &k[from..]
+        }
+        None => line[head.len()..].split('=').next().unwrap_or("").trim(),
+    };
+    let key = key.trim_matches('"');
+    if key.is_empty() || key.contains(char::is_whitespace) {
+        return None;
+    }
+    // The table the line is in: the last header above it, counted if it is an array.
+    let mut table = None;
+    let mut counts: Vec<(String, usize)> = Vec::new();
+    for l in text[..start].lines() {
+        let t = l.trim();
+        if let Some(rest) = t.strip_prefix("[[") {
+            let name = rest.split("]]").next().unwrap_or("").trim().to_string();
+            let k = match counts.iter_mut().find(|(n, _)| *n == name) {
+                Some((_, k)) => {
+                    *k += 1;
+                    *k
+                }
+                None => {
+                    counts.push((name.clone(), 1));
+                    1
+                }
+            };
+            table = Some(format!("[[{name}]] number {k}, key {key}"));
+        } else if let Some(rest) = t.strip_prefix('[') {
+            let name = rest.split(']').next().unwrap_or("").trim();
+            table = Some(format!("key [{name}] {key}"));
+        }
+    }
+    Some(table.unwrap_or_else(|| format!("key {key}")))
+}
+
+/// The byte offset of the line that sets `key` in the table whose header starts the line at
+/// `offset`, if that line is a header and the key is set in its table.
+fn key_line_in_table(text: &str, offset: usize, key: &str) -> Option<usize> {
+    let start = text.get(..offset)?.rfind('\n').map_or(0, |i| i + 1);
+    let mut lines = text[start..].split_inclusive('\n');
+    let mut at = start
+        + lines
+            .next()
+            .filter(|l| l.trim_start().starts_with('['))?
+            .len();
+    for line in lines {
+        let t = line.trim_start();
+        if t.starts_with('[') {
+            return None;
+        }
+        if t.split('=').next().is_some_and(|k| k.trim() == key) && t.contains('=') {
+            return Some(at + (line.len() - t.len()));
+        }
+        at += line.len();
+    }
+    None
+}
+
+/// What to do about a TOML or type error, by its message.
+fn toml_fix(message: &str) -> String {
+    let number = ["expected f64", "expected u8", "expected u32"]
+        .iter()
+        .any(|t| message.contains(t));
+    if message.starts_with("invalid type: string") && number {
+        "write a plain number, without quotes or units: lengths are in metres, times in seconds (e.g. dx = 0.05, not \"5 cm\")".into()
+    } else if message.starts_with("invalid type") {
+        "write the value as the type the message names, e.g. png = true, frames = 10, slope = [0.01, 0] (README.md, \"Scene format\")".into()
+    } else if message.starts_with("unknown variant") {
+        "use one of the values listed above".into()
+    } else if message.starts_with("unknown field") {
+        "check the spelling against the keys listed above, or remove the key (README.md, \"Scene format\")".into()
+    } else if message.starts_with("missing field") {
+        "add the key; README.md, \"Scene format\", shows every table with its keys".into()
+    } else {
+        "see the scene format in README.md".into()
+    }
 }
 
 /// "line N, key [table] key" when the key is written in the file, else "key [table] key".
@@ -582,7 +741,14 @@ depth = 1.0
     #[test]
     fn wrong_type_names_the_line() {
         let e = err_of(&RITTER.replace("dx = 0.1", "dx = \"fine\""));
-        assert!(e.contains("line 6"), "{e}");
+        assert!(e.contains("line 6, key [model] dx"), "{e}");
+        assert!(e.contains("without quotes or units"), "{e}");
+        let e = err_of(&RITTER.replace("depth = 1.0", "depth = [1]"));
+        assert!(e.contains("line 11, [[fluid]] number 1, key depth"), "{e}");
+        // In [terrain], selected by `kind`, the error points at the header; the key's
+        // own line is found.
+        let e = err_of(&RITTER.replace("kind = \"flat\"", "kind = \"flat\"\nslope = 1"));
+        assert!(e.contains("line 5, key [terrain] slope"), "{e}");
     }
 
     #[test]

@@ -56,6 +56,47 @@ pub struct Simulation {
     generation_mismatch: f64,
 }
 
+/// Refuses fluid body `k` of `scene` when it lies wholly outside a gridded terrain. Beyond
+/// its edge a heightmap is continued flat at its edge value, which is right for water that
+/// spills a little past the edge, but a body that is nowhere over the grid is almost surely
+/// a mistyped coordinate (or a missing `origin`), and would run on a made-up flat bed.
+fn off_the_terrain(scene: &Scene, k: usize, terrain: &Terrain) -> Result<()> {
+    let (Some(e), Some((lo, hi))) = (terrain.extent(), fluid::bounds(&scene.fluid[k])) else {
+        return Ok(());
+    };
+    let apart = |a0: f64, a1: f64, b0: f64, b1: f64| a1 < b0 || a0 > b1;
+    // A 1D channel lies on y = 0 whatever the grid's rows: only x counts there.
+    let outside = apart(lo[0], hi[0], e[0], e[2])
+        || (scene.model.dimensions == 2 && apart(lo[1], hi[1], e[1], e[3]));
+    if !outside {
+        return Ok(());
+    }
+    Err(Error::input(
+        &scene.path,
+        format!("[[fluid]] number {}", k + 1),
+        format!(
+            "this body (its box is {}) lies wholly outside the heightmap, which covers x from {} to {} and y from {} to {} (m)",
+            body_box(&scene.fluid[k]),
+            e[0],
+            e[2],
+            e[1],
+            e[3]
+        ),
+        "check the body's coordinates against the DEM's (an .asc places its grid by xllcorner and yllcorner; [terrain] origin moves it)",
+    ))
+}
+
+/// A fluid body's bounding box, for messages.
+fn body_box(body: &crate::scene::FluidSpec) -> String {
+    match fluid::bounds(body) {
+        Some((lo, hi)) => format!(
+            "x from {} to {}, y from {} to {}",
+            lo[0], hi[0], lo[1], hi[1]
+        ),
+        None => "empty".into(),
+    }
+}
+
 /// The steepest bed slope the model is meant for: 1, that is 45°.
 pub const STEEPEST_VALID_SLOPE: f64 = 1.0;
 
@@ -148,8 +189,11 @@ impl Simulation {
         let mut particles = Particles::default();
         // Target depths of particles filled to a level (F1), NaN for fixed-depth bodies.
         let mut targets = Vec::new();
+        // The particles of each body, to tell a body the walls leave empty.
+        let mut bodies = Vec::new();
         for (k, body) in scene.fluid.iter().enumerate() {
             let before = particles.len();
+            off_the_terrain(scene, k, &terrain)?;
             if fluid::fill(
                 body,
                 scene.model.dx,
@@ -165,6 +209,7 @@ impl Simulation {
                     "enlarge the region, raise the level, or lower dx",
                 ));
             }
+            bodies.push(before..particles.len());
             let by_level = body.level.is_some();
             targets.extend(
                 particles.h[before..]
@@ -190,12 +235,27 @@ impl Simulation {
         };
         // Targets by id: particles dropped at the walls are renumbered, so filter alike.
         if let Some(w) = &walls {
-            let keep = |i: usize| {
-                let p = [particles.x[i], particles.y[i]];
-                w.admits(p, START_CLEARANCE * scene.model.dx)
-            };
+            let keep: Vec<bool> = (0..particles.len())
+                .map(|i| {
+                    let p = [particles.x[i], particles.y[i]];
+                    w.admits(p, START_CLEARANCE * scene.model.dx)
+                })
+                .collect();
+            // A body the walls clip is meant to be; one they remove entirely is a mistake
+            // (coordinates off, or a body on an island), and running without it would hide it.
+            if let Some(k) = bodies.iter().position(|r| !keep[r.clone()].contains(&true)) {
+                return Err(Error::input(
+                    &scene.path,
+                    format!("[[fluid]] number {}", k + 1),
+                    format!(
+                        "no part of this body lies inside the walls, 0.4 dx clear of them (its box is {})",
+                        body_box(&scene.fluid[k])
+                    ),
+                    "move the body inside the domain outline and outside islands, or check the walls' coordinates",
+                ));
+            }
             targets = (0..particles.len())
-                .filter(|&i| keep(i))
+                .filter(|&i| keep[i])
                 .map(|i| targets[i])
                 .collect();
         }

@@ -18,10 +18,8 @@ use crate::world::terrain::Terrain;
 /// (`dim` = 1) the body's x-extent is filled along y = 0 and V_i is a volume per unit width.
 pub fn fill(spec: &FluidSpec, dx: f64, dim: u8, terrain: &Terrain, out: &mut Particles) -> usize {
     let before = out.len();
-    let (min, max) = match (&spec.rectangle, &spec.polygon) {
-        (Some(r), _) => (r.min, r.max),
-        (None, Some(poly)) => bbox(poly),
-        (None, None) => return 0,
+    let Some((min, max)) = bounds(spec) else {
+        return 0;
     };
     // Hexagonal spacing a with the same particle density as a square lattice of side dx:
     // a² √3/2 = dx². Whole cells tile the box exactly, so a rectangle's volume is exact, and
@@ -71,6 +69,16 @@ pub fn fill(spec: &FluidSpec, dx: f64, dim: u8, terrain: &Terrain, out: &mut Par
         }
     }
     out.len() - before
+}
+
+/// The body's bounding box (south-west and north-east corners, m); None for a body with
+/// neither a rectangle nor a polygon.
+pub fn bounds(spec: &FluidSpec) -> Option<([f64; 2], [f64; 2])> {
+    match (&spec.rectangle, &spec.polygon) {
+        (Some(r), _) => Some((r.min, r.max)),
+        (None, Some(poly)) => Some(bbox(poly)),
+        (None, None) => None,
+    }
 }
 
 fn bbox(poly: &[[f64; 2]]) -> ([f64; 2], [f64; 2]) {

@@ -137,6 +137,22 @@ impl TerrainSpec {
                     .extension()
                     .and_then(|e| e.to_str())
                     .map(|e| e.to_ascii_lowercase());
+                // Named against the scene's `file` key: that is where the fix goes.
+                if !scene.as_os_str().is_empty()
+                    && matches!(ext.as_deref(), Some("asc" | "png"))
+                    && fs::metadata(&path).is_err_and(|e| e.kind() == ErrorKind::NotFound)
+                {
+                    return Err(Error::input(
+                        scene,
+                        "[terrain] file",
+                        format!(
+                            "heightmap file `{}` not found (tried {})",
+                            file.display(),
+                            tried(&path).display()
+                        ),
+                        "check the `file` key in [terrain]: a relative path is resolved against the scene file's folder",
+                    ));
+                }
                 let mut hm = match ext.as_deref() {
                     Some("asc") => {
                         for (key, value) in
@@ -403,11 +419,12 @@ impl Heightmap {
     /// NORTH. The origin is `[0, 0]`.
     pub fn from_png(path: &Path, cell: f64, z_min: f64, z_max: f64) -> Result<Heightmap> {
         check_png_scale(path, "cell size", "z_min", "z_max", cell, z_min, z_max)?;
-        let file = match fs::File::open(path) {
+        let mut file = match fs::File::open(path) {
             Ok(f) => f,
             Err(e) if e.kind() == ErrorKind::NotFound => return Err(not_found(path)),
             Err(e) => return Err(Error::io(path, e)),
         };
+        check_png_signature(&mut file, path)?;
         let corrupt = |e: image::ImageError| match e {
             image::ImageError::Limits(_) => Error::input(
                 path,
@@ -417,8 +434,8 @@ impl Heightmap {
             ),
             _ => Error::input(
                 path,
-                "",
-                format!("not a readable PNG: {e}"),
+                "after the 8-byte signature",
+                format!("not a readable PNG (corrupt or cut short): {e}"),
                 "re-export the heightmap as an 8- or 16-bit greyscale PNG",
             ),
         };
@@ -641,14 +658,23 @@ fn axis(t: f64, cell: f64, n: usize) -> Axis {
     }
 }
 
-fn not_found(path: &Path) -> Error {
-    let shown = fs::canonicalize(path.parent().unwrap_or(Path::new(".")))
+/// `path` made absolute through its folder, where that folder exists: the path a user can
+/// check.
+pub(crate) fn tried(path: &Path) -> PathBuf {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    fs::canonicalize(dir)
         .map(|d| d.join(path.file_name().unwrap_or_default()))
-        .unwrap_or_else(|_| path.to_path_buf());
+        .unwrap_or_else(|_| path.to_path_buf())
+}
+
+fn not_found(path: &Path) -> Error {
     Error::input(
         path,
         "",
-        format!("heightmap file not found (tried {})", shown.display()),
+        format!("heightmap file not found (tried {})", tried(path).display()),
         "check the `file` key in [terrain]: a relative path is resolved against the scene file's folder",
     )
 }
@@ -664,6 +690,54 @@ fn finite_key(v: f64, scene: &Path, key: &str) -> Result<()> {
             format!("give `{key}` a finite value in metres"),
         ))
     }
+}
+
+/// Checks that `file` starts with the PNG signature and rewinds it. A file that does not is
+/// named by what it looks like, since a DEM saved as GeoTIFF or ESRI ASCII and renamed .png
+/// is the likely mistake, and each has its own fix.
+fn check_png_signature(file: &mut fs::File, path: &Path) -> Result<()> {
+    use std::io::{Read, Seek};
+    const SIGNATURE: [u8; 8] = [0x89, b'P', b'N', b'G', b'\r', b'\n', 0x1a, b'\n'];
+    let mut head = Vec::with_capacity(8);
+    (&mut *file)
+        .take(8)
+        .read_to_end(&mut head)
+        .map_err(|e| Error::io(path, e))?;
+    file.rewind().map_err(|e| Error::io(path, e))?;
+    if head == SIGNATURE {
+        return Ok(());
+    }
+    let bytes: Vec<String> = head.iter().map(|b| format!("{b:02x}")).collect();
+    let (what, fix) = if head.starts_with(b"II*\0") || head.starts_with(b"MM\0*") {
+        (
+            "not a PNG: the file is a TIFF (GeoTIFF?) image".to_string(),
+            "convert it to an ESRI ASCII grid (e.g. gdal_translate -of AAIGrid dem.tif dem.asc) and point [terrain] file at the .asc",
+        )
+    } else if head.starts_with(&[0xff, 0xd8, 0xff]) {
+        (
+            "not a PNG: the file is a JPEG image".to_string(),
+            "JPEG is lossy and has no elevations; export the DEM as a 16-bit greyscale PNG or an ESRI ASCII grid",
+        )
+    } else if head.to_ascii_lowercase().starts_with(b"ncols") {
+        (
+            "not a PNG: the file is an ESRI ASCII grid (text)".to_string(),
+            "rename it to .asc and drop cell_size, z_min and z_max from [terrain]",
+        )
+    } else {
+        (
+            format!(
+                "not a PNG file: it starts with the bytes [{}], not the PNG signature [89 50 4e 47 0d 0a 1a 0a]",
+                bytes.join(" ")
+            ),
+            "re-export the heightmap as an 8- or 16-bit greyscale PNG",
+        )
+    };
+    Err(Error::input(
+        path,
+        "bytes 1-8 (the PNG signature)",
+        what,
+        fix,
+    ))
 }
 
 fn colour_error(path: &Path, colour: ColorType) -> Error {
@@ -1022,7 +1096,7 @@ fn parse_asc(text: &str, path: &Path) -> Result<Heightmap> {
     // as long as the total count is right.
     let mut values: Vec<f64> = Vec::with_capacity(expected.min(1 << 24));
     let mut lines_of_values: Vec<(usize, usize)> = Vec::new(); // (line number, count)
-    let mut first_hole: Option<(usize, usize)> = None; // (value index, line number)
+    let mut first_hole: Option<(usize, usize, &str)> = None; // (value index, line, text)
     let mut holes = 0usize;
     for (n, line) in lines {
         let lineno = n + 1;
@@ -1047,7 +1121,7 @@ fn parse_asc(text: &str, path: &Path) -> Result<Heightmap> {
             if v.is_nan() || v.is_infinite() || nodata == Some(v) {
                 holes += 1;
                 if first_hole.is_none() {
-                    first_hole = Some((values.len(), lineno));
+                    first_hole = Some((values.len(), lineno, tok));
                 }
             }
             values.push(v);
@@ -1091,7 +1165,7 @@ fn parse_asc(text: &str, path: &Path) -> Result<Heightmap> {
             "make the header's ncols/nrows match the data (one line of ncols values per row)",
         ));
     }
-    if let Some((k, lineno)) = first_hole {
+    if let Some((k, lineno, tok)) = first_hole {
         let what = match nodata {
             Some(nd) => format!("NODATA ({nd}) or NaN"),
             None => "NaN".to_string(),
@@ -1103,8 +1177,10 @@ fn parse_asc(text: &str, path: &Path) -> Result<Heightmap> {
                 k / ncols + 1,
                 k % ncols + 1
             ),
-            format!("{holes} cell(s) are {what}; holes in the terrain are not supported yet"),
-            "fill the holes or crop the DEM",
+            format!(
+                "{holes} cell(s) are {what} (this one is `{tok}`); holes in the terrain are not supported yet, anywhere in the grid"
+            ),
+            "fill the holes (e.g. gdal_fillnodata.py) or crop the DEM to the area without them",
         ));
     }
     let mut z = vec![0.0; expected];
@@ -1399,7 +1475,9 @@ mod tests {
                 "line 8",
                 "row 2 col 3",
                 "2 cell(s)",
-                "fill the holes or crop the DEM",
+                "this one is `-9999`",
+                "fill the holes",
+                "crop the DEM",
             ],
         );
         assert_err_contains(

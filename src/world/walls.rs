@@ -232,40 +232,62 @@ impl Walls {
 
     /// Reads every `[[wall]]` of a scene; `base` is the scene's folder and `scene` its path.
     /// `extra` are walls already built and cleaned (those from the terrain), checked for
-    /// crossings together with the scene's own.
+    /// crossings together with the scene's own. A crossing is reported against the file and
+    /// the vertices as written, so that the user can find them.
     pub fn from_specs(
         specs: &[WallSpec],
         extra: Vec<Wall>,
         base: &Path,
         scene: &Path,
     ) -> Result<Walls> {
+        let mut origins: Vec<Origin> = extra
+            .iter()
+            .map(|_| Origin {
+                file: scene.to_path_buf(),
+                place: "[terrain_walls]".into(),
+                written: Vec::new(),
+            })
+            .collect();
         let mut walls = extra;
         for (k, s) in specs.iter().enumerate() {
-            let place = format!("[[wall]] number {}", k + 1);
-            let raw = read_spec(s, base, scene, &place)?;
-            for (pts, closed, interior) in raw {
+            let spec_place = format!("[[wall]] number {}", k + 1);
+            let raw = read_spec(s, base, scene, &spec_place)?;
+            for (r, (pts, closed, interior)) in raw.into_iter().enumerate() {
                 let pts: Vec<[f64; 2]> = pts
                     .iter()
                     .map(|p| [p[0] * s.scale + s.offset[0], p[1] * s.scale + s.offset[1]])
                     .collect();
-                let file = s
-                    .file
-                    .as_ref()
-                    .map(|f| base.join(f))
-                    .unwrap_or(scene.to_path_buf());
+                // A file may hold many rings and lines: name the one at fault, counted in the
+                // file's order.
+                let (file, place) = match &s.file {
+                    Some(f) => (
+                        base.join(f),
+                        format!(
+                            "{} {} (read by {spec_place})",
+                            if closed { "ring" } else { "line" },
+                            r + 1
+                        ),
+                    ),
+                    None => (scene.to_path_buf(), spec_place.clone()),
+                };
                 walls.push(clean(&pts, closed, interior).map_err(|m| {
-                    Error::input(&file, &place, m, "fix or drop the offending vertices")
+                    Error::input(
+                        &file,
+                        &place,
+                        m,
+                        "a loop needs 3 or more vertices not all on one line, a chain 2 or more distinct vertices; fix or drop the offending vertices",
+                    )
                 })?);
+                origins.push(Origin {
+                    file,
+                    place,
+                    written: pts,
+                });
             }
         }
-        check_intersections(&walls).map_err(|m| {
-            Error::input(
-                scene,
-                "[[wall]]",
-                m,
-                "walls must not cross themselves or each other; split or move them",
-            )
-        })?;
+        if let Some(c) = find_crossing(&walls) {
+            return Err(crossing_error(&walls, &origins, c));
+        }
         Ok(Walls::new(walls))
     }
 
@@ -424,8 +446,103 @@ impl Walls {
     }
 }
 
+/// Where a wall of a scene came from: its file, the place in it, and its vertices as written
+/// (after scale and offset; empty for walls built from the terrain).
+struct Origin {
+    file: PathBuf,
+    place: String,
+    written: Vec<[f64; 2]>,
+}
+
+/// The error for two crossing segments: named by the file and place of the first wall, with
+/// vertex numbers as written. Cleaning only drops vertices and may reverse a loop, so every
+/// cleaned vertex is one of the written ones, found by equality.
+fn crossing_error(walls: &[Wall], origins: &[Origin], c: Crossing) -> Error {
+    let ends = |w: usize, k: usize| {
+        let p = &walls[w].points;
+        let (a, b) = (p[k], p[(k + 1) % p.len()]);
+        let number = |q: [f64; 2]| origins[w].written.iter().position(|&v| v == q);
+        // A loop's closing segment runs from its last written vertex back to its first.
+        let numbers: Vec<usize> = p.iter().filter_map(|&q| number(q)).collect();
+        let first = numbers.iter().min().copied();
+        let last = numbers.iter().max().copied();
+        match (number(a), number(b)) {
+            (Some(i), Some(j)) => {
+                let closing = walls[w].closed && (Some(i.min(j)), Some(i.max(j))) == (first, last);
+                let (i, j, a, b) = if (i <= j) != closing {
+                    (i, j, a, b)
+                } else {
+                    (j, i, b, a)
+                };
+                (
+                    (w, i),
+                    format!("vertices {}-{}", i + 1, j + 1),
+                    format!(
+                        "the segment from vertex {} {} to vertex {} {}",
+                        i + 1,
+                        xy(a),
+                        j + 1,
+                        xy(b)
+                    ),
+                )
+            }
+            _ => (
+                (w, k),
+                format!("near {}", xy(a)),
+                format!("the segment from {} to {}", xy(a), xy(b)),
+            ),
+        }
+    };
+    // The first wall first, and within a wall the segment written first.
+    let (mut one, mut two) = (ends(c.a.0, c.a.1), ends(c.b.0, c.b.1));
+    if two.0 < one.0 {
+        std::mem::swap(&mut one, &mut two);
+    }
+    let (((wi, _), at_i, seg_i), ((wj, _), at_j, seg_j)) = (one, two);
+    let at_j = match (
+        at_i.starts_with("vertices "),
+        at_j.strip_prefix("vertices "),
+    ) {
+        (true, Some(j)) => j.to_string(),
+        _ => at_j,
+    };
+    let at = xy([
+        (c.point[0] * 1e6).round() / 1e6,
+        (c.point[1] * 1e6).round() / 1e6,
+    ]);
+    let (oi, oj) = (&origins[wi], &origins[wj]);
+    if wi == wj {
+        Error::input(
+            &oi.file,
+            format!("{}, {at_i} and {at_j}", oi.place),
+            format!("the wall crosses itself: {seg_i} crosses {seg_j} at {at}"),
+            "a wall must not cross itself: reorder the vertices so the outline goes round once (a figure-eight is two loops: give each its own [[wall]])",
+        )
+    } else {
+        let other = if oi.file == oj.file {
+            oj.place.clone()
+        } else {
+            format!("{} in {}", oj.place, oj.file.display())
+        };
+        Error::input(
+            &oi.file,
+            format!("{}, {at_i}", oi.place),
+            format!("{seg_i} crosses {other}, {seg_j}, at {at}"),
+            "walls must not cross each other: move one, or join the two into one loop",
+        )
+    }
+}
+
+/// A point as `(x, y)`, each in its shortest form.
+fn xy(p: [f64; 2]) -> String {
+    format!("({}, {})", p[0], p[1])
+}
+
 /// Drops repeated and degenerate vertices, normalises the winding so the fluid is on the left
-/// (outline counter-clockwise, land clockwise). Errors say which vertex is at fault.
+/// (outline counter-clockwise, land clockwise). Errors say which vertex is at fault. A loop
+/// that crosses itself so that its net area is zero (a symmetric figure-eight) is returned as
+/// written, its winding meaningless: it is not degenerate but crossed, and
+/// [`check_intersections`], which every scene's walls go through, says where.
 pub fn clean(
     points: &[[f64; 2]],
     closed: bool,
@@ -466,6 +583,16 @@ pub fn clean(
         }
         let area = signed_area(&pts);
         if 2.0 * area.abs() <= tol * tol {
+            if !collinear(&pts, tol) {
+                let wall = Wall {
+                    points: pts,
+                    closed,
+                };
+                if find_crossing(std::slice::from_ref(&wall)).is_some() {
+                    return Ok(wall);
+                }
+                return Err("the loop encloses no net area".into());
+            }
             return Err("the loop encloses no area (all vertices collinear)".into());
         }
         let ccw = area > 0.0;
@@ -479,6 +606,23 @@ pub fn clean(
         points: pts,
         closed,
     })
+}
+
+/// True when every point lies within `tol` of one line.
+fn collinear(p: &[[f64; 2]], tol: f64) -> bool {
+    let o = p[0];
+    let far = p.iter().copied().fold(o, |f, q| {
+        if (q[0] - o[0]).hypot(q[1] - o[1]) > (f[0] - o[0]).hypot(f[1] - o[1]) {
+            q
+        } else {
+            f
+        }
+    });
+    let d = [far[0] - o[0], far[1] - o[1]];
+    let len = d[0].hypot(d[1]);
+    len <= tol
+        || p.iter()
+            .all(|q| (d[0] * (q[1] - o[1]) - d[1] * (q[0] - o[0])).abs() <= tol * len)
 }
 
 /// Signed area of a closed ring (m², counter-clockwise positive); a repeated closing vertex
@@ -505,9 +649,37 @@ fn all_segments(walls: &[Wall]) -> Vec<([f64; 2], [f64; 2], usize, usize)> {
     v
 }
 
+/// Two wall segments that cross: (wall, segment) indices, 0-based, and the crossing point.
+#[derive(Debug, Clone, Copy)]
+struct Crossing {
+    a: (usize, usize),
+    b: (usize, usize),
+    point: [f64; 2],
+}
+
 /// Finds a crossing between any two segments that are not neighbours on the same wall, by a
 /// sweep over x; O(n log n) plus the pairs that overlap in x.
 pub fn check_intersections(walls: &[Wall]) -> std::result::Result<(), String> {
+    match find_crossing(walls) {
+        None => Ok(()),
+        Some(Crossing {
+            a: (wi, ki),
+            b: (wj, kj),
+            point: p,
+        }) => Err(format!(
+            "wall {} segment {} crosses wall {} segment {} at ({:.6}, {:.6})",
+            wi + 1,
+            ki + 1,
+            wj + 1,
+            kj + 1,
+            p[0],
+            p[1]
+        )),
+    }
+}
+
+/// The first crossing [`check_intersections`] finds, if any.
+fn find_crossing(walls: &[Wall]) -> Option<Crossing> {
     let mut segs = all_segments(walls);
     segs.sort_by(|a, b| a.0[0].min(a.1[0]).total_cmp(&b.0[0].min(b.1[0])));
     for i in 0..segs.len() {
@@ -525,20 +697,16 @@ pub fn check_intersections(walls: &[Wall]) -> std::result::Result<(), String> {
                     continue;
                 }
             }
-            if let Some(p) = segment_intersection(a, b, c, d) {
-                return Err(format!(
-                    "wall {} segment {} crosses wall {} segment {} at ({:.6}, {:.6})",
-                    wi + 1,
-                    ki + 1,
-                    wj + 1,
-                    kj + 1,
-                    p[0],
-                    p[1]
-                ));
+            if let Some(point) = segment_intersection(a, b, c, d) {
+                return Some(Crossing {
+                    a: (wi, ki),
+                    b: (wj, kj),
+                    point,
+                });
             }
         }
     }
-    Ok(())
+    None
 }
 
 /// The intersection point of segments ab and cd, if they touch (including collinear overlap).
@@ -616,11 +784,16 @@ fn read_spec(s: &WallSpec, base: &Path, scene: &Path, place: &str) -> Result<Vec
     let path = base.join(s.file.as_ref().expect("one of three"));
     let text = std::fs::read_to_string(&path).map_err(|e| {
         if e.kind() == std::io::ErrorKind::NotFound {
+            // Named against the scene's `file` key: that is where the fix goes.
             Error::input(
-                &path,
-                "",
-                "wall file not found",
-                "check the path, relative to the scene file",
+                scene,
+                format!("{place}, key file"),
+                format!(
+                    "wall file `{}` not found (tried {})",
+                    s.file.as_ref().expect("one of three").display(),
+                    crate::world::terrain::tried(&path).display()
+                ),
+                "check the `file` key: a relative path is resolved against the scene file's folder",
             )
         } else {
             Error::io(&path, e)
@@ -849,6 +1022,26 @@ mod tests {
         );
         assert!(clean(&[[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]], true, Interior::Water).is_err());
         assert!(clean(&[[0.0, 0.0], [0.0, 0.0]], false, Interior::Water).is_err());
+    }
+
+    #[test]
+    fn a_figure_eight_is_a_crossing_not_a_collinear_loop() {
+        // Symmetric: its two lobes cancel, so its net area is zero.
+        let eight = clean(
+            &[[0.0, 0.0], [1.0, 1.0], [1.0, 0.0], [0.0, 1.0]],
+            true,
+            Interior::Water,
+        )
+        .unwrap();
+        let e = check_intersections(&[eight]).unwrap_err();
+        assert!(e.contains("(0.500000, 0.500000)"), "{e}");
+        let e = clean(
+            &[[0.0, 0.0], [1.0, 1.0], [2.0, 2.0], [3.0, 3.0]],
+            true,
+            Interior::Water,
+        )
+        .unwrap_err();
+        assert!(e.contains("collinear"), "{e}");
     }
 
     #[test]
