@@ -87,7 +87,8 @@ pub struct RunOptions {
 
 /// Runs `scene` to its end time and writes frames and `summary.json` into `out`.
 /// If the simulation fails part way, the frames written so far stay, `summary.json` says why
-/// it stopped, and the error is returned. A scene that cannot be built leaves no folder.
+/// it stopped, and the error is returned. The folder is created only once the scene has been
+/// built: a scene refused for bad input (a missing DEM, a crossing wall) leaves no folder.
 pub fn run(scene: &Scene, out: &Path, progress: &mut dyn Progress) -> Result<Summary> {
     run_with(scene, out, RunOptions::default(), progress)
 }
