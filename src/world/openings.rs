@@ -248,12 +248,12 @@ impl Openings {
         }
         let mut keep = vec![true; p.len()];
         let mut gone = 0;
-        for i in 0..p.len() {
+        for (i, keep) in keep.iter_mut().enumerate() {
             let now = [p.x[i], p.y[i]];
             if let Some(e) = self.terrain_extent
                 && !(now[0] >= e[0] && now[0] <= e[2] && now[1] >= e[1] && now[1] <= e[3])
             {
-                keep[i] = false;
+                *keep = false;
                 self.state.volume_off_terrain += p.vol[i];
                 self.state.particles_off_terrain += 1;
                 gone += 1;
@@ -266,7 +266,7 @@ impl Openings {
                     .any(|s| segments_cross(before, now, s[0], s[1]))
             });
             if crossed {
-                keep[i] = false;
+                *keep = false;
                 self.state.volume_out += p.vol[i];
                 self.state.particles_out += 1;
                 gone += 1;
@@ -299,7 +299,7 @@ impl Openings {
                 // The row left half a spacing in front of the inlet and has since moved on by
                 // what the clock has left over.
                 let off = 0.5 * s + self.state.advanced[k];
-                let stagger = if self.state.rows[k] % 2 == 0 {
+                let stagger = if self.state.rows[k].is_multiple_of(2) {
                     0.25
                 } else {
                     -0.25
