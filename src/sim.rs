@@ -156,6 +156,10 @@ fn body_box(body: &crate::scene::FluidSpec) -> String {
     }
 }
 
+/// A step that would leave more than this many steps to the next output time is a stall:
+/// the step size collapsed (a velocity of 10¹² m/s, say), and the run would never end.
+const MAX_STEPS_TO_GO: f64 = 1e9;
+
 /// The steepest bed slope the model is meant for: 1, that is 45°.
 pub const STEEPEST_VALID_SLOPE: f64 = 1.0;
 
@@ -635,6 +639,23 @@ impl Simulation {
             None => self.stepper.stable_dt(&self.particles),
         };
         let remaining = t_max - self.time;
+        if remaining / lim.dt > MAX_STEPS_TO_GO && lim.finite && !self.particles.is_empty() {
+            let p = &self.particles;
+            let i = lim.worst;
+            return Err(Error::Numerical(format!(
+                "stalled: the stable step fell to {:.3e} s at particle {} (x = {:.6}, y = {:.6}, \
+                 speed {:.3e} m/s, depth {:.3e} m), t = {:.6} s, so reaching t = {t_max} s would \
+                 take more than 10⁹ steps; likely cause: a velocity or depth far beyond the \
+                 scene's scale (check [[fluid]] velocity and depth, and dx)",
+                lim.dt,
+                p.id[i],
+                p.x[i],
+                p.y[i],
+                p.u[i].hypot(p.v[i]),
+                p.h[i],
+                self.time
+            )));
+        }
         let mut step = lim.dt;
         if let Some(fixed) = self.fixed_dt {
             // A fixed step above the limit would blow up: take the limit, and count it.

@@ -374,3 +374,17 @@ fn a_runaway_stops_the_run_and_keeps_what_was_written() {
     assert!(stray.is_empty(), "{stray:?}");
     let _ = std::fs::remove_dir_all(&out);
 }
+
+/// A velocity absurd for the scene (10¹² m/s) collapses the stable step to 10⁻¹⁴ s: the run
+/// would never end. It stops at once with a diagnostic instead.
+#[test]
+fn a_collapsed_step_is_reported_as_a_stall() {
+    let text = onto_film(0.1).replace("depth = 1.0\n", "depth = 1.0\nvelocity = [1e12, 0.0]\n");
+    let mut sim = Simulation::from_scene(&scene(&text)).unwrap();
+    let e = sim.advance_to(1.0).unwrap_err().to_string();
+    assert!(
+        e.contains("stalled") && e.contains("velocity") && e.contains("10⁹ steps"),
+        "{e}"
+    );
+    assert_eq!(sim.steps(), 0);
+}
