@@ -639,7 +639,12 @@ impl Simulation {
             None => self.stepper.stable_dt(&self.particles),
         };
         let remaining = t_max - self.time;
-        if remaining / lim.dt > MAX_STEPS_TO_GO && lim.finite && !self.particles.is_empty() {
+        // (An infinite t_max asks for one free step: no output time to stall before.)
+        if remaining.is_finite()
+            && remaining / lim.dt > MAX_STEPS_TO_GO
+            && lim.finite
+            && !self.particles.is_empty()
+        {
             let p = &self.particles;
             let i = lim.worst;
             return Err(Error::Numerical(format!(
