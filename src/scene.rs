@@ -41,6 +41,15 @@ pub struct Scene {
     /// Walls from the terrain: where it is too steep, or never wet.
     #[serde(default)]
     pub terrain_walls: Option<TerrainWallSpec>,
+    /// Inlets: water entering through a segment of wall at a discharge or velocity.
+    #[serde(default)]
+    pub inflow: Vec<InflowSpec>,
+    /// Outlets: lines particles leave the domain through.
+    #[serde(default)]
+    pub outflow: Vec<OutflowSpec>,
+    /// Point sources.
+    #[serde(default)]
+    pub source: Vec<SourceSpec>,
     /// What to write.
     #[serde(default)]
     pub output: OutputSpec,
@@ -96,6 +105,66 @@ pub struct ModelSpec {
     pub periodic_x: Option<[f64; 2]>,
     /// Make y periodic over [a, b) (m).
     pub periodic_y: Option<[f64; 2]>,
+    /// Manning's bed roughness n (s/m^{1/3}): a number, or `{ file = "n.asc" }`, an ESRI
+    /// ASCII raster of n in the terrain's coordinates. Absent: no bed friction.
+    pub manning: Option<ManningSpec>,
+}
+
+/// `[model] manning`: one roughness, or a raster of them.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(untagged)]
+pub enum ManningSpec {
+    /// n everywhere (s/m^{1/3}); 0.03 is a natural channel, 0.1 a floodplain with brush.
+    Uniform(f64),
+    /// n per cell from an ESRI ASCII grid, relative to the scene file.
+    Raster {
+        /// The raster file.
+        file: PathBuf,
+    },
+}
+
+/// `[[inflow]]`: an inlet. Each segment of `chain` is an inlet of its own width and is also a
+/// wall; water enters on the left walking along the chain (from its first vertex to its
+/// last), at `depth`, with the discharge `discharge` (m³/s, through the whole chain, shared
+/// by width) or the velocity `velocity` (m/s, normal to the chain).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct InflowSpec {
+    /// Vertices (m), at least 2.
+    pub chain: Vec<[f64; 2]>,
+    /// Depth of the entering water (m).
+    pub depth: f64,
+    /// Q (m³/s): a number, or a hydrograph `[[t, Q], ...]` (s, m³/s), linear between points.
+    #[serde(default)]
+    pub discharge: Option<crate::world::openings::Hydrograph>,
+    /// Or a velocity normal to the inlet (m/s).
+    #[serde(default)]
+    pub velocity: Option<f64>,
+}
+
+/// `[[outflow]]`: particles crossing `chain` leave the domain, and their volume is counted.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct OutflowSpec {
+    /// Vertices (m), at least 2.
+    pub chain: Vec<[f64; 2]>,
+}
+
+/// `[[source]]`: a discharge released at a point.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SourceSpec {
+    /// Where (m).
+    pub at: [f64; 2],
+    /// Q (m³/s): a number or a hydrograph `[[t, Q], ...]`.
+    pub discharge: crate::world::openings::Hydrograph,
+    /// Each particle carries the lattice volume of this depth, depth · Δx² (m; default 0.1).
+    #[serde(default = "default_source_depth")]
+    pub depth: f64,
+}
+
+fn default_source_depth() -> f64 {
+    0.1
 }
 
 impl Default for ModelSpec {
@@ -116,6 +185,7 @@ impl Default for ModelSpec {
             dimensions: 2,
             periodic_x: None,
             periodic_y: None,
+            manning: None,
         }
     }
 }
@@ -275,6 +345,19 @@ impl Scene {
                 ];
             }
         }
+        let openings = self
+            .inflow
+            .iter()
+            .flat_map(|f| f.chain.iter().copied())
+            .chain(self.source.iter().map(|f| f.at));
+        for q in openings {
+            b = [
+                b[0].min(q[0]),
+                b[1].min(q[1]),
+                b[2].max(q[0]),
+                b[3].max(q[1]),
+            ];
+        }
         if !b.iter().all(|v| v.is_finite()) || b.iter().all(|v| v.abs() <= LOCAL_ORIGIN_ABOVE) {
             return [0.0, 0.0];
         }
@@ -302,6 +385,15 @@ impl Scene {
         }
         for w in &mut s.wall {
             w.offset = sub(w.offset);
+        }
+        for f in &mut s.inflow {
+            f.chain.iter_mut().for_each(|q| *q = sub(*q));
+        }
+        for f in &mut s.outflow {
+            f.chain.iter_mut().for_each(|q| *q = sub(*q));
+        }
+        for f in &mut s.source {
+            f.at = sub(f.at);
         }
         for (axis, per) in [&mut s.model.periodic_x, &mut s.model.periodic_y]
             .into_iter()
@@ -388,15 +480,154 @@ impl Scene {
         Ok(scene)
     }
 
+    /// Inlets, outlets and sources: finite vertices, positive depths, one flow per inlet.
+    fn check_openings(&self, _text: &str, path: &Path) -> Result<()> {
+        let finite = |pts: &[[f64; 2]]| pts.iter().all(|q| q[0].is_finite() && q[1].is_finite());
+        for (k, f) in self.inflow.iter().enumerate() {
+            let place = format!("[[inflow]] number {}", k + 1);
+            let err = |msg: String, fix: &str| Error::input(path, place.clone(), msg, fix);
+            if f.chain.len() < 2 || !finite(&f.chain) {
+                return Err(err(
+                    "the inlet needs a chain of at least 2 finite vertices".into(),
+                    "e.g. chain = [[0, 0], [0, 10]]: water enters on the left walking along it",
+                ));
+            }
+            if let Some(w) = f.chain.windows(2).position(|w| w[0] == w[1]) {
+                return Err(err(
+                    format!(
+                        "vertices {} and {} coincide: a segment of zero width",
+                        w + 1,
+                        w + 2
+                    ),
+                    "remove the repeated vertex",
+                ));
+            }
+            if !(f.depth.is_finite() && f.depth > 0.0) {
+                return Err(err(
+                    format!("depth = {} must be a positive depth in metres", f.depth),
+                    "e.g. depth = 1.0",
+                ));
+            }
+            match (&f.discharge, f.velocity) {
+                (Some(q), None) => {
+                    if let Some(problem) = q.problem() {
+                        return Err(err(
+                            format!("discharge: {problem}"),
+                            "e.g. discharge = 50.0, or discharge = [[0, 0], [600, 50], [3600, 10]]",
+                        ));
+                    }
+                }
+                (None, Some(u)) if u.is_finite() && u >= 0.0 => {}
+                (None, Some(u)) => {
+                    return Err(err(
+                        format!("velocity = {u} must be a finite speed ≥ 0 in m/s"),
+                        "e.g. velocity = 1.5",
+                    ));
+                }
+                _ => {
+                    return Err(err(
+                        "give exactly one of discharge and velocity".into(),
+                        "e.g. discharge = 50.0 (m³/s), or velocity = 1.5 (m/s)",
+                    ));
+                }
+            }
+        }
+        for (k, f) in self.outflow.iter().enumerate() {
+            if f.chain.len() < 2 || !finite(&f.chain) {
+                return Err(Error::input(
+                    path,
+                    format!("[[outflow]] number {}", k + 1),
+                    "the outlet needs a chain of at least 2 finite vertices",
+                    "e.g. chain = [[100, 0], [100, 50]]",
+                ));
+            }
+        }
+        for (k, f) in self.source.iter().enumerate() {
+            let place = format!("[[source]] number {}", k + 1);
+            if !(finite(&[f.at]) && f.depth.is_finite() && f.depth > 0.0) {
+                return Err(Error::input(
+                    path,
+                    place,
+                    "`at` must be a finite point and `depth` a positive depth (m)",
+                    "e.g. at = [10, 20], discharge = 0.5, depth = 0.1",
+                ));
+            }
+            if let Some(problem) = f.discharge.problem() {
+                return Err(Error::input(
+                    path,
+                    place,
+                    format!("discharge: {problem}"),
+                    "e.g. discharge = 0.5, or discharge = [[0, 0.5], [3600, 0]]",
+                ));
+            }
+        }
+        if let Some(ManningSpec::Uniform(n)) = self.model.manning
+            && !(n.is_finite() && n >= 0.0)
+        {
+            return Err(Error::input(
+                path,
+                place_of(_text, "model", "manning"),
+                format!("manning = {n} must be a roughness ≥ 0 in s/m^(1/3)"),
+                "e.g. manning = 0.03 for a natural channel",
+            ));
+        }
+        Ok(())
+    }
+
+    /// The scene's open boundaries, in its own coordinates.
+    pub fn openings(&self) -> crate::world::openings::Openings {
+        use crate::world::openings::{Inlet, InletFlow, Openings, Outlet, Source};
+        let mut o = Openings {
+            dx: self.model.dx,
+            ..Default::default()
+        };
+        for f in &self.inflow {
+            // The discharge is shared among the segments by width.
+            let total: f64 = f
+                .chain
+                .windows(2)
+                .map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]))
+                .sum();
+            for w in f.chain.windows(2) {
+                let width = (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]);
+                let flow = match (&f.discharge, f.velocity) {
+                    (Some(q), _) => InletFlow::Discharge(q.scaled(width / total)),
+                    (None, Some(u)) => InletFlow::Velocity(u),
+                    (None, None) => InletFlow::Velocity(0.0),
+                };
+                o.inlets.push(Inlet {
+                    a: w[0],
+                    b: w[1],
+                    depth: f.depth,
+                    flow,
+                });
+            }
+        }
+        for f in &self.outflow {
+            o.outlets.push(Outlet {
+                points: f.chain.clone(),
+            });
+        }
+        for f in &self.source {
+            o.sources.push(Source {
+                at: f.at,
+                discharge: f.discharge.clone(),
+                depth: f.depth,
+            });
+        }
+        o
+    }
+
     fn check(&self, text: &str, path: &Path) -> Result<()> {
         let bad = |table: &str, key: &str, msg: String, fix: &str| {
             Error::input(path, place_of(text, table, key), msg, fix)
         };
-        if self.fluid.is_empty() {
+        self.check_openings(text, path)?;
+        if self.fluid.is_empty() && self.inflow.is_empty() && self.source.is_empty() {
             return Err(Error::input(
                 path,
                 "[[fluid]]",
-                "the scene has no water: it holds no [[fluid]] table",
+                "the scene has no water: it holds no [[fluid]], [[inflow]] or [[source]] table",
                 "add a body, e.g. [[fluid]] with rectangle = { min = [0, 0], max = [1, 1] } and depth = 0.5",
             ));
         }

@@ -4,6 +4,7 @@
 use crate::error::{Error, Result};
 use crate::scene::Scene;
 use crate::step::{Domain, Model, StageTimes, Stepper, Terms, height};
+use crate::world::openings::{Openings, OpeningsState};
 use crate::world::particles::Particles;
 use crate::world::walls::Walls;
 use crate::world::{fluid, terrain::Terrain, terrain_walls};
@@ -59,6 +60,8 @@ pub struct Snapshot {
     pub generation_mismatch: f64,
     /// Steps whose fixed dt was clamped to the stability limit.
     pub clamped_steps: u64,
+    /// Where the inlets, sources and outlets stand.
+    pub openings: OpeningsState,
     /// Non-penetration corrections so far.
     pub wall_corrections: u64,
     /// Singular-matrix fallbacks so far.
@@ -90,6 +93,8 @@ pub struct Simulation {
     clamped_steps: u64,
     /// Scene coordinates of this simulation's origin (m); see [`Scene::local_origin`].
     origin: [f64; 2],
+    /// Inlets, outlets, point sources and the DEM's edge.
+    openings: Openings,
 }
 
 /// The walls a scene describes, from its `[[wall]]` tables and its `[terrain_walls]`.
@@ -100,10 +105,47 @@ fn scene_walls(scene: &Scene, terrain: &Terrain) -> Result<Option<Walls>> {
         }
         None => Vec::new(),
     };
+    let mut from_terrain = from_terrain;
+    // Inlets are walls too: water cannot go back out through them, and their mirror
+    // completes the neighbourhood of the rows just released.
+    from_terrain.extend(scene.openings().inlets.iter().map(|i| i.wall()));
     if scene.wall.is_empty() && from_terrain.is_empty() {
         return Ok(None);
     }
     Walls::from_specs(&scene.wall, from_terrain, &scene.base_dir, &scene.path).map(Some)
+}
+
+/// The scene's openings, with the DEM's edge as an outlet when the bed is a heightmap.
+fn scene_openings(scene: &Scene, terrain: &Terrain) -> Openings {
+    let mut o = scene.openings();
+    o.support = scene.model.model().kernel.support();
+    if let Terrain::Grid(hm) = terrain {
+        o.terrain_extent = Some(hm.extent());
+    }
+    o
+}
+
+/// Bed friction from `[model] manning`; a raster is read relative to the scene file and
+/// moved to the simulation's `origin`.
+fn scene_friction(scene: &Scene, origin: [f64; 2]) -> Result<crate::step::friction::Friction> {
+    use crate::scene::ManningSpec;
+    use crate::step::friction::Friction;
+    Ok(match &scene.model.manning {
+        None => Friction::None,
+        Some(ManningSpec::Uniform(n)) if *n == 0.0 => Friction::None,
+        Some(ManningSpec::Uniform(n)) => Friction::Manning(*n),
+        Some(ManningSpec::Raster { file }) => {
+            let path = if file.is_absolute() {
+                file.clone()
+            } else {
+                scene.base_dir.join(file)
+            };
+            let mut hm = crate::world::terrain::Heightmap::from_asc(&path)?;
+            let g = hm.origin();
+            hm.set_origin([g[0] - origin[0], g[1] - origin[1]]);
+            Friction::ManningRaster(hm)
+        }
+    })
 }
 
 /// How far from a particle walls can matter: the largest support a particle can have.
@@ -236,6 +278,7 @@ impl Simulation {
             fixed_dt: None,
             clamped_steps: 0,
             origin: [0.0, 0.0],
+            openings: Openings::default(),
         })
     }
 
@@ -251,6 +294,7 @@ impl Simulation {
             runaway_speed: self.runaway_speed,
             generation_mismatch: self.generation_mismatch,
             clamped_steps: self.clamped_steps,
+            openings: self.openings.state.clone(),
             wall_corrections: self.stepper.wall_corrections,
             singular_fallbacks: self.stepper.singular_fallbacks,
             stage_times: self.stepper.times.clone(),
@@ -268,7 +312,9 @@ impl Simulation {
             .translated(origin);
         let scene = &scene.to_local(origin);
         let mut walls = scene_walls(scene, &terrain)?;
-        let model = scene.model.model();
+        let mut model = scene.model.model();
+        model.friction = scene_friction(scene, origin)?;
+        let mut openings = scene_openings(scene, &terrain);
         if let Some(w) = &mut walls {
             w.set_reach(wall_reach(&model));
         }
@@ -282,10 +328,12 @@ impl Simulation {
             runaway_speed,
             generation_mismatch,
             clamped_steps,
+            openings: openings_state,
             wall_corrections,
             singular_fallbacks,
             stage_times,
         } = state;
+        openings.state = openings_state;
         let domain = Domain {
             terrain: &terrain,
             walls: walls.as_ref(),
@@ -317,6 +365,7 @@ impl Simulation {
             fixed_dt: scene.time.dt,
             clamped_steps,
             origin,
+            openings,
         })
     }
 
@@ -332,7 +381,8 @@ impl Simulation {
     pub fn from_scene_over(scene: &Scene, terrain: Terrain) -> Result<Simulation> {
         let origin = scene.local_origin();
         let terrain = terrain.translated(origin);
-        let mut sim = Simulation::build(&scene.to_local(origin), terrain)?;
+        let friction = scene_friction(scene, origin)?;
+        let mut sim = Simulation::build(&scene.to_local(origin), terrain, friction)?;
         sim.origin = origin;
         Ok(sim)
     }
@@ -352,7 +402,11 @@ impl Simulation {
     }
 
     /// The world of a scene already in local coordinates.
-    fn build(scene: &Scene, terrain: Terrain) -> Result<Simulation> {
+    fn build(
+        scene: &Scene,
+        terrain: Terrain,
+        friction: crate::step::friction::Friction,
+    ) -> Result<Simulation> {
         let mut particles = Particles::default();
         // Target depths of particles filled to a level (F1), NaN for fixed-depth bodies.
         let mut targets = Vec::new();
@@ -411,9 +465,15 @@ impl Simulation {
                 .map(|i| targets[i])
                 .collect();
         }
-        let mut sim = Simulation::with_walls(terrain, walls, particles, scene.model.model())?;
+        let openings = scene_openings(scene, &terrain);
+        let mut model = scene.model.model();
+        model.friction = friction;
+        let mut sim = Simulation::with_walls(terrain, walls, particles, model)?;
         sim.fixed_dt = scene.time.dt;
-        if sim.particles.is_empty() {
+        sim.openings = openings;
+        sim.openings.start(sim.particles.len() as u32);
+        let fed = !(scene.inflow.is_empty() && scene.source.is_empty());
+        if sim.particles.is_empty() && !fed {
             return Err(Error::input(
                 &scene.path,
                 "[[fluid]]",
@@ -532,6 +592,18 @@ impl Simulation {
     /// the largest stable step.
     pub fn set_fixed_dt(&mut self, dt: Option<f64>) {
         self.fixed_dt = dt;
+    }
+
+    /// Volumes through the open boundaries so far: what entered, what left through outlets
+    /// and what left the DEM's extent (m³), with the particle counts.
+    pub fn openings(&self) -> &OpeningsState {
+        &self.openings.state
+    }
+
+    /// The volume there should be now (m³): the start's plus what entered, minus what left.
+    pub fn volume_expected(&self) -> f64 {
+        let o = &self.openings.state;
+        self.volume_start + o.volume_in - o.volume_out - o.volume_off_terrain
     }
 
     /// Sets the clock (s), for a state rebuilt from saved particles.
@@ -661,10 +733,13 @@ impl Simulation {
                 self.time
             )));
         }
-        let mut step = lim.dt;
+        let cfl = self.stepper.model().cfl;
+        let g = self.stepper.model().g;
+        let lim_dt = lim.dt.min(self.openings.max_dt(self.time, cfl, g));
+        let mut step = lim_dt;
         if let Some(fixed) = self.fixed_dt {
             // A fixed step above the limit would blow up: take the limit, and count it.
-            if fixed > lim.dt {
+            if fixed > lim_dt {
                 self.clamped_steps += 1;
             } else {
                 step = fixed;
@@ -682,7 +757,17 @@ impl Simulation {
             terrain: &self.terrain,
             walls: self.walls.as_ref(),
         };
-        self.stepper.step(&mut self.particles, domain, dt);
+        let t0 = self.time;
+        let openings = &mut self.openings;
+        if openings.is_empty() {
+            self.stepper.step(&mut self.particles, domain, dt);
+        } else {
+            self.stepper
+                .step_with(&mut self.particles, domain, dt, &mut |p| {
+                    openings.remove_leaving(p, dt);
+                    openings.release(p, t0, dt);
+                });
+        }
         self.steps += 1;
         self.time = if dt == remaining {
             t_max

@@ -31,7 +31,7 @@ fn state_bits(sim: &Simulation) -> Vec<[u64; 8]> {
 /// Scenes that carry state between steps in every way the stepper has: adaptive supports
 /// (l from the last step), Shepard areas evolved by continuity, shifts computed one step and
 /// applied the next, walls with their non-penetration counters.
-const SCENES: [(&str, &str); 3] = [
+const SCENES: [(&str, &str); 4] = [
     (
         "adaptive, default corrections",
         "[terrain]\nkind = \"plane\"\nslope = [0.05, 0.0]\n[model]\ndx = 0.04\nperiodic_y = [0.0, 0.5]\n[time]\nend = 1.0\n[[fluid]]\nrectangle = { min = [0.0, 0.0], max = [1.0, 0.5] }\ndepth = 1.0\n",
@@ -39,6 +39,10 @@ const SCENES: [(&str, &str); 3] = [
     (
         "Shepard height, fixed support, viscosity",
         "[terrain]\nkind = \"flat\"\n[model]\ndx = 0.04\nviscosity = 0.001\nbore_viscosity = 0.5\nsmoothing = { kind = \"fixed\" }\ncorrections = { height = \"shepard\", gradient = \"corrected\", pressure = \"difference\" }\nperiodic_y = [0.0, 0.5]\n[time]\nend = 1.0\n[[fluid]]\nrectangle = { min = [0.0, 0.0], max = [1.0, 0.5] }\ndepth = 1.0\n",
+    ),
+    (
+        "inlet, outlet and Manning friction",
+        "[terrain]\nkind = \"plane\"\nslope = [-0.04, 0.0]\n[model]\ndx = 0.1\nmanning = 0.03\n[time]\nend = 1.0\n[[wall]]\nchain = [[0, 0], [3, 0]]\n[[wall]]\nchain = [[3, 1], [0, 1]]\n[[inflow]]\nchain = [[0, 1], [0, 0]]\ndepth = 0.122\ndischarge = [[0, 0.1], [1, 0.3]]\n[[outflow]]\nchain = [[1.0, -0.5], [1.0, 1.5]]\n[[source]]\nat = [0.5, 0.5]\ndischarge = 0.01\n",
     ),
     (
         "walls with shifting",
@@ -61,7 +65,7 @@ fn a_snapshot_taken_up_again_continues_bitwise() {
         );
         a.advance_to(0.3).unwrap();
         b.advance_to(0.3).unwrap();
-        assert!(a.steps() > 20, "{name}: only {} steps", a.steps());
+        assert!(a.steps() > 10, "{name}: only {} steps", a.steps());
         assert_eq!(a.steps(), b.steps(), "{name}");
         assert_eq!(
             state_bits(&a),
@@ -69,6 +73,7 @@ fn a_snapshot_taken_up_again_continues_bitwise() {
             "{name}: the resumed run left the uninterrupted one"
         );
         assert_eq!(a.wall_corrections(), b.wall_corrections(), "{name}");
+        assert_eq!(a.openings(), b.openings(), "{name}");
         assert_eq!(
             a.dt_stats().unwrap().min,
             b.dt_stats().unwrap().min,

@@ -19,6 +19,7 @@
 use crate::error::{Error, Result};
 use crate::sim::Snapshot;
 use crate::step::StageTimes;
+use crate::world::openings::OpeningsState;
 use crate::world::particles::Particles;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -73,9 +74,57 @@ struct Header {
     runaway_speed: u64,
     generation_mismatch: f64,
     clamped_steps: u64,
+    openings: OpeningsBits,
     wall_corrections: u64,
     singular_fallbacks: u64,
     stage_times: StageTimes,
+}
+
+/// [`OpeningsState`] with its floats as bits: the inlet clocks decide when the next row
+/// leaves, so they must survive exactly.
+#[derive(Serialize, Deserialize, Default)]
+struct OpeningsBits {
+    advanced: Vec<u64>,
+    rows: Vec<u64>,
+    owed: Vec<u64>,
+    released: Vec<u64>,
+    next_id: u32,
+    volumes: [u64; 3],
+    particles_out: u64,
+    particles_off_terrain: u64,
+}
+
+impl OpeningsBits {
+    fn of(s: &OpeningsState) -> Self {
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect();
+        OpeningsBits {
+            advanced: bits(&s.advanced),
+            rows: s.rows.clone(),
+            owed: bits(&s.owed),
+            released: s.released.clone(),
+            next_id: s.next_id,
+            volumes: [s.volume_in, s.volume_out, s.volume_off_terrain].map(f64::to_bits),
+            particles_out: s.particles_out,
+            particles_off_terrain: s.particles_off_terrain,
+        }
+    }
+
+    fn state(self) -> OpeningsState {
+        let floats = |v: Vec<u64>| v.into_iter().map(f64::from_bits).collect();
+        let [vin, vout, voff] = self.volumes.map(f64::from_bits);
+        OpeningsState {
+            advanced: floats(self.advanced),
+            rows: self.rows,
+            owed: floats(self.owed),
+            released: self.released,
+            next_id: self.next_id,
+            volume_in: vin,
+            volume_out: vout,
+            volume_off_terrain: voff,
+            particles_out: self.particles_out,
+            particles_off_terrain: self.particles_off_terrain,
+        }
+    }
 }
 
 /// FNV-1a, 64 bit: a checksum against truncated or damaged files, not a cryptographic hash.
@@ -116,6 +165,7 @@ pub fn write(path: &Path, ck: &Checkpoint) -> Result<()> {
         runaway_speed: s.runaway_speed.to_bits(),
         generation_mismatch: s.generation_mismatch,
         clamped_steps: s.clamped_steps,
+        openings: OpeningsBits::of(&s.openings),
         wall_corrections: s.wall_corrections,
         singular_fallbacks: s.singular_fallbacks,
         stage_times: s.stage_times.clone(),
@@ -247,6 +297,7 @@ pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Checkpoint> {
             runaway_speed: f64::from_bits(h.runaway_speed),
             generation_mismatch: h.generation_mismatch,
             clamped_steps: h.clamped_steps,
+            openings: h.openings.state(),
             wall_corrections: h.wall_corrections,
             singular_fallbacks: h.singular_fallbacks,
             stage_times: h.stage_times,
@@ -294,6 +345,13 @@ mod tests {
                 runaway_speed: 313.0,
                 generation_mismatch: 1e-5,
                 clamped_steps: 3,
+                openings: OpeningsState {
+                    advanced: vec![0.1 / 3.0],
+                    rows: vec![5],
+                    volume_in: 2.0 / 3.0,
+                    next_id: 99,
+                    ..Default::default()
+                },
                 wall_corrections: 9,
                 singular_fallbacks: 2,
                 stage_times: StageTimes::default(),
@@ -321,6 +379,7 @@ mod tests {
         assert_eq!(a.render, b.render);
         assert_eq!((a.next_frame, a.state.steps), (b.next_frame, b.state.steps));
         assert_eq!(a.files, b.files);
+        assert_eq!(a.state.openings, b.state.openings);
 
         // One flipped bit anywhere is refused, as is a truncated file.
         let mut bytes = std::fs::read(&path).unwrap();

@@ -40,7 +40,16 @@ pub struct Summary {
     pub volume_start: f64,
     /// Total volume at the end (m³).
     pub volume_end: f64,
-    /// |V_end − V_start| / V_start.
+    /// Volume that entered through inlets and sources (m³).
+    pub volume_in: f64,
+    /// Volume that left through outlets (m³).
+    pub volume_out: f64,
+    /// Volume of the particles that left the DEM's extent and were removed (m³).
+    pub volume_off_terrain: f64,
+    /// Particles that left through outlets, and that left the DEM's extent.
+    pub particles_removed: [u64; 2],
+    /// |V_end − (V_start + V_in − V_out − V_off)| / (V_start + V_in): volume is conserved
+    /// to rounding, so anything above ~1e-12 is a bug.
     pub volume_relative_error: f64,
     /// The model terms this scene evaluates.
     pub terms: Terms,
@@ -281,7 +290,21 @@ fn drive(
         },
         volume_start: sim.volume_start(),
         volume_end,
-        volume_relative_error: ((volume_end - sim.volume_start()) / sim.volume_start()).abs(),
+        volume_in: sim.openings().volume_in,
+        volume_out: sim.openings().volume_out,
+        volume_off_terrain: sim.openings().volume_off_terrain,
+        particles_removed: [
+            sim.openings().particles_out,
+            sim.openings().particles_off_terrain,
+        ],
+        volume_relative_error: {
+            let supplied = sim.volume_start() + sim.openings().volume_in;
+            if supplied > 0.0 {
+                ((volume_end - sim.volume_expected()) / supplied).abs()
+            } else {
+                0.0
+            }
+        },
         terms: sim.terms().clone(),
         stage_times: times,
         singular_fallbacks: sim.singular_fallbacks(),

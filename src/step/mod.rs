@@ -454,6 +454,19 @@ impl Stepper {
     /// One kick-drift-kick step of length `dt` (s). Accelerations must be current
     /// (from [`Stepper::evaluate`] or the previous step).
     pub fn step(&mut self, p: &mut Particles, domain: Domain, dt: f64) {
+        self.step_with(p, domain, dt, &mut |_| {});
+    }
+
+    /// [`Stepper::step`], calling `between` after the drift and before the evaluation: the
+    /// one place particles may be added or removed (inlets, outlets), so the evaluation and
+    /// the second half kick already see the new set.
+    pub fn step_with(
+        &mut self,
+        p: &mut Particles,
+        domain: Domain,
+        dt: f64,
+        between: &mut dyn FnMut(&mut Particles),
+    ) {
         let t0 = Instant::now();
         integrate::kick(p, 0.5 * dt);
         friction::apply(p, &self.model.friction, self.model.g, 0.5 * dt);
@@ -476,6 +489,7 @@ impl Stepper {
         if self.model.corrections.height == HeightModel::Shepard {
             correction::evolve_area(p, dt);
         }
+        between(p);
         self.times.integrate += t0.elapsed().as_secs_f64();
         self.evaluate(p, domain);
         let t1 = Instant::now();

@@ -77,6 +77,16 @@ impl Hydrograph {
         }
     }
 
+    /// This hydrograph times `f` (the share of an inlet's width).
+    pub fn scaled(&self, f: f64) -> Hydrograph {
+        match self {
+            Hydrograph::Constant(q) => Hydrograph::Constant(q * f),
+            Hydrograph::Table(pts) => {
+                Hydrograph::Table(pts.iter().map(|p| [p[0], p[1] * f]).collect())
+            }
+        }
+    }
+
     /// The first problem with this hydrograph, if any, as text for an error message.
     pub fn problem(&self) -> Option<String> {
         match self {
@@ -185,6 +195,8 @@ pub struct Openings {
     pub state: OpeningsState,
     /// Particle spacing Δx (m).
     pub dx: f64,
+    /// The kernel's base support (m), which released particles start with.
+    pub support: f64,
 }
 
 /// The hexagonal lattice of the fluid bodies: spacing a along a row, rows s = a √3/2 apart,
@@ -229,6 +241,20 @@ impl Openings {
             && self.sources.is_empty()
             && self.outlets.is_empty()
             && self.terrain_extent.is_none()
+    }
+
+    /// The largest step (s) the openings allow at time `t`: the CFL limit of the water they
+    /// release, C l / (√(g d) + u), so that a step never carries a released row past its
+    /// neighbours (and an empty domain, which has no limit of its own, still fills row by
+    /// row instead of in one leap).
+    pub fn max_dt(&self, t: f64, cfl: f64, g: f64) -> f64 {
+        let l = self.support;
+        let inlets = self.inlets.iter().map(|i| {
+            let u = i.velocity(t).max(0.0);
+            cfl * l / ((g * i.depth).sqrt() + u)
+        });
+        let sources = self.sources.iter().map(|s| cfl * l / (g * s.depth).sqrt());
+        inlets.chain(sources).fold(f64::INFINITY, f64::min)
     }
 
     /// Sets up the state for `n` particles with ids below `next_id`.
@@ -311,13 +337,13 @@ impl Openings {
                         inlet.a[0] + f * dir[0] + off * nrm[0],
                         inlet.a[1] + f * dir[1] + off * nrm[1],
                     ];
+                    let v = [u * nrm[0], u * nrm[1]];
                     push(
                         &mut self.state,
                         p,
-                        at,
-                        [u * nrm[0], u * nrm[1]],
-                        vol,
-                        inlet.depth,
+                        (at, v),
+                        (vol, inlet.depth),
+                        self.support,
                     );
                 }
                 self.state.volume_in += vol * n as f64;
@@ -334,7 +360,13 @@ impl Openings {
                 let r = 0.3 * self.dx * (((m % 64) as f64 + 0.5) / 64.0).sqrt();
                 let phi = 2.399_963_229_728_653 * m as f64;
                 let at = [src.at[0] + r * phi.cos(), src.at[1] + r * phi.sin()];
-                push(&mut self.state, p, at, [0.0, 0.0], vol, src.depth);
+                push(
+                    &mut self.state,
+                    p,
+                    (at, [0.0, 0.0]),
+                    (vol, src.depth),
+                    self.support,
+                );
                 self.state.volume_in += vol;
             }
         }
@@ -342,18 +374,19 @@ impl Openings {
     }
 }
 
-/// Adds a particle with the next free id.
+/// Adds a particle (position and velocity, volume and depth) with the next free id and the
+/// base support.
 fn push(
     state: &mut OpeningsState,
     p: &mut Particles,
-    at: [f64; 2],
-    vel: [f64; 2],
-    vol: f64,
-    depth: f64,
+    (at, vel): ([f64; 2], [f64; 2]),
+    (vol, depth): (f64, f64),
+    support: f64,
 ) {
     p.push(at, vel, vol, depth);
     let last = p.len() - 1;
     p.id[last] = state.next_id;
+    p.l[last] = support;
     state.next_id += 1;
 }
 

@@ -244,7 +244,7 @@ impl Walls {
             .iter()
             .map(|_| Origin {
                 file: scene.to_path_buf(),
-                place: "[terrain_walls]".into(),
+                place: "[terrain_walls] or [[inflow]]".into(),
                 written: Vec::new(),
             })
             .collect();
@@ -696,6 +696,17 @@ fn find_crossing(walls: &[Wall]) -> Option<Crossing> {
                 if adjacent {
                     continue;
                 }
+            }
+            // Two walls may meet at a shared vertex (an inlet closing a channel's open end,
+            // a thin wall ending on an outline): a joint, not a crossing, unless they overlap.
+            let joint = wi != wj && [a, b].iter().any(|&p| p == c || p == d) && {
+                let cross = |o: [f64; 2], p: [f64; 2], q: [f64; 2]| {
+                    (p[0] - o[0]) * (q[1] - o[1]) - (p[1] - o[1]) * (q[0] - o[0])
+                };
+                cross(a, b, c) != 0.0 || cross(a, b, d) != 0.0
+            };
+            if joint {
+                continue;
             }
             if let Some(point) = segment_intersection(a, b, c, d) {
                 return Some(Crossing {

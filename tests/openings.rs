@@ -1,0 +1,138 @@
+//! Open boundaries and friction (issue 8): inlets, outlets, point sources and the DEM's edge
+//! keep the volume balance exact, and Manning friction gives its normal depth.
+mod common;
+use common::*;
+use shallows::Simulation;
+use shallows::world::terrain::{Heightmap, Terrain};
+
+fn run(text: &str, t: f64) -> Simulation {
+    let mut sim = Simulation::from_scene(&scene(text)).expect("builds");
+    sim.advance_to(t).expect("runs");
+    sim
+}
+
+/// V_end = V_start + V_in − V_out − V_off, to rounding.
+fn assert_balanced(sim: &Simulation, name: &str) {
+    let v = sim.particles().total_volume();
+    let e = sim.volume_expected();
+    let scale = sim.volume_start() + sim.openings().volume_in;
+    assert!(
+        ((v - e) / scale).abs() < 1e-12,
+        "{name}: volume {v} but the balance says {e}"
+    );
+}
+
+/// A supercritical channel (slope 0.04, n = 0.03, Q = 0.2 m³/s over 1 m) fed at its normal
+/// depth: Manning's formula h = (Q n / (W √S))^{3/5} = 0.1220 m, u = 1.640 m/s. The walls are
+/// frictionless, so the wide-channel form (hydraulic radius h) is exact for the model. An
+/// outlet at x = 29 m removes what arrives.
+#[test]
+fn a_channel_with_manning_friction_runs_at_its_normal_depth() {
+    let text = r#"
+[terrain]
+kind = "plane"
+slope = [-0.04, 0.0]
+[model]
+dx = 0.1
+manning = 0.03
+[time]
+end = 20.0
+[[wall]]
+chain = [[0, 0], [30, 0]]
+[[wall]]
+chain = [[30, 1], [0, 1]]
+[[inflow]]
+chain = [[0, 1], [0, 0]]
+depth = 0.122
+discharge = 0.2
+[[outflow]]
+chain = [[29, -0.5], [29, 1.5]]
+"#;
+    let sim = run(text, 20.0);
+    assert_balanced(&sim, "channel");
+    let (n, s, q) = (0.03f64, 0.04f64, 0.2f64);
+    let h_n = (q * n / s.sqrt()).powf(0.6);
+    let u_n = q / h_n;
+    let p = sim.particles();
+    let mid: Vec<usize> = (0..p.len())
+        .filter(|&i| (4.0..14.0).contains(&p.x[i]) && (0.3..0.7).contains(&p.y[i]))
+        .collect();
+    let mean = |f: &dyn Fn(usize) -> f64| mid.iter().map(|&i| f(i)).sum::<f64>() / mid.len() as f64;
+    let (h, u) = (mean(&|i| p.h[i]), mean(&|i| p.u[i]));
+    println!(
+        "normal depth {h_n:.4} m, SPH {h:.4} m ({:+.2} %); velocity {u_n:.4}, SPH {u:.4} ({:+.2} %); out {:.3} m³",
+        100.0 * (h / h_n - 1.0),
+        100.0 * (u / u_n - 1.0),
+        sim.openings().volume_out
+    );
+    assert!((h / h_n - 1.0).abs() < 0.03, "depth {h} against {h_n}");
+    assert!((u / u_n - 1.0).abs() < 0.02, "velocity {u} against {u_n}");
+    assert!(sim.openings().particles_out > 100);
+    // Nothing got out anywhere but the outlet: all inside the channel.
+    assert!((0..p.len()).all(|i| p.x[i] > 0.0 && p.x[i] < 29.2 && p.y[i] > 0.0 && p.y[i] < 1.0));
+}
+
+/// An inlet filling a closed channel: it releases Q t to within one row, and every particle
+/// stays in front of it.
+#[test]
+fn an_inlet_releases_its_hydrograph_and_nothing_escapes_behind_it() {
+    let text = r#"
+[terrain]
+kind = "flat"
+[model]
+dx = 0.05
+[time]
+end = 1.0
+[[wall]]
+chain = [[0, 0], [4, 0], [4, 1], [0, 1]]
+[[inflow]]
+chain = [[0, 1], [0, 0]]
+depth = 0.3
+discharge = [[0.0, 0.0], [0.5, 0.4], [1.0, 0.4]]
+"#;
+    let sim = run(text, 1.0);
+    assert_balanced(&sim, "inlet");
+    // ∫Q dt = 0.5 · 0.5 · 0.4 + 0.5 · 0.4 = 0.3 m³; one row is 0.3 m · 1 m · 0.0465 m.
+    let row = 0.3 * 1.0 * 0.05 * (2.0 / 3f64.sqrt()).sqrt() * 0.5 * 3f64.sqrt();
+    let vin = sim.openings().volume_in;
+    assert!((vin - 0.3).abs() <= row + 1e-12, "released {vin} m³");
+    let p = sim.particles();
+    assert!(
+        (0..p.len()).all(|i| p.x[i] > 0.0),
+        "a particle went behind the inlet"
+    );
+}
+
+/// A dam break over a small DEM runs off its edge: the particles that leave are removed and
+/// counted, and none is left outside the grid.
+#[test]
+fn particles_leaving_the_terrain_are_removed_and_counted() {
+    let z: Vec<f64> = (0..20 * 10).map(|k| -0.01 * (k % 20) as f64).collect();
+    let terrain = Terrain::Grid(Heightmap::new(20, 10, [0.0, 0.0], 0.1, z));
+    let s = scene(
+        "[terrain]\nkind = \"flat\"\n[model]\ndx = 0.04\n[time]\nend = 1.0\n[[fluid]]\nrectangle = { min = [0.2, 0.2], max = [1.0, 0.8] }\ndepth = 0.3\n",
+    );
+    let mut sim = Simulation::from_scene_over(&s, terrain).unwrap();
+    sim.advance_to(1.5).unwrap();
+    assert_balanced(&sim, "off the terrain");
+    let o = sim.openings();
+    assert!(
+        o.particles_off_terrain > 50 && o.volume_off_terrain > 0.0,
+        "{o:?}"
+    );
+    let p = sim.particles();
+    assert!((0..p.len()).all(|i| (0.0..=2.0).contains(&p.x[i]) && (0.0..=1.0).contains(&p.y[i])));
+}
+
+/// A point source on a flat bed releases Q t as particles of d Δx², spread round its point.
+#[test]
+fn a_point_source_releases_its_discharge() {
+    let text = "[terrain]\nkind = \"flat\"\n[model]\ndx = 0.05\n[time]\nend = 1.0\n[[source]]\nat = [1.0, 1.0]\ndischarge = 0.01\ndepth = 0.2\n";
+    let sim = run(text, 2.0);
+    assert_balanced(&sim, "source");
+    let each = 0.2 * 0.05 * 0.05;
+    let vin = sim.openings().volume_in;
+    assert!((vin - 0.02).abs() <= each + 1e-12, "released {vin} m³");
+    assert_eq!(sim.particles().len(), (vin / each).round() as usize);
+    assert!(sim.particles().h.iter().all(|h| h.is_finite() && *h > 0.0));
+}
