@@ -179,3 +179,123 @@ pub fn wall_overhead(
         (time(None, WallModel::Mirror), with.to_vec())
     })
 }
+
+/// One size of the flood benchmark.
+#[derive(Debug, Clone, Serialize)]
+pub struct Flood {
+    /// Particles.
+    pub particles: usize,
+    /// Particle spacing (m).
+    pub dx: f64,
+    /// Worker threads.
+    pub threads: usize,
+    /// Steps timed.
+    pub steps: u64,
+    /// Wall-clock seconds per step.
+    pub seconds_per_step: f64,
+    /// Particle-steps per second.
+    pub particle_steps_per_second: f64,
+    /// Heap bytes per particle: the particle arrays, the neighbour grid and the step's
+    /// buffers (the heightmap, which does not scale with the particles, excluded).
+    pub bytes_per_particle: f64,
+    /// Time per stage over the timed steps (s).
+    pub stages: StageTimes,
+}
+
+/// A flood of about `n` particles over the DEM at `dem` (the shipped Olinda DEM): a 3 km ×
+/// 3 km body 5 m deep released in the hills, with the scene defaults (adaptive support,
+/// corrected difference form). Times `steps` steps after two warm-up steps.
+pub fn flood(dem: &std::path::Path, n: usize, threads: usize, steps: u64) -> crate::Result<Flood> {
+    let terrain = Terrain::Grid(crate::world::terrain::Heightmap::from_asc(dem)?);
+    let dx = 3000.0 / (n as f64).sqrt();
+    let text = format!(
+        "[terrain]\nkind = \"flat\"\n[model]\ndx = {dx}\nviscosity = 5.0\n[time]\nend = 600.0\n[[fluid]]\nrectangle = {{ min = [1500.0, 4500.0], max = [4500.0, 7500.0] }}\ndepth = 5.0\n"
+    );
+    let scene = crate::Scene::parse(&text, std::path::Path::new("flood benchmark"))?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("thread pool");
+    pool.install(|| {
+        let mut sim = Simulation::from_scene_over(&scene, terrain)?;
+        for _ in 0..2 {
+            sim.step(f64::INFINITY)?;
+        }
+        let before = sim.stage_times().clone();
+        let t0 = Instant::now();
+        for _ in 0..steps {
+            sim.step(f64::INFINITY)?;
+        }
+        let secs = t0.elapsed().as_secs_f64();
+        let after = sim.stage_times();
+        let particles = sim.particles().len();
+        Ok(Flood {
+            particles,
+            dx,
+            threads,
+            steps,
+            seconds_per_step: secs / steps as f64,
+            particle_steps_per_second: particles as f64 * steps as f64 / secs,
+            bytes_per_particle: sim.memory().per_particle_parts() as f64 / particles as f64,
+            stages: StageTimes {
+                neighbours: after.neighbours - before.neighbours,
+                height: after.height - before.height,
+                forces: after.forces - before.forces,
+                integrate: after.integrate - before.integrate,
+                output: 0.0,
+            },
+        })
+    })
+}
+
+/// The exponent b of cost ∝ n^b: the least-squares slope of log(seconds per step) against
+/// log(particles).
+pub fn cost_exponent(runs: &[Flood]) -> f64 {
+    let pts: Vec<(f64, f64)> = runs
+        .iter()
+        .map(|r| ((r.particles as f64).ln(), r.seconds_per_step.ln()))
+        .collect();
+    let m = pts.len() as f64;
+    let (sx, sy) = pts.iter().fold((0.0, 0.0), |(a, b), p| (a + p.0, b + p.1));
+    let (mx, my) = (sx / m, sy / m);
+    let cov: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    let var: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    cov / var
+}
+
+/// Peak resident memory of this process so far (bytes), from getrusage.
+pub fn peak_rss() -> usize {
+    #[cfg(unix)]
+    // SAFETY: getrusage writes only into the zeroed struct we pass, for this process.
+    unsafe {
+        let mut u: libc::rusage = std::mem::zeroed();
+        if libc::getrusage(libc::RUSAGE_SELF, &mut u) == 0 {
+            return u.ru_maxrss as usize * 1024;
+        }
+    }
+    0
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_cost_exponent_of_a_power_law_is_its_power() {
+        let run = |n: usize, t: f64| Flood {
+            particles: n,
+            dx: 1.0,
+            threads: 1,
+            steps: 1,
+            seconds_per_step: t,
+            particle_steps_per_second: 0.0,
+            bytes_per_particle: 0.0,
+            stages: StageTimes::default(),
+        };
+        let runs: Vec<Flood> = [1e4, 1e5, 1e6]
+            .iter()
+            .map(|&n| run(n as usize, 3e-7 * f64::powf(n, 1.05)))
+            .collect();
+        assert!((cost_exponent(&runs) - 1.05).abs() < 1e-9);
+    }
+}

@@ -70,6 +70,24 @@ pub struct Snapshot {
     pub stage_times: StageTimes,
 }
 
+/// Heap memory by part (bytes).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct Memory {
+    /// The particle arrays.
+    pub particles: usize,
+    /// The neighbour grid and the step's scratch buffers.
+    pub stepper: usize,
+    /// The heightmap, if the bed is one.
+    pub terrain: usize,
+}
+
+impl Memory {
+    /// What scales with the particles: all but the terrain.
+    pub fn per_particle_parts(&self) -> usize {
+        self.particles + self.stepper
+    }
+}
+
 /// A simulation in progress.
 pub struct Simulation {
     terrain: Terrain,
@@ -592,6 +610,18 @@ impl Simulation {
     /// the largest stable step.
     pub fn set_fixed_dt(&mut self, dt: Option<f64>) {
         self.fixed_dt = dt;
+    }
+
+    /// Heap bytes the simulation holds, by part: what a memory budget is measured on.
+    pub fn memory(&self) -> Memory {
+        Memory {
+            particles: self.particles.heap_bytes(),
+            stepper: self.stepper.heap_bytes(),
+            terrain: match &self.terrain {
+                Terrain::Grid(hm) => hm.values().len() * 8,
+                _ => 0,
+            },
+        }
     }
 
     /// Volumes through the open boundaries so far: what entered, what left through outlets

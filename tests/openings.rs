@@ -136,3 +136,42 @@ fn a_point_source_releases_its_discharge() {
     assert_eq!(sim.particles().len(), (vin / each).round() as usize);
     assert!(sim.particles().h.iter().all(|h| h.is_finite() && *h > 0.0));
 }
+
+/// Cost follows the water: a 30 m pond in a bowl on a 100 km × 100 km DEM (10⁶ cells of 100 m)
+/// holds no more memory, apart from the heightmap itself, than the same pond on a 2 km DEM.
+#[test]
+fn a_pond_on_a_huge_terrain_costs_what_it_costs_on_a_small_one() {
+    let pond = |cells: usize| {
+        let cell = 100.0;
+        let half = 0.5 * cells as f64 * cell;
+        let z: Vec<f64> = (0..cells * cells)
+            .map(|k| {
+                let (x, y) = (
+                    ((k % cells) as f64 + 0.5) * cell - half,
+                    ((k / cells) as f64 + 0.5) * cell - half,
+                );
+                1e-6 * (x * x + y * y)
+            })
+            .collect();
+        let terrain = Terrain::Grid(Heightmap::new(cells, cells, [-half, -half], cell, z));
+        let s = scene("[terrain]\nkind = \"flat\"\n[model]\ndx = 0.5\n[time]\nend = 1.0\n[[fluid]]\nrectangle = { min = [-15.0, -15.0], max = [15.0, 15.0] }\ndepth = 0.5\n");
+        let mut sim = Simulation::from_scene_over(&s, terrain).unwrap();
+        sim.advance_to(1.0).unwrap();
+        (sim.memory(), sim.particles().len(), sim.steps())
+    };
+    let (big, n_big, steps_big) = pond(1000);
+    let (small, n_small, steps_small) = pond(20);
+    println!(
+        "100 km DEM: {} B for {n_big} particles + {} B of heightmap; 2 km DEM: {} B + {} B",
+        big.per_particle_parts(),
+        big.terrain,
+        small.per_particle_parts(),
+        small.terrain
+    );
+    assert_eq!((n_big, steps_big), (n_small, steps_small));
+    assert_eq!(big.terrain, 8 * 1_000_000);
+    assert!(
+        big.per_particle_parts() <= small.per_particle_parts() + small.per_particle_parts() / 100,
+        "{big:?} against {small:?}"
+    );
+}

@@ -69,6 +69,11 @@ enum Command {
         /// Write the measurements as JSON here.
         #[arg(long)]
         json: Option<PathBuf>,
+        /// Time a flood over this DEM instead (e.g. terrains/olinda/olinda_dem.asc): a 3 km
+        /// square body 5 m deep at each size; reports ms/step, bytes per particle and the
+        /// cost exponent over the sizes.
+        #[arg(long, value_name = "DEM")]
+        flood: Option<PathBuf>,
     },
     /// Reads and checks a scene without running it; prints the particle count.
     Check {
@@ -245,7 +250,44 @@ fn main() -> ExitCode {
             modes,
             walls,
             json,
+            flood,
         } => (|| {
+            if let Some(dem) = flood {
+                let mut runs = Vec::new();
+                for &n in &sizes {
+                    for &t in &thread_counts {
+                        let steps = (work / n as u64).max(3);
+                        let r = shallows::bench::flood(&dem, n, t, steps)?;
+                        println!(
+                            "{:>9} particles (dx = {:.2} m), {t} threads: {:.2} ms/step, {:.3e} particle-steps/s, {:.0} B/particle",
+                            r.particles,
+                            r.dx,
+                            1e3 * r.seconds_per_step,
+                            r.particle_steps_per_second,
+                            r.bytes_per_particle
+                        );
+                        runs.push(r);
+                    }
+                }
+                for &t in &thread_counts {
+                    let at: Vec<_> = runs.iter().filter(|r| r.threads == t).cloned().collect();
+                    if at.len() > 1 {
+                        println!(
+                            "{t} threads: cost ∝ n^{:.3}",
+                            shallows::bench::cost_exponent(&at)
+                        );
+                    }
+                }
+                println!(
+                    "peak resident memory {:.1} MB",
+                    shallows::bench::peak_rss() as f64 / 1e6
+                );
+                if let Some(path) = json {
+                    let bytes = serde_json::to_vec_pretty(&runs).expect("serialises");
+                    shallows::output::write_atomic(&path, &bytes)?;
+                }
+                return Ok(());
+            }
             if let Some(segments) = walls {
                 for &n in &sizes {
                     for &t in &thread_counts {

@@ -225,6 +225,20 @@ impl Stepper {
         self.tables.as_ref()
     }
 
+    /// Bytes held by the stepper: the neighbour grid and the per-particle scratch buffers.
+    pub fn heap_bytes(&self) -> usize {
+        use std::mem::size_of;
+        self.grid.heap_bytes()
+            + self.grad_h.capacity() * 16
+            + self.bed.capacity() * 8
+            + self.views.capacity() * size_of::<boundary::WallView>()
+            + self.wall_gamma.capacity() * 8
+            + self.wall_b2.capacity() * 16
+            + self.shift.capacity() * 16
+            + self.bore.capacity() * 8
+            + self.old.capacity() * 16
+    }
+
     /// The neighbour grid, valid for the particle order after the last step.
     pub fn grid(&self) -> &CellGrid {
         &self.grid

@@ -64,6 +64,15 @@ impl Particles {
         self.ay.push(0.0);
     }
 
+    /// Bytes held by the arrays (their capacity), for memory reports.
+    pub fn heap_bytes(&self) -> usize {
+        let f = [
+            &self.x, &self.y, &self.u, &self.v, &self.vol, &self.h, &self.l, &self.omega,
+            &self.area, &self.div, &self.ax, &self.ay,
+        ];
+        f.iter().map(|a| a.capacity() * 8).sum::<usize>() + self.id.capacity() * 4
+    }
+
     /// Total fluid volume Σ V_i (m³), summed in a fixed order for reproducibility.
     pub fn total_volume(&self) -> f64 {
         // Kahan summation: with 10⁶ particles the plain sum loses ~1e-12 relative.
