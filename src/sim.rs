@@ -262,6 +262,7 @@ impl Simulation {
                 }
             }
         }
+        particles.shrink_to_fit();
         let domain = Domain {
             terrain: &terrain,
             walls: walls.as_ref(),

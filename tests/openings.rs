@@ -154,7 +154,9 @@ fn a_pond_on_a_huge_terrain_costs_what_it_costs_on_a_small_one() {
             })
             .collect();
         let terrain = Terrain::Grid(Heightmap::new(cells, cells, [-half, -half], cell, z));
-        let s = scene("[terrain]\nkind = \"flat\"\n[model]\ndx = 0.5\n[time]\nend = 1.0\n[[fluid]]\nrectangle = { min = [-15.0, -15.0], max = [15.0, 15.0] }\ndepth = 0.5\n");
+        let s = scene(
+            "[terrain]\nkind = \"flat\"\n[model]\ndx = 0.5\n[time]\nend = 1.0\n[[fluid]]\nrectangle = { min = [-15.0, -15.0], max = [15.0, 15.0] }\ndepth = 0.5\n",
+        );
         let mut sim = Simulation::from_scene_over(&s, terrain).unwrap();
         sim.advance_to(1.0).unwrap();
         (sim.memory(), sim.particles().len(), sim.steps())

@@ -70,8 +70,8 @@ enum Command {
         #[arg(long)]
         json: Option<PathBuf>,
         /// Time a flood over this DEM instead (e.g. terrains/olinda/olinda_dem.asc): a 3 km
-        /// square body 5 m deep at each size; reports ms/step, bytes per particle and the
-        /// cost exponent over the sizes.
+        /// square body 5 m deep at each size, 10 steps from the release; reports ms/step,
+        /// bytes per particle and the cost exponent over the sizes.
         #[arg(long, value_name = "DEM")]
         flood: Option<PathBuf>,
     },
@@ -102,6 +102,9 @@ enum Command {
         dir: PathBuf,
     },
 }
+
+/// Steps timed at each size of `bench --flood`, after two warm-up steps.
+const FLOOD_STEPS: u64 = 10;
 
 struct Bar(ProgressBar);
 
@@ -256,8 +259,9 @@ fn main() -> ExitCode {
                 let mut runs = Vec::new();
                 for &n in &sizes {
                     for &t in &thread_counts {
-                        let steps = (work / n as u64).max(3);
-                        let r = shallows::bench::flood(&dem, n, t, steps)?;
+                        // The same steps at every size: the flood's state, and so its
+                        // neighbour counts, then match (a long run at 10⁴ thins the water).
+                        let r = shallows::bench::flood(&dem, n, t, FLOOD_STEPS)?;
                         println!(
                             "{:>9} particles (dx = {:.2} m), {t} threads: {:.2} ms/step, {:.3e} particle-steps/s, {:.0} B/particle",
                             r.particles,

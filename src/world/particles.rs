@@ -64,11 +64,43 @@ impl Particles {
         self.ay.push(0.0);
     }
 
+    /// Returns the arrays' spare capacity: generation pushes particle by particle, and the
+    /// doubling growth of a Vec can leave up to half of each array unused.
+    pub fn shrink_to_fit(&mut self) {
+        for a in [
+            &mut self.x,
+            &mut self.y,
+            &mut self.u,
+            &mut self.v,
+            &mut self.vol,
+            &mut self.h,
+            &mut self.l,
+            &mut self.omega,
+            &mut self.area,
+            &mut self.div,
+            &mut self.ax,
+            &mut self.ay,
+        ] {
+            a.shrink_to_fit();
+        }
+        self.id.shrink_to_fit();
+    }
+
     /// Bytes held by the arrays (their capacity), for memory reports.
     pub fn heap_bytes(&self) -> usize {
         let f = [
-            &self.x, &self.y, &self.u, &self.v, &self.vol, &self.h, &self.l, &self.omega,
-            &self.area, &self.div, &self.ax, &self.ay,
+            &self.x,
+            &self.y,
+            &self.u,
+            &self.v,
+            &self.vol,
+            &self.h,
+            &self.l,
+            &self.omega,
+            &self.area,
+            &self.div,
+            &self.ax,
+            &self.ay,
         ];
         f.iter().map(|a| a.capacity() * 8).sum::<usize>() + self.id.capacity() * 4
     }
