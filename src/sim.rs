@@ -92,18 +92,27 @@ pub struct Simulation {
     origin: [f64; 2],
 }
 
-/// The walls a scene describes, from its `[[wall]]` tables and its `[terrain_walls]`.
+/// The walls a scene describes, from its `[[wall]]` tables, its `[terrain_walls]` and the
+/// NODATA cells of a DEM read with `nodata = "wall"`.
 fn scene_walls(scene: &Scene, terrain: &Terrain) -> Result<Option<Walls>> {
-    let from_terrain = match &scene.terrain_walls {
+    let mut from_terrain: Vec<(_, &str)> = match &scene.terrain_walls {
         Some(spec) => {
             terrain_walls::walls_from_terrain(spec, terrain, scene.model.dx, &scene.path)?
         }
         None => Vec::new(),
-    };
+    }
+    .into_iter()
+    .map(|w| (w, "[terrain_walls]"))
+    .collect();
+    from_terrain.extend(
+        terrain_walls::nodata_walls(terrain, scene.model.dx, &scene.path)?
+            .into_iter()
+            .map(|w| (w, "[terrain] nodata")),
+    );
     if scene.wall.is_empty() && from_terrain.is_empty() {
         return Ok(None);
     }
-    Walls::from_specs(&scene.wall, from_terrain, &scene.base_dir, &scene.path).map(Some)
+    Walls::from_specs_and(&scene.wall, from_terrain, &scene.base_dir, &scene.path).map(Some)
 }
 
 /// How far from a particle walls can matter: the largest support a particle can have.

@@ -377,12 +377,13 @@ fn corrupt_pngs_are_refused() {
         "a TIFF named .png",
         &run(&dir, "s.toml", &scene),
         &["dem.png, bytes 1-8", "TIFF"],
-        "gdal_translate",
+        "rename it to .tif",
     );
 }
 
-/// Holes in a DEM (NaN, or the NODATA value under the water) are refused wherever they are:
-/// the solver has no notion of a missing bed.
+/// Holes in a DEM (NaN, or the NODATA value under the water) are refused wherever they are
+/// unless the scene says what they are (`[terrain] nodata = "wall"` or `"dry"`): the solver
+/// has no notion of a missing bed.
 #[test]
 fn holes_in_a_dem_are_refused() {
     let dir = tmp("holes");
@@ -402,9 +403,9 @@ fn holes_in_a_dem_are_refused() {
         &[
             "dem.asc, line 14, row 8 col 4",
             "1 cell(s) are NODATA (-9999) or NaN (this one is `nan`)",
-            "not supported",
+            "the scene does not say what the terrain is there",
         ],
-        "fill the holes",
+        "nodata = \"dry\"",
     );
     // Rows 8 and 9 (y from 0.2 to 0.6 m), columns 2 to 4 (x from 0.2 to 0.8 m): under the
     // body, which covers [0.2, 1.2]².

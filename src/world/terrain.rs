@@ -8,7 +8,13 @@
 //!
 //! A terrain is described in the scene by a [`TerrainSpec`] (TOML table `[terrain]`) and built
 //! into a [`Terrain`] with [`TerrainSpec::build`]. Gridded terrains are held as a [`Heightmap`],
-//! read from an ESRI ASCII grid (`.asc`) or an 8/16-bit greyscale PNG.
+//! read from a GeoTIFF (`.tif`), an ESRI ASCII grid (`.asc`) or an 8/16-bit greyscale PNG.
+//!
+//! A DEM keeps its georeferencing: a GeoTIFF or an `.asc` in UTM places its grid in UTM
+//! metres, and the simulation works relative to a local origin near the water
+//! ([`crate::scene::Scene::local_origin`]) and writes its outputs back in the DEM's own
+//! coordinates. NODATA cells are refused unless the scene says what they are
+//! (`[terrain] nodata`, see [`Nodata`]).
 
 use std::fs;
 use std::io::{BufReader, ErrorKind};
@@ -49,7 +55,7 @@ pub enum TerrainSpec {
         #[serde(default)]
         centre: [f64; 2],
     },
-    /// A gridded DEM: ESRI ASCII `.asc`, or 8/16-bit greyscale `.png`.
+    /// A gridded DEM: GeoTIFF `.tif`/`.tiff`, ESRI ASCII `.asc`, or 8/16-bit greyscale `.png`.
     Heightmap {
         /// The DEM file, relative to the scene file's folder (or absolute).
         file: PathBuf,
@@ -64,10 +70,40 @@ pub enum TerrainSpec {
         #[serde(default, skip_serializing_if = "Option::is_none")]
         z_max: Option<f64>,
         /// SW corner of the grid in scene coordinates, metres. Default `[0, 0]` for a PNG; for an
-        /// `.asc` the default comes from its `xllcorner`/`yllcorner` (or `xllcenter`/`yllcenter`).
+        /// `.asc` the default comes from its `xllcorner`/`yllcorner` (or `xllcenter`/`yllcenter`),
+        /// for a GeoTIFF from its ModelTiepointTag and ModelPixelScaleTag.
         #[serde(default, skip_serializing_if = "Option::is_none")]
         origin: Option<[f64; 2]>,
+        /// `.asc` and `.tif` only: what the NODATA (and NaN) cells are. Default: none allowed.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        nodata: Option<Nodata>,
     },
+}
+
+/// What a scene makes of the NODATA cells of a DEM (`[terrain] nodata`).
+///
+/// Either way the holes are filled for the bed lookups by a dilation fill: each NODATA cell
+/// next to valid ones takes the mean of its valid neighbours (of the 8 around it), then the
+/// next ring inwards the mean of the cells filled before it, and so on. The bed so continues
+/// the surrounding terrain without a step, so the slope term sees no cliff at the hole's
+/// edge; the fill is a smooth guess, not data.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Nodata {
+    /// The holes are walls: loops round them keep every particle out (for areas outside the
+    /// survey, or masked buildings). See [`crate::world::terrain_walls::nodata_walls`].
+    Wall,
+    /// The holes are ordinary land on the filled bed: dry unless water reaches them.
+    Dry,
+}
+
+/// The NODATA cells of a heightmap that was read with a [`Nodata`] policy.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Holes {
+    /// What the scene made of them.
+    pub policy: Nodata,
+    /// One flag per cell, row-major with row 0 = south like the values: true on a hole.
+    pub mask: Vec<bool>,
 }
 
 impl TerrainSpec {
@@ -127,6 +163,7 @@ impl TerrainSpec {
                 z_min,
                 z_max,
                 origin,
+                nodata,
             } => {
                 let path = if file.is_absolute() {
                     file.clone()
@@ -139,7 +176,7 @@ impl TerrainSpec {
                     .map(|e| e.to_ascii_lowercase());
                 // Named against the scene's `file` key: that is where the fix goes.
                 if !scene.as_os_str().is_empty()
-                    && matches!(ext.as_deref(), Some("asc" | "png"))
+                    && matches!(ext.as_deref(), Some("asc" | "png" | "tif" | "tiff"))
                     && fs::metadata(&path).is_err_and(|e| e.kind() == ErrorKind::NotFound)
                 {
                     return Err(Error::input(
@@ -153,26 +190,47 @@ impl TerrainSpec {
                         "check the `file` key in [terrain]: a relative path is resolved against the scene file's folder",
                     ));
                 }
+                // The keys that scale a PNG's pixel values mean nothing for formats that
+                // carry their own cell size and elevations.
+                let no_png_keys = |format: &str| -> Result<()> {
+                    for (key, value) in
+                        [("cell_size", cell_size), ("z_min", z_min), ("z_max", z_max)]
+                    {
+                        if value.is_some() {
+                            return Err(Error::input(
+                                scene,
+                                format!("[terrain] {key}"),
+                                format!(
+                                    "`{key}` only applies to PNG heightmaps, but `{}` is {format} whose header sets its cell size and elevations",
+                                    file.display()
+                                ),
+                                format!("remove `{key}` from [terrain]"),
+                            ));
+                        }
+                    }
+                    Ok(())
+                };
                 let mut hm = match ext.as_deref() {
                     Some("asc") => {
-                        for (key, value) in
-                            [("cell_size", cell_size), ("z_min", z_min), ("z_max", z_max)]
-                        {
-                            if value.is_some() {
-                                return Err(Error::input(
-                                    scene,
-                                    format!("[terrain] {key}"),
-                                    format!(
-                                        "`{key}` only applies to PNG heightmaps, but `{}` is an ESRI ASCII grid whose header sets its cell size and elevations",
-                                        file.display()
-                                    ),
-                                    format!("remove `{key}` from [terrain]"),
-                                ));
-                            }
-                        }
-                        Heightmap::from_asc(&path)?
+                        no_png_keys("an ESRI ASCII grid")?;
+                        Heightmap::from_asc_with(&path, *nodata)?
+                    }
+                    Some("tif" | "tiff") => {
+                        no_png_keys("a GeoTIFF")?;
+                        Heightmap::from_geotiff_with(&path, *nodata)?
                     }
                     Some("png") => {
+                        if nodata.is_some() {
+                            return Err(Error::input(
+                                scene,
+                                "[terrain] nodata",
+                                format!(
+                                    "`nodata` applies to GeoTIFF and ESRI ASCII DEMs, but `{}` is a PNG, which has no NODATA cells",
+                                    file.display()
+                                ),
+                                "remove `nodata` from [terrain]",
+                            ));
+                        }
                         if !path.is_file() {
                             return Err(not_found(&path));
                         }
@@ -184,10 +242,10 @@ impl TerrainSpec {
                             scene,
                             "[terrain] file",
                             format!(
-                                "cannot tell the heightmap format of `{}`: its name ends neither in .asc nor in .png",
+                                "cannot tell the heightmap format of `{}`: its name ends neither in .tif, .tiff, .asc nor .png",
                                 file.display()
                             ),
-                            "give an ESRI ASCII grid (.asc) or an 8/16-bit greyscale PNG (.png)",
+                            "give a GeoTIFF (.tif), an ESRI ASCII grid (.asc) or an 8/16-bit greyscale PNG (.png)",
                         ));
                     }
                 };
@@ -313,6 +371,9 @@ impl Terrain {
 /// row 0 = SOUTH (`z[j * nx + i]`). Between centres the surface is bilinear; beyond the outer
 /// centres it is extended as a constant (clamped), so the gradient component across the edge is
 /// zero there.
+///
+/// A DEM read with a [`Nodata`] policy keeps which cells were holes ([`Heightmap::holes`]);
+/// their values are the dilation fill.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Heightmap {
     nx: usize,
@@ -322,6 +383,7 @@ pub struct Heightmap {
     z: Vec<f64>,
     min: f64,
     max: f64,
+    holes: Option<Holes>,
 }
 
 impl Heightmap {
@@ -406,7 +468,36 @@ impl Heightmap {
             z,
             min,
             max,
+            holes: None,
         }
+    }
+
+    /// A grid whose non-finite values are holes, filled and remembered under `policy`.
+    /// `path` names the file in the error for a grid that is all holes.
+    fn with_holes(
+        nx: usize,
+        ny: usize,
+        origin: [f64; 2],
+        cell: f64,
+        mut z: Vec<f64>,
+        policy: Nodata,
+        path: &Path,
+    ) -> Result<Heightmap> {
+        let mask: Vec<bool> = z.iter().map(|v| !v.is_finite()).collect();
+        if mask.iter().all(|&h| h) {
+            return Err(Error::input(
+                path,
+                "",
+                format!(
+                    "every one of the {nx} x {ny} cells is NODATA or NaN: there is no terrain to fill the holes from"
+                ),
+                "check the NODATA value (GDAL_NODATA or NODATA_value) and the band: is this the elevation raster?",
+            ));
+        }
+        fill_holes(nx, ny, &mut z, &mask);
+        let mut hm = Heightmap::from_parts(nx, ny, origin, cell, z);
+        hm.holes = Some(Holes { policy, mask });
+        Ok(hm)
     }
 
     /// Reads an ESRI ASCII grid (`.asc`).
@@ -414,8 +505,15 @@ impl Heightmap {
     /// Header keys (case-insensitive, any order): `ncols`, `nrows`, `xllcorner` or `xllcenter`,
     /// `yllcorner` or `yllcenter`, `cellsize`, optional `NODATA_value`. The first data row is the
     /// NORTH edge; it becomes the last row here. The origin is the SW corner from the header.
-    /// Cells equal to NODATA_value, or NaN, are refused for now.
+    /// Cells equal to NODATA_value, or NaN, are refused; [`Heightmap::from_asc_with`] accepts
+    /// them under a [`Nodata`] policy.
     pub fn from_asc(path: &Path) -> Result<Heightmap> {
+        Heightmap::from_asc_with(path, None)
+    }
+
+    /// Like [`Heightmap::from_asc`]; with `nodata` given, NODATA and NaN cells are holes,
+    /// filled as [`Nodata`] describes and kept in [`Heightmap::holes`].
+    pub fn from_asc_with(path: &Path, nodata: Option<Nodata>) -> Result<Heightmap> {
         let bytes = match fs::read(path) {
             Ok(b) => b,
             Err(e) if e.kind() == ErrorKind::NotFound => return Err(not_found(path)),
@@ -434,7 +532,7 @@ impl Heightmap {
                 ));
             }
         };
-        parse_asc(&text, path)
+        parse_asc(&text, path, nodata)
     }
 
     /// Reads an 8- or 16-bit greyscale PNG: pixel `p` becomes `z_min + p * (z_max - z_min) / maxval`
@@ -510,6 +608,176 @@ impl Heightmap {
         Ok(Heightmap::from_parts(w, h, [0.0, 0.0], cell, z))
     }
 
+    /// Reads a single-band GeoTIFF (`.tif`): samples of any integer type, f32 or f64, taken
+    /// as metres. Holes (NaN, or the GDAL_NODATA value) are refused; see
+    /// [`Heightmap::from_geotiff_with`].
+    ///
+    /// The georeferencing is kept: ModelPixelScaleTag (33550) gives the cell (it must be
+    /// square), ModelTiepointTag (33922) ties raster point (i, j) to model point (x, y). The
+    /// raster's row 0 is NORTH, so the SW corner is (x − i·s, y + j·s − nrows·s); under
+    /// GTRasterTypeGeoKey = PixelIsPoint the tiepoint is a cell's centre, half a cell in from
+    /// its corner, as GDAL reads it. An axis-aligned ModelTransformationTag (34264) is read
+    /// the same way; a rotated or sheared one is refused, as are geographic coordinates
+    /// (degrees are not metres) and linear or vertical units other than the metre.
+    pub fn from_geotiff(path: &Path) -> Result<Heightmap> {
+        Heightmap::from_geotiff_with(path, None)
+    }
+
+    /// Like [`Heightmap::from_geotiff`]; with `nodata` given, NODATA and NaN cells are holes,
+    /// filled as [`Nodata`] describes and kept in [`Heightmap::holes`].
+    pub fn from_geotiff_with(path: &Path, nodata: Option<Nodata>) -> Result<Heightmap> {
+        use tiff::decoder::{Decoder, DecodingResult, Limits};
+        use tiff::tags::Tag;
+        let mut file = match fs::File::open(path) {
+            Ok(f) => f,
+            Err(e) if e.kind() == ErrorKind::NotFound => return Err(not_found(path)),
+            Err(e) => return Err(Error::io(path, e)),
+        };
+        check_tiff_signature(&mut file, path)?;
+        let corrupt = |e: tiff::TiffError| match e {
+            tiff::TiffError::LimitsExceeded => Error::input(
+                path,
+                "",
+                format!("the TIFF is too large to load: {e}"),
+                "crop or coarsen the DEM (at most 256 MiB of samples)",
+            ),
+            tiff::TiffError::UnsupportedError(_) => Error::input(
+                path,
+                "",
+                format!("the TIFF uses a feature the reader does not support: {e}"),
+                "re-export it as a plain single-band GeoTIFF, e.g. gdal_translate -of GTiff -co COMPRESS=DEFLATE in.tif out.tif",
+            ),
+            tiff::TiffError::IoError(ref io) if io.kind() != ErrorKind::UnexpectedEof => {
+                Error::io(path, std::io::Error::new(io.kind(), e.to_string()))
+            }
+            _ => Error::input(
+                path,
+                "",
+                format!("not a readable TIFF (corrupt or cut short): {e}"),
+                "re-export the DEM as a single-band GeoTIFF",
+            ),
+        };
+        let mut dec = Decoder::new(BufReader::new(file))
+            .map_err(corrupt)?
+            .with_limits(Limits::default());
+        let (w, h) = dec.dimensions().map_err(corrupt)?;
+        let (w, h) = (w as usize, h as usize);
+        let bands: u16 = dec
+            .find_tag_unsigned(Tag::SamplesPerPixel)
+            .map_err(corrupt)?
+            .unwrap_or(1);
+        if bands != 1 {
+            return Err(Error::input(
+                path,
+                "tag SamplesPerPixel (277)",
+                format!(
+                    "the TIFF has {bands} bands per cell (RGB or multi-band); a DEM has one, the elevation"
+                ),
+                "extract the elevation band, e.g. gdal_translate -b 1 in.tif out.tif",
+            ));
+        }
+        let photometric: u16 = dec
+            .find_tag_unsigned(Tag::PhotometricInterpretation)
+            .map_err(corrupt)?
+            .unwrap_or(1);
+        if photometric == 3 {
+            return Err(Error::input(
+                path,
+                "tag PhotometricInterpretation (262)",
+                "the TIFF is a palette image: its values index colours, they are not elevations",
+                "export the elevations themselves as a single-band GeoTIFF",
+            ));
+        }
+        let geo = GeoRef::read(&mut dec, path, h)?;
+        let gdal_nodata = match dec.find_tag(Tag::GdalNodata).map_err(corrupt)? {
+            None => None,
+            Some(v) => {
+                let text = v.into_string().unwrap_or_default();
+                let text = text.trim_matches(|c: char| c == '\0' || c.is_whitespace());
+                match text.parse::<f64>() {
+                    Ok(v) => Some((v, text.to_string())),
+                    Err(_) => {
+                        return Err(Error::input(
+                            path,
+                            "tag GDAL_NODATA (42113)",
+                            format!("the NODATA value `{}` is not a number", text.escape_debug()),
+                            "set a numeric NODATA value, e.g. gdal_edit.py -a_nodata -9999 dem.tif",
+                        ));
+                    }
+                }
+            }
+        };
+        let raster = dec.read_image().map_err(corrupt)?;
+        // Samples as f64 (exact for every type but 64-bit integers beyond 2^53, far beyond
+        // any elevation), and the NODATA value as the samples store it: an f32 raster
+        // holds the f32 nearest GDAL's decimal text.
+        let nd_text = gdal_nodata.as_ref().map(|(_, t)| t.clone());
+        let gdal_nodata = gdal_nodata.map(|(v, _)| v);
+        let (raw, nd): (Vec<f64>, Option<f64>) = match raster {
+            DecodingResult::U8(v) => (v.into_iter().map(f64::from).collect(), gdal_nodata),
+            DecodingResult::I8(v) => (v.into_iter().map(f64::from).collect(), gdal_nodata),
+            DecodingResult::U16(v) => (v.into_iter().map(f64::from).collect(), gdal_nodata),
+            DecodingResult::I16(v) => (v.into_iter().map(f64::from).collect(), gdal_nodata),
+            DecodingResult::U32(v) => (v.into_iter().map(f64::from).collect(), gdal_nodata),
+            DecodingResult::I32(v) => (v.into_iter().map(f64::from).collect(), gdal_nodata),
+            DecodingResult::U64(v) => (v.into_iter().map(|x| x as f64).collect(), gdal_nodata),
+            DecodingResult::I64(v) => (v.into_iter().map(|x| x as f64).collect(), gdal_nodata),
+            DecodingResult::F16(v) => (
+                v.into_iter().map(|x| x.to_f64()).collect(),
+                gdal_nodata.map(|n| f64::from(n as f32)),
+            ),
+            DecodingResult::F32(v) => (
+                v.into_iter().map(f64::from).collect(),
+                gdal_nodata.map(|n| f64::from(n as f32)),
+            ),
+            DecodingResult::F64(v) => (v, gdal_nodata),
+        };
+        if w == 0 || h == 0 || raw.len() != w * h {
+            return Err(Error::input(
+                path,
+                "",
+                format!(
+                    "the TIFF decoded to {w} x {h} cells with {} values",
+                    raw.len()
+                ),
+                "re-export the DEM as a single-band GeoTIFF",
+            ));
+        }
+        let is_hole = |v: f64| !v.is_finite() || nd == Some(v);
+        let holes = raw.iter().filter(|&&v| is_hole(v)).count();
+        if holes > 0 && nodata.is_none() {
+            let k = raw.iter().position(|&v| is_hole(v)).unwrap_or(0);
+            let what = match &nd_text {
+                Some(n) => format!("NODATA (GDAL_NODATA = {n}) or NaN"),
+                None => "NaN".to_string(),
+            };
+            let this = match &nd_text {
+                Some(n) if nd == Some(raw[k]) => format!("the NODATA value {n}"),
+                _ => format!("{}", raw[k]),
+            };
+            return Err(holes_refused(
+                path,
+                format!(
+                    "row {} col {} (counted from 1 at the north-west corner)",
+                    k / w + 1,
+                    k % w + 1
+                ),
+                format!("{holes} cell(s) are {what} (this one is {this})"),
+            ));
+        }
+        let mut z = vec![0.0; w * h];
+        for (r, row) in raw.chunks_exact(w).enumerate() {
+            let j = h - 1 - r;
+            for (dst, &v) in z[j * w..(j + 1) * w].iter_mut().zip(row) {
+                *dst = if is_hole(v) { f64::NAN } else { v };
+            }
+        }
+        match nodata {
+            Some(p) if holes > 0 => Heightmap::with_holes(w, h, geo.origin, geo.cell, z, p, path),
+            _ => Ok(Heightmap::from_parts(w, h, geo.origin, geo.cell, z)),
+        }
+    }
+
     /// Number of cells west to east.
     pub fn nx(&self) -> usize {
         self.nx
@@ -562,6 +830,12 @@ impl Heightmap {
     /// Smallest and largest value, metres.
     pub fn min_max(&self) -> (f64, f64) {
         (self.min, self.max)
+    }
+
+    /// The NODATA cells and the scene's policy for them; `None` for a DEM without holes (or
+    /// one read without a policy, which refuses holes).
+    pub fn holes(&self) -> Option<&Holes> {
+        self.holes.as_ref()
     }
 
     /// Bed elevation at `(x, y)` (metres): bilinear between cell centres, clamped beyond them.
@@ -734,7 +1008,7 @@ fn check_png_signature(file: &mut fs::File, path: &Path) -> Result<()> {
     let (what, fix) = if head.starts_with(b"II*\0") || head.starts_with(b"MM\0*") {
         (
             "not a PNG: the file is a TIFF (GeoTIFF?) image".to_string(),
-            "convert it to an ESRI ASCII grid (e.g. gdal_translate -of AAIGrid dem.tif dem.asc) and point [terrain] file at the .asc",
+            "rename it to .tif (a GeoTIFF is read with its georeferencing) and drop cell_size, z_min and z_max from [terrain]",
         )
     } else if head.starts_with(&[0xff, 0xd8, 0xff]) {
         (
@@ -761,6 +1035,240 @@ fn check_png_signature(file: &mut fs::File, path: &Path) -> Result<()> {
         what,
         fix,
     ))
+}
+
+/// Checks that `file` starts with a TIFF (or BigTIFF) header and rewinds it; a DEM in another
+/// format renamed .tif is named by what it is.
+fn check_tiff_signature(file: &mut fs::File, path: &Path) -> Result<()> {
+    use std::io::{Read, Seek};
+    let mut head = Vec::with_capacity(8);
+    (&mut *file)
+        .take(8)
+        .read_to_end(&mut head)
+        .map_err(|e| Error::io(path, e))?;
+    file.rewind().map_err(|e| Error::io(path, e))?;
+    let tiff = [b"II*\0", b"MM\0*", b"II+\0", b"MM\0+"];
+    if tiff.iter().any(|t| head.starts_with(*t)) {
+        return Ok(());
+    }
+    let (what, fix) = if head.starts_with(&[0x89, b'P', b'N', b'G']) {
+        (
+            "not a TIFF: the file is a PNG image".to_string(),
+            "rename it to .png and give cell_size, z_min and z_max (or a sidecar NAME.json)",
+        )
+    } else if head.to_ascii_lowercase().starts_with(b"ncols") {
+        (
+            "not a TIFF: the file is an ESRI ASCII grid (text)".to_string(),
+            "rename it to .asc",
+        )
+    } else {
+        let bytes: Vec<String> = head.iter().map(|b| format!("{b:02x}")).collect();
+        (
+            format!(
+                "not a TIFF file: it starts with the bytes [{}], not `II*\\0` or `MM\\0*`",
+                bytes.join(" ")
+            ),
+            "export the DEM as a GeoTIFF (e.g. gdal_translate -of GTiff in out.tif) or an ESRI ASCII grid",
+        )
+    };
+    Err(Error::input(path, "bytes 1-4 (the TIFF header)", what, fix))
+}
+
+/// Where a GeoTIFF's grid lies: the SW corner and the (square) cell, metres.
+struct GeoRef {
+    origin: [f64; 2],
+    cell: f64,
+}
+
+/// GeoKey numbers (GeoTIFF 1.1, section 7) and the values read here.
+const GT_MODEL_TYPE: u16 = 1024;
+const GT_RASTER_TYPE: u16 = 1025;
+const PROJ_LINEAR_UNITS: u16 = 3076;
+const VERTICAL_UNITS: u16 = 4099;
+const MODEL_TYPE_GEOGRAPHIC: u16 = 2;
+const RASTER_PIXEL_IS_POINT: u16 = 2;
+const UNIT_METRE: u16 = 9001;
+
+impl GeoRef {
+    /// Reads the georeferencing of a raster of `h` rows.
+    fn read<R: std::io::Read + std::io::Seek>(
+        dec: &mut tiff::decoder::Decoder<R>,
+        path: &Path,
+        h: usize,
+    ) -> Result<GeoRef> {
+        use tiff::tags::Tag;
+        let numbers = |dec: &mut tiff::decoder::Decoder<R>, tag: Tag, name: &str| {
+            let bad = |why: String| {
+                Error::input(
+                    path,
+                    format!("tag {name} ({})", tag.to_u16()),
+                    why,
+                    "re-write the georeferencing, e.g. gdal_translate -a_ullr or gdal_edit.py",
+                )
+            };
+            match dec.find_tag(tag) {
+                Ok(None) => Ok(None),
+                Ok(Some(v)) => doubles(v)
+                    .map(Some)
+                    .ok_or_else(|| bad("the tag does not hold numbers".into())),
+                Err(e) => Err(bad(format!("the tag cannot be read: {e}"))),
+            }
+        };
+        let keys = match dec.find_tag(Tag::GeoKeyDirectoryTag) {
+            Ok(Some(v)) => doubles(v).unwrap_or_default(),
+            _ => Vec::new(),
+        };
+        // Header (4 shorts: version, revision, minor, count), then 4 shorts per key: id,
+        // location (0 = the value is the next short), count, value.
+        let key = |id: u16| -> Option<u16> {
+            keys.get(4..)?
+                .chunks_exact(4)
+                .find(|k| k[0] == f64::from(id) && k[1] == 0.0)
+                .map(|k| k[3] as u16)
+        };
+        let key_place =
+            |id: u16, name: &str| format!("tag GeoKeyDirectoryTag (34735), {name} ({id})");
+        if key(GT_MODEL_TYPE) == Some(MODEL_TYPE_GEOGRAPHIC) {
+            return Err(Error::input(
+                path,
+                key_place(GT_MODEL_TYPE, "GTModelTypeGeoKey"),
+                "the DEM is in geographic coordinates (latitude and longitude in degrees); the solver needs metres",
+                "reproject it to a metric projection such as UTM, e.g. gdalwarp -t_srs EPSG:32725 -tr 30 30 in.tif out.tif (choose the UTM zone of the area)",
+            ));
+        }
+        for (id, name, what) in [
+            (PROJ_LINEAR_UNITS, "ProjLinearUnitsGeoKey", "horizontal"),
+            (VERTICAL_UNITS, "VerticalUnitsGeoKey", "vertical"),
+        ] {
+            if let Some(u) = key(id)
+                && u != UNIT_METRE
+            {
+                return Err(Error::input(
+                    path,
+                    key_place(id, name),
+                    format!(
+                        "the {what} unit is EPSG unit {u}, not the metre (9001); the solver works in metres"
+                    ),
+                    "convert the DEM to metres, e.g. gdalwarp -t_srs with a metric CRS (and gdal_calc.py to scale feet of elevation)",
+                ));
+            }
+        }
+        let point = key(GT_RASTER_TYPE) == Some(RASTER_PIXEL_IS_POINT);
+        let scale = numbers(dec, Tag::ModelPixelScaleTag, "ModelPixelScaleTag")?;
+        let ties = numbers(dec, Tag::ModelTiepointTag, "ModelTiepointTag")?;
+        let transform = numbers(dec, Tag::ModelTransformationTag, "ModelTransformationTag")?;
+        // (raster point (i, j), model point (x, y), cell sizes along x and along -y).
+        let (ij, xy, sx, sy) = match (transform, scale, ties) {
+            (Some(m), _, _) => {
+                let place = "tag ModelTransformationTag (34264)";
+                if m.len() != 16 {
+                    return Err(Error::input(
+                        path,
+                        place,
+                        format!(
+                            "the transformation has {} values, not the 16 of a 4 x 4 matrix",
+                            m.len()
+                        ),
+                        "re-write the georeferencing, e.g. with gdal_translate",
+                    ));
+                }
+                // x = m0 i + m1 j + m3, y = m4 i + m5 j + m7.
+                if m[1] != 0.0 || m[4] != 0.0 {
+                    return Err(Error::input(
+                        path,
+                        place,
+                        format!(
+                            "the grid is rotated or sheared (x = {} i + {} j + {}, y = {} i + {} j + {}); the solver needs rows running east-west",
+                            m[0], m[1], m[3], m[4], m[5], m[7]
+                        ),
+                        "warp it to a north-up grid, e.g. gdalwarp in.tif out.tif",
+                    ));
+                }
+                ([0.0, 0.0], [m[3], m[7]], m[0], -m[5])
+            }
+            (None, Some(s), Some(t)) => {
+                if s.len() < 2 {
+                    return Err(Error::input(
+                        path,
+                        "tag ModelPixelScaleTag (33550)",
+                        format!("the pixel scale has {} value(s), not 3 (x, y, z)", s.len()),
+                        "re-write the georeferencing, e.g. gdal_translate -a_ullr",
+                    ));
+                }
+                if t.len() != 6 {
+                    return Err(Error::input(
+                        path,
+                        "tag ModelTiepointTag (33922)",
+                        format!(
+                            "the raster is tied to the map by {} values ({} control points), not one tiepoint of 6: it is not a regular grid",
+                            t.len(),
+                            t.len() / 6
+                        ),
+                        "warp it to a regular grid, e.g. gdalwarp -t_srs EPSG:<utm zone> in.tif out.tif",
+                    ));
+                }
+                ([t[0], t[1]], [t[3], t[4]], s[0], s[1])
+            }
+            (None, None, _) | (None, _, None) => {
+                return Err(Error::input(
+                    path,
+                    "tags ModelPixelScaleTag (33550) and ModelTiepointTag (33922)",
+                    "the TIFF has no georeferencing (no pixel scale and tiepoint), so its cell size and position are unknown",
+                    "georeference it (e.g. gdal_translate -a_srs EPSG:<code> -a_ullr <west> <north> <east> <south> in.tif out.tif), or save it as a 16-bit PNG and give cell_size, z_min and z_max",
+                ));
+            }
+        };
+        let all = [ij[0], ij[1], xy[0], xy[1], sx, sy];
+        if !(all.iter().all(|v| v.is_finite()) && sx > 0.0 && sy > 0.0) {
+            return Err(Error::input(
+                path,
+                "tags ModelPixelScaleTag (33550) and ModelTiepointTag (33922)",
+                format!(
+                    "the cell size must be positive and the tiepoint finite, got cells of {sx} x {sy} and raster ({}, {}) at ({}, {})",
+                    ij[0], ij[1], xy[0], xy[1]
+                ),
+                "re-write the georeferencing of a north-up grid, e.g. gdalwarp in.tif out.tif",
+            ));
+        }
+        if (sx - sy).abs() > 1e-9 * sx.max(sy) {
+            return Err(Error::input(
+                path,
+                "tag ModelPixelScaleTag (33550)",
+                format!("the cells are not square: {sx} m east-west by {sy} m north-south"),
+                format!(
+                    "resample to square cells, e.g. gdalwarp -tr {s} {s} -r bilinear in.tif out.tif",
+                    s = sx.min(sy)
+                ),
+            ));
+        }
+        let half = if point { 0.5 } else { 0.0 };
+        let west = xy[0] - (ij[0] + half) * sx;
+        let north = xy[1] + (ij[1] + half) * sy;
+        let origin = [west, north - h as f64 * sy];
+        Ok(GeoRef { origin, cell: sx })
+    }
+}
+
+/// The numbers of a TIFF tag's value, whatever their type.
+fn doubles(v: tiff::decoder::ifd::Value) -> Option<Vec<f64>> {
+    use tiff::decoder::ifd::Value;
+    match v {
+        Value::List(items) => items
+            .into_iter()
+            .map(|x| doubles(x).and_then(|d| (d.len() == 1).then(|| d[0])))
+            .collect(),
+        Value::Byte(x) => Some(vec![f64::from(x)]),
+        Value::Short(x) => Some(vec![f64::from(x)]),
+        Value::SignedByte(x) => Some(vec![f64::from(x)]),
+        Value::SignedShort(x) => Some(vec![f64::from(x)]),
+        Value::Signed(x) => Some(vec![f64::from(x)]),
+        Value::Unsigned(x) => Some(vec![f64::from(x)]),
+        Value::SignedBig(x) => Some(vec![x as f64]),
+        Value::UnsignedBig(x) => Some(vec![x as f64]),
+        Value::Float(x) => Some(vec![f64::from(x)]),
+        Value::Double(x) => Some(vec![x]),
+        _ => None,
+    }
 }
 
 fn colour_error(path: &Path, colour: ColorType) -> Error {
@@ -965,7 +1473,7 @@ fn header_ends(last_header_line: usize) -> String {
 }
 
 /// Parses the text of an ESRI ASCII grid read from `path` (used in the errors).
-fn parse_asc(text: &str, path: &Path) -> Result<Heightmap> {
+fn parse_asc(text: &str, path: &Path, policy: Option<Nodata>) -> Result<Heightmap> {
     let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let mut lines = text.lines().enumerate().peekable();
     // (value, line number) per key, in the order of ASC_KEYS.
@@ -1188,22 +1696,21 @@ fn parse_asc(text: &str, path: &Path) -> Result<Heightmap> {
             "make the header's ncols/nrows match the data (one line of ncols values per row)",
         ));
     }
-    if let Some((k, lineno, tok)) = first_hole {
+    if let Some((k, lineno, tok)) = first_hole
+        && policy.is_none()
+    {
         let what = match nodata {
             Some(nd) => format!("NODATA ({nd}) or NaN"),
             None => "NaN".to_string(),
         };
-        return Err(Error::input(
+        return Err(holes_refused(
             path,
             format!(
                 "line {lineno}, row {} col {} (counted from 1 at the north-west corner, as in the file)",
                 k / ncols + 1,
                 k % ncols + 1
             ),
-            format!(
-                "{holes} cell(s) are {what} (this one is `{tok}`); holes in the terrain are not supported yet, anywhere in the grid"
-            ),
-            "fill the holes (e.g. gdal_fillnodata.py) or crop the DEM to the area without them",
+            format!("{holes} cell(s) are {what} (this one is `{tok}`)"),
         ));
     }
     let mut z = vec![0.0; expected];
@@ -1211,7 +1718,78 @@ fn parse_asc(text: &str, path: &Path) -> Result<Heightmap> {
         let j = nrows - 1 - r;
         z[j * ncols..(j + 1) * ncols].copy_from_slice(row);
     }
-    Ok(Heightmap::from_parts(ncols, nrows, [x0, y0], cell, z))
+    match policy {
+        Some(p) if holes > 0 => {
+            // NODATA values become NaN, the one marker `with_holes` reads.
+            for v in &mut z {
+                if nodata == Some(*v) {
+                    *v = f64::NAN;
+                }
+            }
+            Heightmap::with_holes(ncols, nrows, [x0, y0], cell, z, p, path)
+        }
+        _ => Ok(Heightmap::from_parts(ncols, nrows, [x0, y0], cell, z)),
+    }
+}
+
+/// The error for a DEM with holes read without a [`Nodata`] policy: `what` says how many
+/// cells and which value, `place` where the first one is.
+fn holes_refused(path: &Path, place: String, what: String) -> Error {
+    Error::input(
+        path,
+        place,
+        format!("{what}, and the scene does not say what the terrain is there"),
+        "add `nodata = \"dry\"` to [terrain] (the holes become land, filled from their neighbours) or `nodata = \"wall\"` (filled, and walled off so the water never enters); or fill the holes (e.g. gdal_fillnodata.py) or crop the DEM to the area without them",
+    )
+}
+
+/// The dilation fill of [`Nodata`]: the holes (`hole[k]`) next to known cells take the mean
+/// of their known neighbours (8-connected), then the holes next to those, ring by ring,
+/// each ring from the cells known before it. Every hole gets a value as long as one cell is
+/// known. Linear in the number of cells: each hole is queued once, by breadth-first layers.
+fn fill_holes(nx: usize, ny: usize, z: &mut [f64], hole: &[bool]) {
+    let neighbours = |k: usize| {
+        let (i, j) = ((k % nx) as isize, (k / nx) as isize);
+        (-1..=1isize)
+            .flat_map(move |dj| (-1..=1isize).map(move |di| (i + di, j + dj)))
+            .filter(move |&(a, b)| {
+                (a, b) != (i, j) && a >= 0 && b >= 0 && (a as usize) < nx && (b as usize) < ny
+            })
+            .map(move |(a, b)| b as usize * nx + a as usize)
+    };
+    let mut known: Vec<bool> = hole.iter().map(|h| !h).collect();
+    let mut queued = known.clone();
+    let mut ring: Vec<usize> = (0..z.len())
+        .filter(|&k| hole[k] && neighbours(k).any(|n| known[n]))
+        .collect();
+    for &k in &ring {
+        queued[k] = true;
+    }
+    while !ring.is_empty() {
+        let filled: Vec<f64> = ring
+            .iter()
+            .map(|&k| {
+                let (sum, n) = neighbours(k)
+                    .filter(|&n| known[n])
+                    .fold((0.0, 0usize), |(s, c), n| (s + z[n], c + 1));
+                sum / n as f64
+            })
+            .collect();
+        for (&k, v) in ring.iter().zip(filled) {
+            z[k] = v;
+            known[k] = true;
+        }
+        let mut next = Vec::new();
+        for &k in &ring {
+            for n in neighbours(k) {
+                if !queued[n] {
+                    queued[n] = true;
+                    next.push(n);
+                }
+            }
+        }
+        ring = next;
+    }
 }
 
 #[cfg(test)]
@@ -1558,6 +2136,7 @@ mod tests {
             z_min: None,
             z_max: None,
             origin: Some([100.0, 50.0]),
+            nodata: None,
         };
         let Terrain::Grid(g) = spec.build(&dir).unwrap() else {
             panic!("not a grid")
@@ -1570,6 +2149,7 @@ mod tests {
             z_min: None,
             z_max: None,
             origin: None,
+            nodata: None,
         };
         let Terrain::Grid(g) = spec.build(&dir).unwrap() else {
             panic!("not a grid")
@@ -1630,6 +2210,7 @@ mod tests {
             z_min: None,
             z_max: Some(3.0),
             origin: None,
+            nodata: None,
         };
         // No sidecar and not all three keys.
         assert_err_contains(
@@ -1693,6 +2274,7 @@ mod tests {
             z_min: None,
             z_max: None,
             origin: None,
+            nodata: None,
         };
         assert_err_contains(
             asc_with_png_key.build_for_scene(&scene),
@@ -1704,6 +2286,7 @@ mod tests {
             z_min: None,
             z_max: None,
             origin: None,
+            nodata: None,
         };
         assert_err_contains(
             tif.build_for_scene(&scene),
@@ -1716,6 +2299,7 @@ mod tests {
             z_min: None,
             z_max: None,
             origin: Some([0.0, 0.0]),
+            nodata: None,
         };
         let t = ok.build_for_scene(&scene).unwrap();
         assert_eq!(t.extent(), Some([0.0, 0.0, 30.0, 40.0]));
@@ -1767,6 +2351,7 @@ mod tests {
                 z_min: Some(-5.0),
                 z_max: Some(120.0),
                 origin: Some([1.0, 2.0]),
+                nodata: None,
             }
         );
         assert_eq!(
@@ -1777,6 +2362,7 @@ mod tests {
                 z_min: None,
                 z_max: None,
                 origin: None,
+                nodata: None,
             }
         );
         // Serialising and reading back gives the same spec.
@@ -1786,6 +2372,7 @@ mod tests {
             z_min: None,
             z_max: None,
             origin: Some([5.0, 6.0]),
+            nodata: None,
         };
         #[derive(serde::Serialize)]
         struct Out<'a> {
@@ -1822,5 +2409,614 @@ mod tests {
         assert!(one.elevation(f64::NAN, 0.0).is_finite());
         let (h, _) = plane_grid();
         assert!(h.elevation(f64::NAN, 0.0).is_nan());
+    }
+
+    /// Georeferencing tags for a synthetic GeoTIFF.
+    #[derive(Default)]
+    struct Geo {
+        scale: Option<Vec<f64>>,
+        tie: Option<Vec<f64>>,
+        transform: Option<Vec<f64>>,
+        keys: Option<Vec<u16>>,
+        nodata: Option<&'static str>,
+    }
+
+    /// The usual north-up georeferencing: cells of `cell` m, the NW corner at `nw`.
+    fn north_up(cell: f64, nw: [f64; 2]) -> Geo {
+        Geo {
+            scale: Some(vec![cell, cell, 0.0]),
+            tie: Some(vec![0.0, 0.0, 0.0, nw[0], nw[1], 0.0]),
+            ..Geo::default()
+        }
+    }
+
+    /// Writes a one-image TIFF of colour type `C` with the tags of `geo`; `data` is
+    /// row-major, row 0 = north, as a TIFF stores it.
+    fn write_tif<C: tiff::encoder::colortype::ColorType>(
+        path: &Path,
+        size: (u32, u32),
+        data: &[C::Inner],
+        geo: &Geo,
+    ) where
+        [C::Inner]: tiff::encoder::TiffValue,
+    {
+        use tiff::encoder::{Compression, Predictor};
+        write_tif_packed::<C>(
+            path,
+            size,
+            data,
+            geo,
+            Compression::Uncompressed,
+            Predictor::None,
+        );
+    }
+
+    /// [`write_tif`], compressed.
+    fn write_tif_packed<C: tiff::encoder::colortype::ColorType>(
+        path: &Path,
+        (w, h): (u32, u32),
+        data: &[C::Inner],
+        geo: &Geo,
+        compression: tiff::encoder::Compression,
+        predictor: tiff::encoder::Predictor,
+    ) where
+        [C::Inner]: tiff::encoder::TiffValue,
+    {
+        use tiff::tags::Tag;
+        let mut f = fs::File::create(path).unwrap();
+        let mut enc = tiff::encoder::TiffEncoder::new(&mut f)
+            .unwrap()
+            .with_compression(compression)
+            .with_predictor(predictor);
+        let mut img = enc.new_image::<C>(w, h).unwrap();
+        let d = img.encoder();
+        if let Some(v) = &geo.scale {
+            d.write_tag(Tag::ModelPixelScaleTag, &v[..]).unwrap();
+        }
+        if let Some(v) = &geo.tie {
+            d.write_tag(Tag::ModelTiepointTag, &v[..]).unwrap();
+        }
+        if let Some(v) = &geo.transform {
+            d.write_tag(Tag::ModelTransformationTag, &v[..]).unwrap();
+        }
+        if let Some(v) = &geo.keys {
+            d.write_tag(Tag::GeoKeyDirectoryTag, &v[..]).unwrap();
+        }
+        if let Some(v) = geo.nodata {
+            d.write_tag(Tag::GdalNodata, v).unwrap();
+        }
+        img.write_data(data).unwrap();
+    }
+
+    fn olinda(name: &str) -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("terrains/olinda")
+            .join(name)
+    }
+
+    /// The shipped Olinda GeoTIFF (f32, UTM 25S) and the same DEM converted to ESRI ASCII
+    /// with its UTM corner: the same grid, cell by cell, and the same place on the map.
+    #[test]
+    fn geotiff_gives_the_grid_of_the_native_asc() {
+        let tif = Heightmap::from_geotiff(&olinda("olinda_dem_utm25s.tif")).unwrap();
+        let asc = Heightmap::from_asc(&olinda("olinda_dem_native.asc")).unwrap();
+        assert_eq!((tif.nx(), tif.ny()), (asc.nx(), asc.ny()));
+        assert_eq!((tif.nx(), tif.ny()), (111, 111));
+        let d_cell = (tif.cell() - asc.cell()).abs();
+        let d_origin = (tif.origin()[0] - asc.origin()[0])
+            .abs()
+            .max((tif.origin()[1] - asc.origin()[1]).abs());
+        let d_z = tif
+            .values()
+            .iter()
+            .zip(asc.values())
+            .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+        eprintln!(
+            "olinda tif vs native asc: |d cell| = {d_cell:e} m, |d origin| = {d_origin:e} m, max |d z| = {d_z:e} m; tif origin {:?}, cell {}",
+            tif.origin(),
+            tif.cell()
+        );
+        assert!(d_cell < 1e-9, "cell {} vs {}", tif.cell(), asc.cell());
+        assert!(
+            d_origin < 1e-3,
+            "origin {:?} vs {:?}",
+            tif.origin(),
+            asc.origin()
+        );
+        assert!(d_z < 1e-3, "max |tif - asc| = {d_z}");
+        assert_eq!(tif.min_max(), (-1.0, 88.0));
+        // The tiepoint (raster (0, 0) at (288776.25000080315, 9120760.750028737)) is the NW
+        // corner: 111 cells up from the SW corner.
+        assert_abs_diff_eq!(
+            tif.origin()[1] + 111.0 * tif.cell(),
+            9_120_760.750_028_737,
+            epsilon = 1e-6
+        );
+        // Through a spec, like .asc: the file's georeferencing, unless `origin` overrides it.
+        let spec = |origin| TerrainSpec::Heightmap {
+            file: olinda("olinda_dem_utm25s.tif"),
+            cell_size: None,
+            z_min: None,
+            z_max: None,
+            origin,
+            nodata: None,
+        };
+        let t = spec(None).build(Path::new("")).unwrap();
+        assert_eq!(t.extent(), Some(tif.extent()));
+        let t = spec(Some([0.0, 0.0])).build(Path::new("")).unwrap();
+        assert_eq!(t.extent().unwrap()[..2], [0.0, 0.0]);
+    }
+
+    #[test]
+    fn geotiff_sample_types_flip_rows_and_keep_georeferencing() {
+        use tiff::encoder::colortype::{Gray8, Gray16, Gray32Float, Gray64Float, GrayI16, GrayI32};
+        let dir = temp_dir("tif_types");
+        // 3 x 2 cells of 10 m, NW corner at (500000, 7000020): SW corner at (500000, 7000000).
+        let geo = north_up(10.0, [500_000.0, 7_000_020.0]);
+        let p = dir.join("i16.tif");
+        write_tif::<GrayI16>(&p, (3, 2), &[-5, 0, 7, 100, -32768, 32767], &geo);
+        let h = Heightmap::from_geotiff(&p).unwrap();
+        assert_eq!(
+            (h.nx(), h.ny(), h.cell(), h.origin()),
+            (3, 2, 10.0, [500_000.0, 7_000_000.0])
+        );
+        // Raster row 0 is north, stored here as row 1.
+        assert_eq!(h.values(), &[100.0, -32768.0, 32767.0, -5.0, 0.0, 7.0]);
+        assert_eq!(h.elevation(500_005.0, 7_000_015.0), -5.0); // the NW cell's centre
+        let p = dir.join("u16.tif");
+        write_tif::<Gray16>(&p, (3, 2), &[0, 1, 2, 3, 4, 65535], &geo);
+        let h = Heightmap::from_geotiff(&p).unwrap();
+        assert_eq!(h.values(), &[3.0, 4.0, 65535.0, 0.0, 1.0, 2.0]);
+        let p = dir.join("u8.tif");
+        write_tif::<Gray8>(&p, (3, 2), &[0, 1, 2, 3, 4, 255], &geo);
+        assert_eq!(
+            Heightmap::from_geotiff(&p).unwrap().values(),
+            &[3.0, 4.0, 255.0, 0.0, 1.0, 2.0]
+        );
+        let p = dir.join("i32.tif");
+        write_tif::<GrayI32>(&p, (3, 2), &[-1, 2, -3, 4, -5, 6], &geo);
+        assert_eq!(
+            Heightmap::from_geotiff(&p).unwrap().values(),
+            &[4.0, -5.0, 6.0, -1.0, 2.0, -3.0]
+        );
+        let p = dir.join("f64.tif");
+        write_tif::<Gray64Float>(&p, (3, 2), &[0.125, 1e-3, 2.0, 3.0, 4.0, 5.5], &geo);
+        assert_eq!(
+            Heightmap::from_geotiff(&p).unwrap().values(),
+            &[3.0, 4.0, 5.5, 0.125, 1e-3, 2.0]
+        );
+        // f32 with GDAL's NODATA text: without a policy the holes are refused, naming the
+        // first one as the file holds it and suggesting the two policies.
+        let geo_nd = Geo {
+            nodata: Some("-3.4028234663852886e+38"),
+            ..north_up(10.0, [500_000.0, 7_000_020.0])
+        };
+        let p = dir.join("f32.tif");
+        write_tif::<Gray32Float>(
+            &p,
+            (3, 2),
+            &[1.5, f32::MIN, 2.5, f32::NAN, 4.0, 5.0],
+            &geo_nd,
+        );
+        assert_err_contains(
+            Heightmap::from_geotiff(&p),
+            &[
+                "f32.tif",
+                "row 1 col 2",
+                "2 cell(s) are NODATA (GDAL_NODATA = -3.4028234663852886e+38) or NaN",
+                "row 1 col 2",
+                "(this one is the NODATA value -3.4028234663852886e+38)",
+                "nodata = \"dry\"",
+                "nodata = \"wall\"",
+            ],
+        );
+        let h = Heightmap::from_geotiff_with(&p, Some(Nodata::Dry)).unwrap();
+        let holes = h.holes().unwrap();
+        assert_eq!(holes.policy, Nodata::Dry);
+        assert_eq!(holes.mask, vec![true, false, false, false, true, false]);
+        // Both holes touch known cells, so both are filled in the first ring, each from its
+        // known neighbours only. The NODATA cell (north row, col 2) touches 1.5 and 2.5
+        // beside it and 4 and 5 to the south (and the NaN cell, a hole).
+        let v = h.values();
+        assert_eq!(v[4], (1.5 + 2.5 + 4.0 + 5.0) / 4.0);
+        // The NaN cell (south-west) touches 4 (east), 1.5 (north) and the NODATA cell
+        // (north-east, a hole of the same ring, so not used).
+        assert_eq!(v[0], (4.0 + 1.5) / 2.0);
+        assert!(v.iter().all(|z| z.is_finite()));
+        // PixelIsPoint (GTRasterTypeGeoKey 1025 = 2): the tiepoint is the NW cell's centre.
+        let point = Geo {
+            keys: Some(vec![1, 1, 0, 1, 1025, 0, 1, 2]),
+            ..north_up(10.0, [500_005.0, 7_000_015.0])
+        };
+        let p = dir.join("point.tif");
+        write_tif::<GrayI16>(&p, (3, 2), &[0; 6], &point);
+        assert_eq!(
+            Heightmap::from_geotiff(&p).unwrap().origin(),
+            [500_000.0, 7_000_000.0]
+        );
+        // A tiepoint at another raster point, (i, j) = (2, 1): the SE cell's NW corner.
+        let tied = Geo {
+            scale: Some(vec![10.0, 10.0, 0.0]),
+            tie: Some(vec![2.0, 1.0, 0.0, 500_020.0, 7_000_010.0, 0.0]),
+            ..Geo::default()
+        };
+        let p = dir.join("tied.tif");
+        write_tif::<GrayI16>(&p, (3, 2), &[0; 6], &tied);
+        assert_eq!(
+            Heightmap::from_geotiff(&p).unwrap().origin(),
+            [500_000.0, 7_000_000.0]
+        );
+        // An axis-aligned ModelTransformationTag says the same.
+        let affine = Geo {
+            transform: Some(vec![
+                10.0,
+                0.0,
+                0.0,
+                500_000.0,
+                0.0,
+                -10.0,
+                0.0,
+                7_000_020.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                1.0,
+            ]),
+            ..Geo::default()
+        };
+        let p = dir.join("affine.tif");
+        write_tif::<GrayI16>(&p, (3, 2), &[0; 6], &affine);
+        let h = Heightmap::from_geotiff(&p).unwrap();
+        assert_eq!((h.origin(), h.cell()), ([500_000.0, 7_000_000.0], 10.0));
+        // Compressed as GDAL writes them (Deflate or LZW, the horizontal predictor for
+        // integers; PackBits): the same values.
+        use tiff::encoder::{Compression, DeflateLevel, Predictor};
+        let big: Vec<i16> = (0..40 * 30).map(|k| (k % 97) as i16 - 40).collect();
+        let want: Vec<f64> = (0..30)
+            .rev()
+            .flat_map(|r| big[r * 40..(r + 1) * 40].iter().map(|&v| f64::from(v)))
+            .collect();
+        let geo = north_up(10.0, [500_000.0, 7_000_300.0]);
+        for (name, c, pr) in [
+            (
+                "deflate.tif",
+                Compression::Deflate(DeflateLevel::Balanced),
+                Predictor::Horizontal,
+            ),
+            ("lzw.tif", Compression::Lzw, Predictor::Horizontal),
+            ("packbits.tif", Compression::Packbits, Predictor::None),
+        ] {
+            let p = dir.join(name);
+            write_tif_packed::<GrayI16>(&p, (40, 30), &big, &geo, c, pr);
+            assert_eq!(
+                Heightmap::from_geotiff(&p).unwrap().values(),
+                &want[..],
+                "{name}"
+            );
+        }
+        let p = dir.join("lzw_f32.tif");
+        let bigf: Vec<f32> = big.iter().map(|&v| f32::from(v) * 0.25).collect();
+        write_tif_packed::<Gray32Float>(
+            &p,
+            (40, 30),
+            &bigf,
+            &geo,
+            Compression::Lzw,
+            Predictor::None,
+        );
+        let h = Heightmap::from_geotiff(&p).unwrap();
+        assert!(h.values().iter().zip(&want).all(|(a, b)| *a == 0.25 * b));
+        // Projected, in metres: accepted.
+        let metres = Geo {
+            keys: Some(vec![1, 1, 0, 2, 1024, 0, 1, 1, 3076, 0, 1, 9001]),
+            ..north_up(10.0, [500_000.0, 7_000_020.0])
+        };
+        let p = dir.join("metres.tif");
+        write_tif::<GrayI16>(&p, (3, 2), &[0; 6], &metres);
+        assert!(Heightmap::from_geotiff(&p).is_ok());
+        let _ = fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn geotiff_errors_name_file_tag_and_fix() {
+        use tiff::encoder::colortype::{GrayI16, RGB8};
+        let dir = temp_dir("tif_errors");
+        let good = north_up(10.0, [0.0, 20.0]);
+        let p = dir.join("whole.tif");
+        write_tif::<GrayI16>(&p, (30, 20), &[3; 600], &good);
+        let bytes = fs::read(&p).unwrap();
+        // Cut short: every length from the header to the last byte gives an error naming
+        // the file, never a panic or a wrong grid.
+        let cut = dir.join("cut.tif");
+        for len in [0, 3, 8, 20, 100, bytes.len() / 2, bytes.len() - 1] {
+            fs::write(&cut, &bytes[..len]).unwrap();
+            let e = Heightmap::from_geotiff(&cut).expect_err("a cut TIFF");
+            assert!(e.to_string().contains("cut.tif"), "{len} bytes: {e}");
+        }
+        fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+        assert_err_contains(
+            Heightmap::from_geotiff(&cut),
+            &["cut.tif", "corrupt or cut short"],
+        );
+        assert_err_contains(
+            Heightmap::from_geotiff(&dir.join("missing.tif")),
+            &["missing.tif", "not found", "tried"],
+        );
+        let case = |name: &str, geo: Geo| {
+            let p = dir.join(name);
+            write_tif::<GrayI16>(&p, (3, 2), &[0; 6], &geo);
+            Heightmap::from_geotiff(&p)
+        };
+        assert_err_contains(
+            case(
+                "oblong.tif",
+                Geo {
+                    scale: Some(vec![10.0, 5.0, 0.0]),
+                    ..north_up(10.0, [0.0, 0.0])
+                },
+            ),
+            &[
+                "oblong.tif",
+                "ModelPixelScaleTag (33550)",
+                "not square",
+                "gdalwarp -tr 5 5",
+            ],
+        );
+        assert_err_contains(
+            case(
+                "rotated.tif",
+                Geo {
+                    transform: Some(vec![
+                        8.0, 6.0, 0.0, 0.0, 6.0, -8.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+                        1.0,
+                    ]),
+                    ..Geo::default()
+                },
+            ),
+            &[
+                "rotated.tif",
+                "ModelTransformationTag (34264)",
+                "rotated",
+                "gdalwarp",
+            ],
+        );
+        assert_err_contains(
+            case("bare.tif", Geo::default()),
+            &[
+                "bare.tif",
+                "ModelPixelScaleTag",
+                "no georeferencing",
+                "gdal_translate",
+            ],
+        );
+        assert_err_contains(
+            case(
+                "gcps.tif",
+                Geo {
+                    tie: Some(vec![0.0; 12]),
+                    ..north_up(10.0, [0.0, 0.0])
+                },
+            ),
+            &["gcps.tif", "ModelTiepointTag (33922)", "2 control points"],
+        );
+        assert_err_contains(
+            case(
+                "degrees.tif",
+                Geo {
+                    keys: Some(vec![1, 1, 0, 1, 1024, 0, 1, 2]),
+                    ..north_up(0.000833, [-35.0, -8.0])
+                },
+            ),
+            &[
+                "degrees.tif",
+                "GTModelTypeGeoKey (1024)",
+                "degrees",
+                "gdalwarp -t_srs",
+            ],
+        );
+        assert_err_contains(
+            case(
+                "feet.tif",
+                Geo {
+                    keys: Some(vec![1, 1, 0, 1, 3076, 0, 1, 9002]),
+                    ..north_up(10.0, [0.0, 0.0])
+                },
+            ),
+            &["feet.tif", "ProjLinearUnitsGeoKey (3076)", "9002", "metre"],
+        );
+        assert_err_contains(
+            case(
+                "badnodata.tif",
+                Geo {
+                    nodata: Some("none"),
+                    ..north_up(10.0, [0.0, 0.0])
+                },
+            ),
+            &["badnodata.tif", "GDAL_NODATA (42113)", "`none`"],
+        );
+        let p = dir.join("rgb.tif");
+        write_tif::<RGB8>(&p, (2, 1), &[1, 2, 3, 4, 5, 6], &good);
+        assert_err_contains(
+            Heightmap::from_geotiff(&p),
+            &[
+                "rgb.tif",
+                "SamplesPerPixel (277)",
+                "3 bands",
+                "gdal_translate -b 1",
+            ],
+        );
+        // Every cell NODATA: nothing to fill from, whatever the policy.
+        let p = dir.join("empty.tif");
+        write_tif::<GrayI16>(
+            &p,
+            (2, 2),
+            &[-9999; 4],
+            &Geo {
+                nodata: Some("-9999"),
+                ..north_up(1.0, [0.0, 2.0])
+            },
+        );
+        assert_err_contains(
+            Heightmap::from_geotiff_with(&p, Some(Nodata::Wall)),
+            &["empty.tif", "every one of the 2 x 2 cells"],
+        );
+        // Other formats named .tif are named by what they are.
+        write(&dir, "text.tif", SMALL_ASC);
+        assert_err_contains(
+            Heightmap::from_geotiff(&dir.join("text.tif")),
+            &["text.tif", "bytes 1-4", "ESRI ASCII", "rename it to .asc"],
+        );
+        let grey: ImageBuffer<Luma<u8>, Vec<u8>> = ImageBuffer::from_raw(1, 1, vec![7]).unwrap();
+        grey.save(dir.join("picture.png")).unwrap();
+        fs::rename(dir.join("picture.png"), dir.join("picture.tif")).unwrap();
+        assert_err_contains(
+            Heightmap::from_geotiff(&dir.join("picture.tif")),
+            &["picture.tif", "a PNG image", "rename it to .png"],
+        );
+        // Through a spec: the PNG keys are refused, as for an .asc.
+        write_tif::<GrayI16>(&dir.join("dem.tif"), (3, 2), &[0; 6], &good);
+        let spec = TerrainSpec::Heightmap {
+            file: "dem.tif".into(),
+            cell_size: Some(1.0),
+            z_min: None,
+            z_max: None,
+            origin: None,
+            nodata: None,
+        };
+        assert_err_contains(
+            spec.build_for_scene(&dir.join("s.toml")),
+            &["s.toml", "[terrain] cell_size", "a GeoTIFF"],
+        );
+        let _ = fs::remove_dir_all(&dir);
+    }
+
+    /// A 7 x 7 bowl, b = (i − 3)² + (j − 3)² (metres, cell 1 m), with a 3 x 3 block of NODATA
+    /// in the middle.
+    fn bowl_with_a_hole() -> String {
+        let mut s =
+            "ncols 7\nnrows 7\nxllcorner 100\nyllcorner 200\ncellsize 1\nNODATA_value -9999\n"
+                .to_string();
+        for r in 0..7i32 {
+            let row: Vec<String> = (0..7i32)
+                .map(|c| {
+                    if (2..=4).contains(&r) && (2..=4).contains(&c) {
+                        "-9999".to_string()
+                    } else {
+                        format!("{}", (c - 3).pow(2) + (r - 3).pow(2))
+                    }
+                })
+                .collect();
+            s.push_str(&row.join(" "));
+            s.push('\n');
+        }
+        s
+    }
+
+    #[test]
+    fn nodata_dry_fills_each_hole_with_its_neighbours_mean() {
+        let dir = temp_dir("nodata_dry");
+        let p = write(&dir, "bowl.asc", &bowl_with_a_hole());
+        // Without a policy: refused, with the hint.
+        assert_err_contains(
+            Heightmap::from_asc(&p),
+            &[
+                "bowl.asc",
+                "line 9, row 3 col 3",
+                "9 cell(s) are NODATA (-9999) or NaN",
+                "the scene does not say",
+                "nodata = \"dry\"",
+                "nodata = \"wall\"",
+            ],
+        );
+        let h = Heightmap::from_asc_with(&p, Some(Nodata::Dry)).unwrap();
+        let holes = h.holes().unwrap();
+        assert_eq!(holes.policy, Nodata::Dry);
+        assert_eq!(holes.mask.iter().filter(|&&m| m).count(), 9);
+        let at = |i: usize, j: usize| h.at(i, j).unwrap();
+        let b = |i: i32, j: i32| f64::from((i - 3).pow(2) + (j - 3).pow(2));
+        // A corner of the block, (2, 2): its known neighbours are the five outside the block.
+        let corner = (b(1, 1) + b(2, 1) + b(3, 1) + b(1, 2) + b(1, 3)) / 5.0;
+        assert_abs_diff_eq!(at(2, 2), corner, epsilon = 1e-12);
+        // An edge cell, (3, 2): three known neighbours below it.
+        assert_abs_diff_eq!(
+            at(3, 2),
+            (b(2, 1) + b(3, 1) + b(4, 1)) / 3.0,
+            epsilon = 1e-12
+        );
+        // The centre, filled in the second ring: the mean of the eight cells round it.
+        let ring: f64 = [
+            (2, 2),
+            (3, 2),
+            (4, 2),
+            (2, 3),
+            (4, 3),
+            (2, 4),
+            (3, 4),
+            (4, 4),
+        ]
+        .iter()
+        .map(|&(i, j)| at(i, j))
+        .sum();
+        assert_abs_diff_eq!(at(3, 3), ring / 8.0, epsilon = 1e-12);
+        // By symmetry every corner and every edge cell gets the same.
+        for (i, j) in [(4, 2), (2, 4), (4, 4)] {
+            assert_abs_diff_eq!(at(i, j), corner, epsilon = 1e-12);
+        }
+        // The valid cells are untouched, and the bed and its slope are finite everywhere.
+        assert_eq!(at(0, 0), 18.0);
+        let t = Terrain::Grid(h.clone());
+        for k in 0..=70 {
+            for l in 0..=70 {
+                let (x, y) = (100.0 + 0.1 * k as f64, 200.0 + 0.1 * l as f64);
+                assert!(t.elevation(x, y).is_finite());
+                let g = t.gradient(x, y);
+                assert!(g[0].is_finite() && g[1].is_finite(), "at ({x}, {y})");
+            }
+        }
+        // The mask travels with the grid into local coordinates.
+        let Terrain::Grid(local) = t.translated([100.0, 200.0]) else {
+            panic!("not a grid")
+        };
+        assert_eq!(local.origin(), [0.0, 0.0]);
+        assert_eq!(local.holes(), h.holes());
+        // Through a spec, from TOML.
+        let spec =
+            parse("[terrain]\nkind = \"heightmap\"\nfile = \"bowl.asc\"\nnodata = \"dry\"\n")
+                .unwrap();
+        let Terrain::Grid(g) = spec.build(&dir).unwrap() else {
+            panic!("not a grid")
+        };
+        assert_eq!(g, h);
+        let e = parse("[terrain]\nkind = \"heightmap\"\nfile = \"bowl.asc\"\nnodata = \"sea\"\n")
+            .unwrap_err();
+        assert!(
+            e.to_string().contains("wall") && e.to_string().contains("dry"),
+            "{e}"
+        );
+        // A DEM without holes read with a policy is an ordinary grid.
+        let plain = write(&dir, "plain.asc", SMALL_ASC);
+        let h = Heightmap::from_asc_with(&plain, Some(Nodata::Wall)).unwrap();
+        assert_eq!(h, Heightmap::from_asc(&plain).unwrap());
+        assert!(h.holes().is_none());
+        // PNGs have no NODATA: the key is refused.
+        let grey: ImageBuffer<Luma<u8>, Vec<u8>> = ImageBuffer::from_raw(1, 1, vec![7]).unwrap();
+        grey.save(dir.join("g.png")).unwrap();
+        let png = TerrainSpec::Heightmap {
+            file: "g.png".into(),
+            cell_size: Some(1.0),
+            z_min: Some(0.0),
+            z_max: Some(1.0),
+            origin: None,
+            nodata: Some(Nodata::Dry),
+        };
+        assert_err_contains(
+            png.build_for_scene(&dir.join("s.toml")),
+            &["s.toml", "[terrain] nodata", "PNG"],
+        );
+        let _ = fs::remove_dir_all(&dir);
     }
 }

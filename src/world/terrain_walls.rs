@@ -9,10 +9,13 @@
 //! is simplified by Douglas–Peucker to a tolerance of Δx/4 by default: finer detail than a
 //! quarter of a particle spacing is below what the particles resolve, and every vertex costs
 //! a segment in the wall queries.
+//!
+//! The NODATA cells of a DEM whose scene says `nodata = "wall"` become walls the same way
+//! ([`nodata_walls`]): their indicator raster is contoured, so no particle enters them.
 
 use crate::error::{Error, Result};
 use crate::scene::Rect;
-use crate::world::terrain::Terrain;
+use crate::world::terrain::{Nodata, Terrain};
 use crate::world::walls::{Interior, Wall, clean, signed_area as ring_area};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -146,8 +149,66 @@ pub fn walls_from_terrain(
         .y_step(sy)
         .contours(&f, &[1.0])
         .map_err(|e| bad(format!("contouring failed: {e:?}"), "check the terrain"))?;
+    rings_to_walls(&contours, dx, tol, |m| {
+        bad(m, "lower `tolerance` or `cell`")
+    })
+}
+
+/// Walls round the NODATA cells of a heightmap read with `nodata = "wall"` (none for any
+/// other terrain or policy), in the heightmap's coordinates.
+///
+/// The indicator raster, 1 on a hole and 0 elsewhere, is contoured at 1/2 on the DEM's own
+/// cells: with linear interpolation each loop runs halfway between the centre of a hole and
+/// that of a valid neighbour, that is along the cell edges, cutting each corner of the
+/// region by half a cell. The loops enclose land, so the boundary handler keeps particles
+/// out; the filled bed under them only enters the sums of particles near the wall. Rings
+/// smaller than one particle (Δx²) are dropped: no particle fits in them, and they are
+/// land on the filled bed. Simplified by Douglas–Peucker to Δx/4 like the terrain walls.
+pub fn nodata_walls(terrain: &Terrain, dx: f64, scene: &Path) -> Result<Vec<Wall>> {
+    let Terrain::Grid(h) = terrain else {
+        return Ok(Vec::new());
+    };
+    let Some(holes) = h.holes() else {
+        return Ok(Vec::new());
+    };
+    if holes.policy != Nodata::Wall || !holes.mask.contains(&true) {
+        return Ok(Vec::new());
+    }
+    let (nx, ny) = (h.nx(), h.ny());
+    let o = h.origin();
+    let indicator: Vec<f64> = holes
+        .mask
+        .iter()
+        .map(|&m| if m { 1.0 } else { 0.0 })
+        .collect();
+    let bad = |m: String| {
+        Error::input(
+            scene,
+            "[terrain] nodata",
+            m,
+            "check the DEM's NODATA cells, or use nodata = \"dry\"",
+        )
+    };
+    let contours = contour::ContourBuilder::new(nx, ny, true)
+        .x_origin(o[0])
+        .y_origin(o[1])
+        .x_step(h.cell())
+        .y_step(h.cell())
+        .contours(&indicator, &[0.5])
+        .map_err(|e| bad(format!("contouring the NODATA cells failed: {e:?}")))?;
+    rings_to_walls(&contours, dx, 0.25 * dx, bad)
+}
+
+/// The rings of `contours` as cleaned walls: exteriors enclose land, holes water. Rings
+/// enclosing less than Δx² are dropped, the rest simplified to `tol`.
+fn rings_to_walls(
+    contours: &[contour::Contour],
+    dx: f64,
+    tol: f64,
+    bad: impl Fn(String) -> Error,
+) -> Result<Vec<Wall>> {
     let mut walls = Vec::new();
-    for c in &contours {
+    for c in contours {
         for poly in c.geometry() {
             let rings = std::iter::once((poly.exterior(), Interior::Land))
                 .chain(poly.interiors().iter().map(|r| (r, Interior::Water)));
@@ -157,12 +218,8 @@ pub fn walls_from_terrain(
                     continue;
                 }
                 let pts = simplify_ring(&pts, tol);
-                let wall = clean(&pts, true, interior).map_err(|m| {
-                    bad(
-                        format!("a contour ring near {:?}: {m}", pts[0]),
-                        "lower `tolerance` or `cell`",
-                    )
-                })?;
+                let wall = clean(&pts, true, interior)
+                    .map_err(|m| bad(format!("a contour ring near {:?}: {m}", pts[0])))?;
                 walls.push(wall);
             }
         }
@@ -329,5 +386,88 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("s.toml") && e.contains("region"), "{e}");
+    }
+
+    /// A 10 x 10 DEM of 1 m cells, SW corner at (1000, 2000), with NODATA on the cells
+    /// `holes(i, j)`, read with `policy`.
+    fn holed(policy: Nodata, holes: impl Fn(usize, usize) -> bool) -> Terrain {
+        let dir = std::env::temp_dir().join(format!(
+            "shallows_nodata_walls_{}_{policy:?}",
+            std::process::id()
+        ));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut text =
+            "ncols 10\nnrows 10\nxllcorner 1000\nyllcorner 2000\ncellsize 1\nNODATA_value -9999\n"
+                .to_string();
+        for r in 0..10 {
+            let j = 9 - r;
+            let row: Vec<&str> = (0..10)
+                .map(|i| if holes(i, j) { "-9999" } else { "1" })
+                .collect();
+            text.push_str(&row.join(" "));
+            text.push('\n');
+        }
+        let p = dir.join("dem.asc");
+        std::fs::write(&p, text).unwrap();
+        let h = crate::world::terrain::Heightmap::from_asc_with(&p, Some(policy)).unwrap();
+        let _ = std::fs::remove_dir_all(&dir);
+        Terrain::Grid(h)
+    }
+
+    /// A block of 4 x 3 NODATA cells: one land loop along the block's cell edges, its four
+    /// corners cut by half a cell (area 12 − 4 · 1/8 m²), in the terrain's coordinates.
+    #[test]
+    fn nodata_walls_run_along_the_edges_of_the_holes() {
+        let block = |i: usize, j: usize| (3..=6).contains(&i) && (4..=6).contains(&j);
+        let t = holed(Nodata::Wall, block);
+        let walls = nodata_walls(&t, 0.5, Path::new("s.toml")).unwrap();
+        assert_eq!(walls.len(), 1);
+        let w = &walls[0];
+        assert!(w.closed);
+        // Land inside: clockwise.
+        assert!((ring_area(&w.points) + 11.5).abs() < 1e-9, "{:?}", w.points);
+        let (x0, y0, x1, y1) = (1003.0, 2004.0, 1007.0, 2007.0);
+        for p in &w.points {
+            let d = (p[0] - x0)
+                .abs()
+                .min((p[0] - x1).abs())
+                .min((p[1] - y0).abs())
+                .min((p[1] - y1).abs());
+            assert!(d < 1e-9, "vertex {p:?} is off the block's edges");
+        }
+        // In local coordinates the walls move with the grid.
+        let local =
+            nodata_walls(&t.translated([1000.0, 2000.0]), 0.5, Path::new("s.toml")).unwrap();
+        for (a, b) in local[0].points.iter().zip(&w.points) {
+            assert!((a[0] + 1000.0 - b[0]).abs() < 1e-9 && (a[1] + 2000.0 - b[1]).abs() < 1e-9);
+        }
+        // "dry" makes no walls, and neither does a hole smaller than a particle.
+        assert!(
+            nodata_walls(&holed(Nodata::Dry, block), 0.5, Path::new("s.toml"))
+                .unwrap()
+                .is_empty()
+        );
+        let one = holed(Nodata::Wall, |i, j| (i, j) == (5, 5));
+        assert!(
+            nodata_walls(&one, 1.0, Path::new("s.toml"))
+                .unwrap()
+                .is_empty()
+        );
+        assert_eq!(
+            nodata_walls(&one, 0.5, Path::new("s.toml")).unwrap().len(),
+            1
+        );
+        // Holes on the DEM's edge: the loop closes along the DEM's outer edge.
+        let corner = holed(Nodata::Wall, |i, j| i < 3 && j < 2);
+        let walls = nodata_walls(&corner, 0.5, Path::new("s.toml")).unwrap();
+        assert_eq!(walls.len(), 1);
+        for p in &walls[0].points {
+            assert!(
+                [p[0] - 1000.0, p[0] - 1003.0, p[1] - 2000.0, p[1] - 2002.0]
+                    .iter()
+                    .any(|d| d.abs() < 1e-9),
+                "{p:?}"
+            );
+        }
     }
 }

@@ -240,15 +240,27 @@ impl Walls {
         base: &Path,
         scene: &Path,
     ) -> Result<Walls> {
+        let extra = extra.into_iter().map(|w| (w, "[terrain_walls]")).collect();
+        Walls::from_specs_and(specs, extra, base, scene)
+    }
+
+    /// Like [`Walls::from_specs`], each extra wall with the place in the scene it came from
+    /// (`[terrain_walls]`, `[terrain] nodata`), which a crossing error names.
+    pub fn from_specs_and(
+        specs: &[WallSpec],
+        extra: Vec<(Wall, &str)>,
+        base: &Path,
+        scene: &Path,
+    ) -> Result<Walls> {
         let mut origins: Vec<Origin> = extra
             .iter()
-            .map(|_| Origin {
+            .map(|(_, place)| Origin {
                 file: scene.to_path_buf(),
-                place: "[terrain_walls]".into(),
+                place: (*place).into(),
                 written: Vec::new(),
             })
             .collect();
-        let mut walls = extra;
+        let mut walls: Vec<Wall> = extra.into_iter().map(|(w, _)| w).collect();
         for (k, s) in specs.iter().enumerate() {
             let spec_place = format!("[[wall]] number {}", k + 1);
             let raw = read_spec(s, base, scene, &spec_place)?;
