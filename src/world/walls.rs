@@ -231,21 +231,24 @@ impl Walls {
     }
 
     /// Reads every `[[wall]]` of a scene; `base` is the scene's folder and `scene` its path.
-    /// `extra` are walls already built and cleaned (those from the terrain), checked for
-    /// crossings together with the scene's own. A crossing is reported against the file and
-    /// the vertices as written, so that the user can find them.
+    /// `extra` are walls already built and cleaned (those from the terrain and the inlets),
+    /// checked for crossings together with the scene's own. A crossing is reported against
+    /// the file and the vertices as written, so that the user can find them.
     pub fn from_specs(
         specs: &[WallSpec],
         extra: Vec<Wall>,
         base: &Path,
         scene: &Path,
     ) -> Result<Walls> {
-        let extra = extra.into_iter().map(|w| (w, "[terrain_walls]")).collect();
+        let extra = extra
+            .into_iter()
+            .map(|w| (w, "[terrain_walls] or [[inflow]]"))
+            .collect();
         Walls::from_specs_and(specs, extra, base, scene)
     }
 
     /// Like [`Walls::from_specs`], each extra wall with the place in the scene it came from
-    /// (`[terrain_walls]`, `[terrain] nodata`), which a crossing error names.
+    /// (`[terrain_walls]`, `[terrain] nodata`, `[[inflow]]`), which a crossing error names.
     pub fn from_specs_and(
         specs: &[WallSpec],
         extra: Vec<(Wall, &str)>,
@@ -708,6 +711,17 @@ fn find_crossing(walls: &[Wall]) -> Option<Crossing> {
                 if adjacent {
                     continue;
                 }
+            }
+            // Two walls may meet at a shared vertex (an inlet closing a channel's open end,
+            // a thin wall ending on an outline): a joint, not a crossing, unless they overlap.
+            let joint = wi != wj && [a, b].iter().any(|&p| p == c || p == d) && {
+                let cross = |o: [f64; 2], p: [f64; 2], q: [f64; 2]| {
+                    (p[0] - o[0]) * (q[1] - o[1]) - (p[1] - o[1]) * (q[0] - o[0])
+                };
+                cross(a, b, c) != 0.0 || cross(a, b, d) != 0.0
+            };
+            if joint {
+                continue;
             }
             if let Some(point) = segment_intersection(a, b, c, d) {
                 return Some(Crossing {
