@@ -1739,7 +1739,7 @@ fn holes_refused(path: &Path, place: String, what: String) -> Error {
         path,
         place,
         format!("{what}, and the scene does not say what the terrain is there"),
-        "add `nodata = \"dry\"` to [terrain] (the holes become land, filled from their neighbours) or `nodata = \"wall\"` (filled, and walled off so the water never enters); or fill the holes (e.g. gdal_fillnodata.py) or crop the DEM to the area without them",
+        "for the [terrain] DEM, say what the holes are: `nodata = \"dry\"` in [terrain] (land, filled from their neighbours) or `nodata = \"wall\"` (filled, and walled off so the water never enters); or fill the holes (e.g. gdal_fillnodata.py) or crop the DEM to the area without them",
     )
 }
 
