@@ -231,24 +231,39 @@ impl Walls {
     }
 
     /// Reads every `[[wall]]` of a scene; `base` is the scene's folder and `scene` its path.
-    /// `extra` are walls already built and cleaned (those from the terrain), checked for
-    /// crossings together with the scene's own. A crossing is reported against the file and
-    /// the vertices as written, so that the user can find them.
+    /// `extra` are walls already built and cleaned (those from the terrain and the inlets),
+    /// checked for crossings together with the scene's own. A crossing is reported against
+    /// the file and the vertices as written, so that the user can find them.
     pub fn from_specs(
         specs: &[WallSpec],
         extra: Vec<Wall>,
         base: &Path,
         scene: &Path,
     ) -> Result<Walls> {
+        let extra = extra
+            .into_iter()
+            .map(|w| (w, "[terrain_walls] or [[inflow]]"))
+            .collect();
+        Walls::from_specs_and(specs, extra, base, scene)
+    }
+
+    /// Like [`Walls::from_specs`], each extra wall with the place in the scene it came from
+    /// (`[terrain_walls]`, `[terrain] nodata`, `[[inflow]]`), which a crossing error names.
+    pub fn from_specs_and(
+        specs: &[WallSpec],
+        extra: Vec<(Wall, &str)>,
+        base: &Path,
+        scene: &Path,
+    ) -> Result<Walls> {
         let mut origins: Vec<Origin> = extra
             .iter()
-            .map(|_| Origin {
+            .map(|(_, place)| Origin {
                 file: scene.to_path_buf(),
-                place: "[terrain_walls] or [[inflow]]".into(),
+                place: (*place).into(),
                 written: Vec::new(),
             })
             .collect();
-        let mut walls = extra;
+        let mut walls: Vec<Wall> = extra.into_iter().map(|(w, _)| w).collect();
         for (k, s) in specs.iter().enumerate() {
             let spec_place = format!("[[wall]] number {}", k + 1);
             let raw = read_spec(s, base, scene, &spec_place)?;
