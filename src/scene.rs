@@ -1057,7 +1057,7 @@ depth = 1.0
     fn a_scene_without_water_says_so() {
         let e = err_of("[terrain]\nkind = \"flat\"\n[time]\nend = 1.0\n");
         assert!(
-            e.contains("s.toml") && e.contains("no [[fluid]] table"),
+            e.contains("s.toml") && e.contains("no [[fluid]], [[inflow]] or [[source]] table"),
             "{e}"
         );
     }

@@ -261,7 +261,10 @@ fn scene_file_mistakes() {
                 "[[fluid]]\nrectangle = { min = [0.2, 0.2], max = [1.2, 1.2] }\ndepth = 0.5\n",
                 "",
             ),
-            vec!["bad.toml, [[fluid]]", "no [[fluid]] table"],
+            vec![
+                "bad.toml, [[fluid]]",
+                "no [[fluid]], [[inflow]] or [[source]] table",
+            ],
             "add a body",
         ),
         (
