@@ -8,7 +8,7 @@
 //! |---|---|
 //! | 8 | magic `SHLWCKP1` |
 //! | 8 | header length L (u64) |
-//! | L | header, JSON ([`Header`]); floats that must survive exactly are stored as their bits |
+//! | L | header, JSON (the private `Header`); floats that must survive exactly are stored as their bits |
 //! | 8·n each | the particle arrays x, y, u, v, V, h, l, Ω, A, ∇·u, a_x, a_y, shift_x, shift_y (f64) |
 //! | 4·n | particle ids (u32) |
 //! | 8 | FNV-1a 64 checksum of everything before it |

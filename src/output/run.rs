@@ -22,7 +22,7 @@ pub struct Summary {
     pub scene: String,
     /// The scene file, absolute, so that `shallows render` can find it again.
     pub scene_file: String,
-    /// "completed", or "failed: <reason>" when the run was stopped early.
+    /// `"completed"`, or `"failed: <reason>"` when the run was stopped early.
     pub status: String,
     /// Number of particles.
     pub particles: usize,

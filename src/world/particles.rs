@@ -148,7 +148,7 @@ impl Particles {
         filter(&mut self.id, keep);
     }
 
-    /// Applies a gather permutation to every array: new[k] = old[perm[k]].
+    /// Applies a gather permutation to every array: `new[k] = old[perm[k]]`.
     /// `scratch` is reused so that the step allocates nothing once warmed up.
     pub fn permute(&mut self, perm: &[u32], scratch: &mut Vec<f64>) {
         use rayon::prelude::*;
