@@ -152,7 +152,19 @@ fn scene_openings(scene: &Scene, terrain: &Terrain) -> Openings {
     let mut o = scene.openings();
     o.support = scene.model.model().kernel.support();
     if let Terrain::Grid(hm) = terrain {
-        o.terrain_extent = Some(hm.extent());
+        // A periodic axis wraps particles back into its interval and the bed is looked up
+        // clamped, so only a non-periodic axis has an edge to leave by (a 1D channel has
+        // none across it).
+        let m = &scene.model;
+        let mut e = hm.extent();
+        let open_y = m.periodic_y.is_some() || m.dimensions == 1;
+        for (axis, periodic) in [(0, m.periodic_x.is_some()), (1, open_y)] {
+            if periodic {
+                e[axis] = f64::NEG_INFINITY;
+                e[axis + 2] = f64::INFINITY;
+            }
+        }
+        o.terrain_extent = Some(e);
     }
     o
 }

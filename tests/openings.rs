@@ -177,3 +177,22 @@ fn a_pond_on_a_huge_terrain_costs_what_it_costs_on_a_small_one() {
         "{big:?} against {small:?}"
     );
 }
+
+/// A periodic channel over a heightmap whose extent stops short of the period: the wrap keeps
+/// every particle, so none is "off the terrain" (the validation lakes are built this way).
+#[test]
+fn a_periodic_axis_has_no_edge_to_leave_by() {
+    let z: Vec<f64> = (0..40 * 3)
+        .map(|k| 0.01 * ((k % 40) as f64 * 0.3).sin())
+        .collect();
+    let terrain = Terrain::Grid(Heightmap::new(40, 3, [-0.025, -0.075], 0.05, z));
+    let s = scene(
+        "[terrain]\nkind = \"flat\"\n[model]\ndimensions = 1\ndx = 0.05\nperiodic_x = [0.0, 2.0]\n[time]\nend = 1.0\n[[fluid]]\nrectangle = { min = [0.0, 0.0], max = [2.0, 1.0] }\nlevel = 0.5\nvelocity = [0.5, 0.0]\n",
+    );
+    let mut sim = Simulation::from_scene_over(&s, terrain).unwrap();
+    let n = sim.particles().len();
+    sim.advance_to(1.0).unwrap();
+    assert_eq!(sim.particles().len(), n);
+    assert_eq!(sim.openings().particles_off_terrain, 0);
+    assert_balanced(&sim, "periodic");
+}

@@ -64,10 +64,10 @@ impl Particles {
         self.ay.push(0.0);
     }
 
-    /// Returns the arrays' spare capacity: generation pushes particle by particle, and the
-    /// doubling growth of a Vec can leave up to half of each array unused.
-    pub fn shrink_to_fit(&mut self) {
-        for a in [
+    /// Every f64 array, for the operations that treat them alike (reorder, filter, shrink);
+    /// a new per-particle quantity added here is carried through all of them.
+    fn columns_mut(&mut self) -> [&mut Vec<f64>; 12] {
+        [
             &mut self.x,
             &mut self.y,
             &mut self.u,
@@ -80,7 +80,13 @@ impl Particles {
             &mut self.div,
             &mut self.ax,
             &mut self.ay,
-        ] {
+        ]
+    }
+
+    /// Returns the arrays' spare capacity: generation pushes particle by particle, and the
+    /// doubling growth of a Vec can leave up to half of each array unused.
+    pub fn shrink_to_fit(&mut self) {
+        for a in self.columns_mut() {
             a.shrink_to_fit();
         }
         self.id.shrink_to_fit();
@@ -129,20 +135,7 @@ impl Particles {
                 keep[k - 1]
             });
         }
-        for a in [
-            &mut self.x,
-            &mut self.y,
-            &mut self.u,
-            &mut self.v,
-            &mut self.vol,
-            &mut self.h,
-            &mut self.l,
-            &mut self.omega,
-            &mut self.area,
-            &mut self.div,
-            &mut self.ax,
-            &mut self.ay,
-        ] {
+        for a in self.columns_mut() {
             filter(a, keep);
         }
         filter(&mut self.id, keep);
@@ -155,20 +148,7 @@ impl Particles {
         let n = self.len();
         debug_assert_eq!(perm.len(), n);
         scratch.resize(n, 0.0);
-        for a in [
-            &mut self.x,
-            &mut self.y,
-            &mut self.u,
-            &mut self.v,
-            &mut self.vol,
-            &mut self.h,
-            &mut self.l,
-            &mut self.omega,
-            &mut self.area,
-            &mut self.div,
-            &mut self.ax,
-            &mut self.ay,
-        ] {
+        for a in self.columns_mut() {
             scratch
                 .par_iter_mut()
                 .zip(perm.par_iter())
