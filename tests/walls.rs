@@ -329,7 +329,12 @@ fn shipped_scenes_build_with_every_particle_inside_the_walls() {
             continue;
         }
         let s = shallows::Scene::load(&path).unwrap();
-        let sim = Simulation::from_scene(&s).unwrap();
+        let mut sim = Simulation::from_scene(&s).unwrap();
+        if !(s.inflow.is_empty() && s.source.is_empty()) {
+            // Fed by inlets or sources, it may start empty: let the water in first (the
+            // Jacksboro hydrograph has released five rows by then).
+            sim.advance_to(600.0).unwrap();
+        }
         let p = sim.particles();
         assert!(p.len() > 100, "{}: {} particles", path.display(), p.len());
         if let Some(w) = sim.walls() {
