@@ -64,7 +64,7 @@ fn passes(c: &mut Criterion) {
         .collect();
     let mut walls = Walls::new(vec![clean(&ring, true, Interior::Water).expect("ring")]);
     walls.set_reach(kernel.support());
-    let mut views = Vec::new();
+    let mut views = boundary::WallViews::default();
     g.bench_function("walls", |b| {
         b.iter(|| boundary::wall_views(&walls, &p, true, &mut views))
     });

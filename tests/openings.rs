@@ -196,3 +196,48 @@ fn a_periodic_axis_has_no_edge_to_leave_by() {
     assert_eq!(sim.openings().particles_off_terrain, 0);
     assert_balanced(&sim, "periodic");
 }
+
+/// Wall views are kept only near walls: a round lake of radius 100 Δx inside a circular wall
+/// holds, per particle, the wall-free amount plus the pre-drift positions (16 B), the view
+/// slot (4 B) and a view (532 B) for the particles within the near mask's reach of the wall.
+#[test]
+fn wall_views_cost_memory_only_near_walls() {
+    let lake = |walled: bool| {
+        let wall = if walled {
+            "[[wall]]\nloop = [".to_string()
+                + &(0..256)
+                    .map(|k| {
+                        let a = std::f64::consts::TAU * k as f64 / 256.0;
+                        format!("[{}, {}]", 10.3 * a.cos(), 10.3 * a.sin())
+                    })
+                    .collect::<Vec<_>>()
+                    .join(", ")
+                + "]\n"
+        } else {
+            String::new()
+        };
+        let poly = (0..128)
+            .map(|k| {
+                let a = std::f64::consts::TAU * k as f64 / 128.0;
+                format!("[{}, {}]", 10.0 * a.cos(), 10.0 * a.sin())
+            })
+            .collect::<Vec<_>>()
+            .join(", ");
+        let text = format!(
+            "[terrain]\nkind = \"flat\"\n[model]\ndx = 0.1\nsmoothing = {{ kind = \"fixed\" }}\n[time]\nend = 1.0\n{wall}[[fluid]]\npolygon = [{poly}]\ndepth = 0.5\n"
+        );
+        let mut sim = Simulation::from_scene(&scene(&text)).unwrap();
+        sim.step(f64::INFINITY).unwrap();
+        let n = sim.particles().len();
+        (sim.memory().per_particle_parts() as f64 / n as f64, n)
+    };
+    let (open, n) = lake(false);
+    let (walled, _) = lake(true);
+    println!("{n} particles: {open:.0} B/particle without walls, {walled:.0} with");
+    // Particles within 2 supports (0.52 m) of the wall: the ring r > 9.48 m, 10 % of them.
+    let near = 1.0 - (9.48f64 / 10.0).powi(2);
+    assert!(
+        walled - open < 20.0 + 532.0 * 2.0 * near,
+        "{walled} against {open}"
+    );
+}

@@ -475,13 +475,66 @@ fn mul(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
     ]
 }
 
+/// The wall views of a step, kept only for the particles that may have a wall within their
+/// support (the walls' near mask says which, conservatively). A view is 528 bytes (mirrors and
+/// occluders); a particle far from every wall costs 4 bytes here instead, so a walled flood
+/// holds about as much per particle as one without walls.
+#[derive(Debug, Default)]
+pub struct WallViews {
+    /// Per particle: its index in `near`, or `u32::MAX` when no wall can be in its support.
+    slot: Vec<u32>,
+    /// Per view: the particle it belongs to.
+    owner: Vec<u32>,
+    /// The views of the particles near a wall.
+    near: Vec<WallView>,
+}
+
+impl WallViews {
+    /// Particle `i`'s view when a wall segment lies within its support, else `None`.
+    #[inline]
+    pub fn get(&self, i: usize) -> Option<&WallView> {
+        let k = self.slot[i];
+        if k == u32::MAX {
+            return None;
+        }
+        let v = &self.near[k as usize];
+        v.near_wall().then_some(v)
+    }
+
+    /// Bytes held, for memory reports.
+    pub fn heap_bytes(&self) -> usize {
+        self.slot.capacity() * 4
+            + self.owner.capacity() * 4
+            + self.near.capacity() * std::mem::size_of::<WallView>()
+    }
+}
+
 /// Each particle's [`WallView`]: the segments within its support as occluders, and, when
 /// `images` (the mirror-particle variant, Vacondio-style, generated on the fly from parry's
 /// nearest points and normals), the mirrors of its neighbourhood behind the walls within its
-/// support. Walls are the segments near the particle grouped by normal.
-pub fn wall_views(walls: &Walls, p: &Particles, images: bool, out: &mut Vec<WallView>) {
-    out.resize(p.len(), WallView::default());
-    out.par_iter_mut().enumerate().for_each(|(i, m)| {
+/// support. Walls are the segments near the particle grouped by normal. Only particles the
+/// walls' near mask cannot rule out get a view (see [`WallViews`]).
+pub fn wall_views(walls: &Walls, p: &Particles, images: bool, out: &mut WallViews) {
+    let n = p.len();
+    out.slot.resize(n, u32::MAX);
+    out.slot.par_iter_mut().enumerate().for_each(|(i, s)| {
+        *s = if walls.may_be_near([p.x[i], p.y[i]], p.l[i]) {
+            0
+        } else {
+            u32::MAX
+        };
+    });
+    out.owner.clear();
+    for (i, s) in out.slot.iter_mut().enumerate() {
+        if *s != u32::MAX {
+            *s = out.owner.len() as u32;
+            out.owner.push(i as u32);
+        }
+    }
+    out.near.resize(out.owner.len(), WallView::default());
+    let owner = &out.owner;
+    out.near.par_iter_mut().enumerate().for_each(|(k, m)| {
+        let i = owner[k] as usize;
         let pi = [p.x[i], p.y[i]];
         *m = WallView::default();
         let mut dist = [f64::INFINITY; OCCLUDERS];

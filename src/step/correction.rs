@@ -18,7 +18,7 @@
 //! uncorrected kernel. Fallbacks are counted.
 
 use crate::kernel::Kernel;
-use crate::step::boundary::{WallView, for_each_ghost};
+use crate::step::boundary::{WallViews, for_each_ghost};
 use crate::step::neighbours::CellGrid;
 use crate::world::particles::Particles;
 use rayon::prelude::*;
@@ -93,12 +93,12 @@ pub const MIN_CONDITION: f64 = 0.05;
 
 /// Shepard pass (E7): divides the summed height by Σ_j A_j W_ij, bounded to [0.5, 2] so a
 /// nearly empty neighbourhood cannot double a height. Returns nothing; `p.h` is updated.
-pub fn shepard(grid: &CellGrid, kernel: &Kernel, views: Option<&[WallView]>, p: &mut Particles) {
+pub fn shepard(grid: &CellGrid, kernel: &Kernel, views: Option<&WallViews>, p: &mut Particles) {
     let (x, y, area, l) = (&p.x, &p.y, &p.area, &p.l);
     p.h.par_iter_mut().enumerate().for_each(|(i, h)| {
         let k = kernel.with_support(l[i]);
         let (xi, yi) = (x[i], y[i]);
-        let view = views.map(|v| &v[i]).filter(|v| v.near_wall());
+        let view = views.and_then(|v| v.get(i));
         let mut s = 0.0;
         grid.for_each_run(xi, yi, l[i], |lo, hi| {
             grid.scan(xi, yi, x, y, lo, hi, l[i] * l[i], |j, dx, dy, r2| {
@@ -125,7 +125,7 @@ pub struct Around<'a> {
     pub bed: Option<&'a [f64]>,
     /// What each particle sees of the walls: neighbours behind a wall are left out, and
     /// mirror ghosts join the neighbourhoods.
-    pub views: Option<&'a [WallView]>,
+    pub views: Option<&'a WallViews>,
 }
 
 /// The corrected or difference-form height gradient, into `grad` when `want_grad` (the first
@@ -155,7 +155,7 @@ pub fn gradient(
             let k = kernel.with_support(l[i]);
             let eta = |j: usize| h[j] + bed.map_or(0.0, |b| b[j]);
             let (xi, yi, eta_i) = (x[i], y[i], eta(i));
-            let view = views.map(|v| &v[i]).filter(|v| v.near_wall());
+            let view = views.and_then(|v| v.get(i));
             let mut m = [0.0f64; 4];
             let (mut gx, mut gy, mut d) = (0.0, 0.0, 0.0);
             let mut pair = |j: usize, dx: f64, dy: f64, r2: f64| {

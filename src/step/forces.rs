@@ -2,7 +2,7 @@
 //! (E4b) and viscosity (E5). Only the terms the scene needs are evaluated.
 
 use crate::kernel::Kernel;
-use crate::step::boundary::WallView;
+use crate::step::boundary::WallViews;
 use crate::step::neighbours::CellGrid;
 use crate::world::particles::Particles;
 use crate::world::terrain::Terrain;
@@ -40,14 +40,14 @@ pub fn bore_sensor(
     grid: &CellGrid,
     kernel: &Kernel,
     g: f64,
-    views: Option<&[WallView]>,
+    views: Option<&WallViews>,
     p: &Particles,
     out: &mut Vec<f64>,
 ) {
     let (x, y, u, v, h, vol, l) = (&p.x, &p.y, &p.u, &p.v, &p.h, &p.vol, &p.l);
     out.resize(p.len(), 0.0);
     out.par_iter_mut().enumerate().for_each(|(i, s)| {
-        let view = views.map(|w| &w[i]).filter(|w| w.near_wall());
+        let view = views.and_then(|v| v.get(i));
         let k = kernel.with_support(l[i]);
         let mut div = 0.0;
         grid.for_each_run(x[i], y[i], l[i], |lo, hi| {
@@ -83,7 +83,7 @@ pub fn viscosity(
     kernel: &Kernel,
     (mu, alpha, g): (f64, f64, f64),
     bore: Option<(f64, &[f64])>,
-    views: Option<&[WallView]>,
+    views: Option<&WallViews>,
     p: &mut Particles,
 ) {
     let (x, y, u, v, h, vol, l) = (&p.x, &p.y, &p.u, &p.v, &p.h, &p.vol, &p.l);
@@ -91,7 +91,7 @@ pub fn viscosity(
         .zip(p.ay.par_iter_mut())
         .enumerate()
         .for_each(|(i, (ax, ay))| {
-            let view = views.map(|w| &w[i]).filter(|w| w.near_wall());
+            let view = views.and_then(|v| v.get(i));
             let (mut sx, mut sy) = (0.0, 0.0);
             grid.for_each_run(x[i], y[i], l[i], |lo, hi| {
                 for j in lo..hi {

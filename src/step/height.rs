@@ -7,7 +7,7 @@
 //! gradient then needs the neighbours' new l_j and Ω_j, so it moves to the force pass.
 
 use crate::kernel::Kernel;
-use crate::step::boundary::{WallView, for_each_ghost};
+use crate::step::boundary::{WallViews, for_each_ghost};
 use crate::step::neighbours::CellGrid;
 use crate::world::particles::Particles;
 use rayon::prelude::*;
@@ -16,7 +16,7 @@ use rayon::prelude::*;
 pub fn height_and_gradient(
     grid: &CellGrid,
     kernel: &Kernel,
-    views: Option<&[WallView]>,
+    views: Option<&WallViews>,
     p: &mut Particles,
     grad: &mut [[f64; 2]],
 ) {
@@ -28,7 +28,7 @@ pub fn height_and_gradient(
         .enumerate()
         .for_each(|(i, (h, g))| {
             let (xi, yi) = (x[i], y[i]);
-            let view = views.map(|v| &v[i]).filter(|v| v.near_wall());
+            let view = views.and_then(|v| v.get(i));
             let (mut hs, mut gx, mut gy) = (0.0, 0.0, 0.0);
             grid.for_each_run(xi, yi, l, |lo, hi| {
                 grid.scan(xi, yi, x, y, lo, hi, l2, |j, dx, dy, r2| {
@@ -73,7 +73,7 @@ pub fn adapt_support(
     kernel: &Kernel,
     eta: f64,
     bounds: SupportBounds,
-    views: Option<&[WallView]>,
+    views: Option<&WallViews>,
     p: &mut Particles,
 ) {
     let (x, y, vol) = (&p.x, &p.y, &p.vol);
@@ -89,7 +89,7 @@ pub fn adapt_support(
             let k = kernel.with_support(l0);
             // s = Σ V W, d = Σ V (D W + r W') so that ∂h/∂l = −d / l, as W = f(r/l) / l^D.
             let (xi, yi) = (x[i], y[i]);
-            let view = views.map(|v| &v[i]).filter(|v| v.near_wall());
+            let view = views.and_then(|v| v.get(i));
             let (mut s, mut d) = (0.0, 0.0);
             grid.for_each_run(xi, yi, l0, |lo, hi| {
                 grid.scan(xi, yi, x, y, lo, hi, l0 * l0, |j, dx, dy, r2| {
@@ -137,13 +137,13 @@ pub fn adapt_support(
 pub fn gradient_adaptive(
     grid: &CellGrid,
     kernel: &Kernel,
-    views: Option<&[WallView]>,
+    views: Option<&WallViews>,
     p: &Particles,
     grad: &mut [[f64; 2]],
 ) {
     let (x, y, vol, l, om) = (&p.x, &p.y, &p.vol, &p.l, &p.omega);
     grad.par_iter_mut().enumerate().for_each(|(i, g)| {
-        let view = views.map(|v| &v[i]).filter(|v| v.near_wall());
+        let view = views.and_then(|v| v.get(i));
         let ki = kernel.with_support(l[i]);
         let inv_om_i = 1.0 / om[i];
         let (xi, yi) = (x[i], y[i]);

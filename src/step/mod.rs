@@ -156,7 +156,7 @@ pub struct Stepper {
     /// Straight-wall integrals Γ, Λ (when the scene has walls).
     tables: Option<WallTables>,
     /// Per particle: the walls it sees (occluders, and mirrors in the mirror model).
-    views: Vec<boundary::WallView>,
+    views: boundary::WallViews,
     /// Per particle: wall kernel mass Γ (B1) and Σ Λ n (B2, 1/m).
     wall_gamma: Vec<f64>,
     wall_b2: Vec<[f64; 2]>,
@@ -198,7 +198,7 @@ impl Stepper {
             grad_h: Vec::new(),
             bed: Vec::new(),
             tables,
-            views: Vec::new(),
+            views: boundary::WallViews::default(),
             wall_gamma: Vec::new(),
             wall_b2: Vec::new(),
             old: Vec::new(),
@@ -227,11 +227,10 @@ impl Stepper {
 
     /// Bytes held by the stepper: the neighbour grid and the per-particle scratch buffers.
     pub fn heap_bytes(&self) -> usize {
-        use std::mem::size_of;
         self.grid.heap_bytes()
             + self.grad_h.capacity() * 16
             + self.bed.capacity() * 8
-            + self.views.capacity() * size_of::<boundary::WallView>()
+            + self.views.heap_bytes()
             + self.wall_gamma.capacity() * 8
             + self.wall_b2.capacity() * 16
             + self.shift.capacity() * 16
@@ -307,7 +306,7 @@ impl Stepper {
         self.grad_h.resize(p.len(), [0.0; 2]);
         match self.model.smoothing {
             Smoothing::Fixed => {
-                let v = self.terms.walls.then_some(&self.views[..]);
+                let v = self.terms.walls.then_some(&self.views);
                 height::height_and_gradient(&self.grid, &self.model.kernel, v, p, &mut self.grad_h)
             }
             Smoothing::Adaptive { .. } => {
@@ -326,7 +325,7 @@ impl Stepper {
                 max: max_ratio * l0,
             };
             let eta = l0 / self.model.dx;
-            let v = self.terms.walls.then_some(&self.views[..]);
+            let v = self.terms.walls.then_some(&self.views);
             height::adapt_support(&self.grid, &self.model.kernel, eta, bounds, v, p);
             self.grid.set_reach(&p.l);
         }
@@ -349,7 +348,7 @@ impl Stepper {
             correction::shepard(
                 &self.grid,
                 kernel,
-                self.terms.walls.then_some(&self.views[..]),
+                self.terms.walls.then_some(&self.views),
                 p,
             );
         }
@@ -362,7 +361,7 @@ impl Stepper {
             height::gradient_adaptive(
                 &self.grid,
                 kernel,
-                self.terms.walls.then_some(&self.views[..]),
+                self.terms.walls.then_some(&self.views),
                 p,
                 &mut self.grad_h,
             );
@@ -385,7 +384,7 @@ impl Stepper {
                 (!plain, shepard),
                 correction::Around {
                     bed,
-                    views: self.terms.walls.then_some(&self.views[..]),
+                    views: self.terms.walls.then_some(&self.views),
                 },
                 p,
                 &mut self.grad_h,
@@ -409,7 +408,7 @@ impl Stepper {
                     &self.grid,
                     &m.kernel,
                     m.g,
-                    self.terms.walls.then_some(&self.views[..]),
+                    self.terms.walls.then_some(&self.views),
                     p,
                     &mut self.bore,
                 );
@@ -419,7 +418,7 @@ impl Stepper {
                 &m.kernel,
                 (m.viscosity, m.artificial_viscosity, m.g),
                 (m.bore_viscosity > 0.0).then_some((m.bore_viscosity, &self.bore[..])),
-                self.terms.walls.then_some(&self.views[..]),
+                self.terms.walls.then_some(&self.views),
                 p,
             );
         }
@@ -427,7 +426,7 @@ impl Stepper {
             shifting::compute(
                 &self.grid,
                 &self.model.kernel,
-                self.terms.walls.then_some(&self.views[..]),
+                self.terms.walls.then_some(&self.views),
                 (self.model.shifting, SHIFT_CLEARANCE * self.model.dx),
                 p,
                 &mut self.shift,

@@ -7,7 +7,7 @@
 //! surface itself and shifting would spread the water.
 
 use crate::kernel::Kernel;
-use crate::step::boundary::{WallView, for_each_ghost};
+use crate::step::boundary::{WallViews, for_each_ghost};
 use crate::step::neighbours::CellGrid;
 use crate::world::particles::Particles;
 use rayon::prelude::*;
@@ -21,7 +21,7 @@ use rayon::prelude::*;
 pub fn compute(
     grid: &CellGrid,
     kernel: &Kernel,
-    views: Option<&[WallView]>,
+    views: Option<&WallViews>,
     (coefficient, clearance): (f64, f64),
     p: &Particles,
     out: &mut Vec<[f64; 2]>,
@@ -31,7 +31,7 @@ pub fn compute(
     out.par_iter_mut().enumerate().for_each(|(i, s)| {
         let k = kernel.with_support(l[i]);
         let (xi, yi) = (x[i], y[i]);
-        let view = views.map(|v| &v[i]).filter(|v| v.near_wall());
+        let view = views.and_then(|v| v.get(i));
         let (mut c, mut gx, mut gy) = (0.0, 0.0, 0.0);
         let mut add = |j: usize, dx: f64, dy: f64, r2: f64| {
             let (w, dw) = k.w_and_dw_over_r(r2.sqrt());

@@ -230,6 +230,13 @@ impl Walls {
         self.near.as_ref().is_some_and(|m| m.far(p, r))
     }
 
+    /// False only when no wall is within `r` of `p` for certain (the near mask's answer);
+    /// true when one may be.
+    #[inline]
+    pub fn may_be_near(&self, p: [f64; 2], r: f64) -> bool {
+        !self.far(p, r)
+    }
+
     /// Reads every `[[wall]]` of a scene; `base` is the scene's folder and `scene` its path.
     /// `extra` are walls already built and cleaned (those from the terrain and the inlets),
     /// checked for crossings together with the scene's own. A crossing is reported against
