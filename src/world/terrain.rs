@@ -1649,6 +1649,16 @@ fn parse_asc(text: &str, path: &Path, policy: Option<Nodata>) -> Result<Heightma
                     ));
                 }
             };
+            // −9999 is every GIS tool's NODATA; with no NODATA_value line it would be read as
+            // a pit 9999 m deep, so it is refused with the line to add.
+            if nodata.is_none() && v == -9999.0 {
+                return Err(Error::input(
+                    path,
+                    format!("line {lineno}"),
+                    "the value -9999 appears but the header declares no NODATA_value, so it would be read as a pit 9999 m deep",
+                    "add the header line `NODATA_value -9999` (then choose [terrain] nodata = \"wall\" or \"dry\")",
+                ));
+            }
             if v.is_nan() || v.is_infinite() || nodata == Some(v) {
                 holes += 1;
                 if first_hole.is_none() {
@@ -1993,6 +2003,18 @@ mod tests {
             assert!(s.contains(p), "error {s:?} does not contain {p:?}");
         }
         assert!(matches!(e, Error::Input { .. }), "not an input error: {s}");
+    }
+
+    #[test]
+    fn an_undeclared_minus_9999_is_refused_as_nodata() {
+        let text = "ncols 2\nnrows 2\nxllcorner 0\nyllcorner 0\ncellsize 1\n1 2\n-9999 4\n";
+        let e = parse_asc(text, Path::new("holes.asc"), None)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("holes.asc") && e.contains("line 7") && e.contains("NODATA_value -9999"),
+            "{e}"
+        );
     }
 
     #[test]
