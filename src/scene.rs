@@ -746,6 +746,19 @@ impl Scene {
                 "e.g. dt = 1e-3, or remove it to take the largest stable step",
             ));
         }
+        if let Some(dt) = self.time.dt
+            && self.time.end / dt > 1e9
+        {
+            return Err(bad(
+                "time",
+                "dt",
+                format!(
+                    "dt = {dt} s would take more than 10⁹ steps to reach end = {} s",
+                    self.time.end
+                ),
+                "raise dt, or remove it to take the largest stable step",
+            ));
+        }
         if self.time.frames == 0 {
             return Err(bad(
                 "time",

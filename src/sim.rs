@@ -169,6 +169,46 @@ fn scene_openings(scene: &Scene, terrain: &Terrain) -> Openings {
     o
 }
 
+/// Refuses inlets whose water would enter outside the domain (a chain drawn the wrong way
+/// round: water enters on its left) and point sources outside it, instead of releasing
+/// water that is removed at once or runs outside the walls.
+fn check_openings_inside(scene: &Scene, o: &Openings, walls: Option<&Walls>) -> Result<()> {
+    let dx = scene.model.dx;
+    let inside = |q: [f64; 2]| {
+        let on_terrain = o
+            .terrain_extent
+            .is_none_or(|e| q[0] >= e[0] && q[0] <= e[2] && q[1] >= e[1] && q[1] <= e[3]);
+        on_terrain && walls.is_none_or(|w| w.admits(q, 0.25 * dx))
+    };
+    let mut inlet = 0;
+    for (k, f) in scene.inflow.iter().enumerate() {
+        for seg in 0..f.chain.len() - 1 {
+            let i = &o.inlets[inlet];
+            inlet += 1;
+            let front = i.front(0.5 * 0.93 * dx);
+            if !inside(front) {
+                return Err(Error::input(
+                    &scene.path,
+                    format!("[[inflow]] number {}, segment {}", k + 1, seg + 1),
+                    "water would enter outside the domain (outside the walls or off the DEM): it enters on the left walking along the chain",
+                    "reverse the order of the chain's vertices",
+                ));
+            }
+        }
+    }
+    for (k, s) in o.sources.iter().enumerate() {
+        if !inside(s.at) {
+            return Err(Error::input(
+                &scene.path,
+                format!("[[source]] number {}", k + 1),
+                "the source lies outside the domain (outside the walls or off the DEM)",
+                "move `at` inside the walls and the DEM",
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// Bed friction from `[model] manning`; a raster is read relative to the scene file and
 /// moved to the simulation's `origin`.
 fn scene_friction(scene: &Scene, origin: [f64; 2]) -> Result<crate::step::friction::Friction> {
@@ -378,6 +418,20 @@ impl Simulation {
             singular_fallbacks,
             stage_times,
         } = state;
+        let st = &openings_state;
+        let (ni, ns) = (openings.inlets.len(), openings.sources.len());
+        if st.advanced.len() != ni
+            || st.rows.len() != ni
+            || st.owed.len() != ns
+            || st.released.len() != ns
+        {
+            return Err(Error::input(
+                &scene.path,
+                "[[inflow]] / [[source]]",
+                "the checkpoint's inlets and sources do not match the scene's",
+                "resume with the scene the run was started with",
+            ));
+        }
         openings.state = openings_state;
         let domain = Domain {
             terrain: &terrain,
@@ -511,6 +565,7 @@ impl Simulation {
                 .collect();
         }
         let openings = scene_openings(scene, &terrain);
+        check_openings_inside(scene, &openings, walls.as_ref())?;
         let mut model = scene.model.model();
         model.friction = friction;
         let mut sim = Simulation::with_walls(terrain, walls, particles, model)?;
@@ -819,11 +874,12 @@ impl Simulation {
         if openings.is_empty() {
             self.stepper.step(&mut self.particles, domain, dt);
         } else {
+            let mut between = |p: &mut Particles, before: &[[f64; 2]]| {
+                openings.remove_leaving(p, before);
+                openings.release(p, t0, dt);
+            };
             self.stepper
-                .step_with(&mut self.particles, domain, dt, &mut |p| {
-                    openings.remove_leaving(p, dt);
-                    openings.release(p, t0, dt);
-                });
+                .step_with(&mut self.particles, domain, dt, Some(&mut between));
         }
         self.steps += 1;
         self.time = if dt == remaining {

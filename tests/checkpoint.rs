@@ -262,6 +262,6 @@ fn resume_refuses_a_changed_scene_and_a_folder_without_checkpoint() {
         .unwrap();
     assert!(!changed.status.success());
     let e = String::from_utf8_lossy(&changed.stderr);
-    assert!(e.contains("s.toml") && e.contains("scene changed"), "{e}");
+    assert!(e.contains("s.toml") && e.contains("changed since"), "{e}");
     let _ = std::fs::remove_dir_all(&dir);
 }

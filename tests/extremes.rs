@@ -115,6 +115,12 @@ fn a_fixed_step_above_the_limit_is_clamped_and_counted() {
         e.contains("s.toml") && e.contains("dt") && e.contains("fix"),
         "{e}"
     );
+    // And when it is so small the run would never end.
+    let tiny = onto_film(0.1).replace("[time]\n", "[time]\ndt = 1e-20\n");
+    let e = shallows::Scene::parse(&tiny, std::path::Path::new("s.toml"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("10⁹ steps"), "{e}");
 }
 
 /// g = 0: no pressure and no slope force, so uniform motion is exact: every particle moves

@@ -241,3 +241,22 @@ fn wall_views_cost_memory_only_near_walls() {
         "{walled} against {open}"
     );
 }
+
+/// An inlet drawn the wrong way round would release its water behind itself, off the DEM:
+/// the scene is refused and told to reverse the chain.
+#[test]
+fn an_inlet_facing_out_of_the_domain_is_refused() {
+    let z = vec![0.0; 20 * 10];
+    let terrain = Terrain::Grid(Heightmap::new(20, 10, [0.0, 0.0], 0.1, z));
+    let text = "[terrain]\nkind = \"flat\"\n[model]\ndx = 0.04\n[time]\nend = 1.0\n[[inflow]]\nchain = [[0.0, 0.2], [0.0, 0.8]]\ndepth = 0.2\nvelocity = 0.5\n";
+    let e = Simulation::from_scene_over(&scene(text), terrain.clone())
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(
+        e.contains("[[inflow]] number 1, segment 1") && e.contains("reverse"),
+        "{e}"
+    );
+    let fixed = text.replace("[[0.0, 0.2], [0.0, 0.8]]", "[[0.0, 0.8], [0.0, 0.2]]");
+    assert!(Simulation::from_scene_over(&scene(&fixed), terrain).is_ok());
+}

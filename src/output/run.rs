@@ -138,7 +138,7 @@ pub fn resume(dir: &Path, opts: RunOptions, progress: &mut dyn Progress) -> Resu
             &ck.scene_file,
             "",
             format!(
-                "the scene changed since {} was written, so the saved state belongs to another scene",
+                "the scene or a file it reads (DEM, walls, Manning raster) changed since {} was written, so the saved state belongs to another world",
                 path.display()
             ),
             "restore the scene file as it was, or run the changed scene from the start",
@@ -173,10 +173,32 @@ struct Job {
 }
 
 /// The digest of the scene a checkpoint records: of its parsed content (comments and layout
-/// may change; a value may not), so scenes built in code have one too.
+/// may change; a value may not), so scenes built in code have one too, and of the files it
+/// reads (the DEM, wall files, a Manning raster), so a resume refuses a changed world.
 fn scene_digest(scene: &Scene) -> Result<u64> {
-    let json = serde_json::to_vec(scene).expect("a scene serialises");
-    Ok(checkpoint::digest(&json))
+    use crate::scene::ManningSpec;
+    use crate::world::terrain::TerrainSpec;
+    let mut bytes = serde_json::to_vec(scene).expect("a scene serialises");
+    let mut files: Vec<&Path> = Vec::new();
+    if let TerrainSpec::Heightmap { file, .. } = &scene.terrain {
+        files.push(file);
+    }
+    files.extend(scene.wall.iter().filter_map(|w| w.file.as_deref()));
+    if let Some(ManningSpec::Raster { file }) = &scene.model.manning {
+        files.push(file);
+    }
+    for f in files {
+        let path = if f.is_absolute() {
+            f.to_path_buf()
+        } else {
+            scene.base_dir.join(f)
+        };
+        // A file that cannot be read fails the run elsewhere with a clear error.
+        if let Ok(content) = std::fs::read(&path) {
+            bytes.extend_from_slice(&checkpoint::digest(&content).to_le_bytes());
+        }
+    }
+    Ok(checkpoint::digest(&bytes))
 }
 
 /// Deletes the temporary files (`*.part`) a killed run can leave: every output is written to

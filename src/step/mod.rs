@@ -143,6 +143,10 @@ pub struct StageTimes {
     pub output: f64,
 }
 
+/// What [`Stepper::step_with`] calls between the drift and the evaluation: the particles and
+/// their positions before the drift.
+pub type Between<'a> = &'a mut dyn FnMut(&mut Particles, &[[f64; 2]]);
+
 /// Runs the passes of a step; owns the neighbour grid and scratch buffers so that a step
 /// allocates nothing once the buffers have grown to the particle count.
 #[derive(Debug)]
@@ -467,24 +471,25 @@ impl Stepper {
     /// One kick-drift-kick step of length `dt` (s). Accelerations must be current
     /// (from [`Stepper::evaluate`] or the previous step).
     pub fn step(&mut self, p: &mut Particles, domain: Domain, dt: f64) {
-        self.step_with(p, domain, dt, &mut |_| {});
+        self.step_with(p, domain, dt, None);
     }
 
-    /// [`Stepper::step`], calling `between` after the drift and before the evaluation: the
-    /// one place particles may be added or removed (inlets, outlets), so the evaluation and
-    /// the second half kick already see the new set.
+    /// [`Stepper::step`], calling `between` after the drift and before the evaluation, with
+    /// the particles and their positions before the drift: the one place particles may be
+    /// added or removed (inlets, outlets), so the evaluation and the second half kick
+    /// already see the new set.
     pub fn step_with(
         &mut self,
         p: &mut Particles,
         domain: Domain,
         dt: f64,
-        between: &mut dyn FnMut(&mut Particles),
+        between: Option<Between>,
     ) {
         let t0 = Instant::now();
         integrate::kick(p, 0.5 * dt);
         friction::apply(p, &self.model.friction, self.model.g, 0.5 * dt);
         let walls = domain.walls.filter(|_| self.terms.walls);
-        if walls.is_some() {
+        if walls.is_some() || between.is_some() {
             self.old.resize(p.len(), [0.0; 2]);
             self.old
                 .par_iter_mut()
@@ -502,7 +507,9 @@ impl Stepper {
         if self.model.corrections.height == HeightModel::Shepard {
             correction::evolve_area(p, dt);
         }
-        between(p);
+        if let Some(between) = between {
+            between(p, &self.old);
+        }
         self.times.integrate += t0.elapsed().as_secs_f64();
         self.evaluate(p, domain);
         let t1 = Instant::now();

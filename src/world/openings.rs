@@ -217,6 +217,15 @@ impl Inlet {
         [-(self.b[1] - self.a[1]) / w, (self.b[0] - self.a[0]) / w]
     }
 
+    /// The point `d` (m) in front of the inlet's middle, on the side water enters.
+    pub fn front(&self, d: f64) -> [f64; 2] {
+        let n = self.normal();
+        [
+            0.5 * (self.a[0] + self.b[0]) + d * n[0],
+            0.5 * (self.a[1] + self.b[1]) + d * n[1],
+        ]
+    }
+
     /// Inflow velocity at time t (m/s).
     pub fn velocity(&self, t: f64) -> f64 {
         match &self.flow {
@@ -253,7 +262,12 @@ impl Openings {
             let u = i.velocity(t).max(0.0);
             cfl * l / ((g * i.depth).sqrt() + u)
         });
-        let sources = self.sources.iter().map(|s| cfl * l / (g * s.depth).sqrt());
+        // A source releases at most about 4 particles a step, so they do not land on one
+        // spot all at once.
+        let sources = self.sources.iter().map(|s| {
+            let q = s.discharge.at(t).max(1e-300);
+            (cfl * l / (g * s.depth).sqrt()).min(4.0 * s.depth * self.dx * self.dx / q)
+        });
         inlets.chain(sources).fold(f64::INFINITY, f64::min)
     }
 
@@ -266,9 +280,10 @@ impl Openings {
         self.state.next_id = next_id;
     }
 
-    /// Removes the particles that crossed an outlet or left the terrain in the last drift
-    /// (from p − dt u to p), counting their volume; returns how many went.
-    pub fn remove_leaving(&mut self, p: &mut Particles, dt: f64) -> usize {
+    /// Removes the particles that crossed an outlet or left the terrain in the last drift,
+    /// from `before` (the positions before it) to where the drift, the shift and the wall
+    /// correction put them, counting their volume; returns how many went.
+    pub fn remove_leaving(&mut self, p: &mut Particles, before: &[[f64; 2]]) -> usize {
         if self.outlets.is_empty() && self.terrain_extent.is_none() {
             return 0;
         }
@@ -285,11 +300,11 @@ impl Openings {
                 gone += 1;
                 continue;
             }
-            let before = [now[0] - dt * p.u[i], now[1] - dt * p.v[i]];
+            let from = before[i];
             let crossed = self.outlets.iter().any(|o| {
                 o.points
                     .windows(2)
-                    .any(|s| segments_cross(before, now, s[0], s[1]))
+                    .any(|s| segments_cross(from, now, s[0], s[1]))
             });
             if crossed {
                 *keep = false;
@@ -475,7 +490,11 @@ mod tests {
         p.push([0.5, 0.0], [1.0, 0.0], 2.0, 1.0); // has not
         p.push([5.5, 0.0], [0.0, 0.0], 4.0, 1.0); // off the terrain
         p.push([1.05, 2.0], [1.0, 0.0], 8.0, 1.0); // passed beside the outlet's end
-        assert_eq!(o.remove_leaving(&mut p, 0.1), 2);
+        // Where they were before the drift: the first was shifted across at rest (its
+        // velocity does not tell).
+        let before = [[0.98, 0.0], [0.4, 0.0], [5.5, 0.0], [0.95, 2.0]];
+        p.u[0] = 0.0;
+        assert_eq!(o.remove_leaving(&mut p, &before), 2);
         assert_eq!(p.id, vec![1, 3]);
         assert_eq!(o.state.volume_out, 1.0);
         assert_eq!(o.state.volume_off_terrain, 4.0);
