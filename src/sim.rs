@@ -245,7 +245,7 @@ fn wall_reach(model: &Model) -> f64 {
 /// its edge a heightmap is continued flat at its edge value, which is right for water that
 /// spills a little past the edge, but a body that is nowhere over the grid is almost surely
 /// a mistyped coordinate (or a missing `origin`), and would run on a made-up flat bed.
-fn off_the_terrain(scene: &Scene, k: usize, terrain: &Terrain) -> Result<()> {
+fn off_the_terrain(scene: &Scene, k: usize, terrain: &Terrain, origin: [f64; 2]) -> Result<()> {
     let (Some(e), Some((lo, hi))) = (terrain.extent(), fluid::bounds(&scene.fluid[k])) else {
         return Ok(());
     };
@@ -261,22 +261,26 @@ fn off_the_terrain(scene: &Scene, k: usize, terrain: &Terrain) -> Result<()> {
         format!("[[fluid]] number {}", k + 1),
         format!(
             "this body (its box is {}) lies wholly outside the heightmap, which covers x from {} to {} and y from {} to {} (m)",
-            body_box(&scene.fluid[k]),
-            e[0],
-            e[2],
-            e[1],
-            e[3]
+            body_box(&scene.fluid[k], origin),
+            e[0] + origin[0],
+            e[2] + origin[0],
+            e[1] + origin[1],
+            e[3] + origin[1]
         ),
         "check the body's coordinates against the DEM's (an .asc places its grid by xllcorner and yllcorner; [terrain] origin moves it)",
     ))
 }
 
-/// A fluid body's bounding box, for messages.
-fn body_box(body: &crate::scene::FluidSpec) -> String {
+/// A fluid body's bounding box in scene coordinates (the body is in the simulation's, whose
+/// origin is `origin`), for messages.
+fn body_box(body: &crate::scene::FluidSpec, origin: [f64; 2]) -> String {
     match fluid::bounds(body) {
         Some((lo, hi)) => format!(
             "x from {} to {}, y from {} to {}",
-            lo[0], hi[0], lo[1], hi[1]
+            lo[0] + origin[0],
+            hi[0] + origin[0],
+            lo[1] + origin[1],
+            hi[1] + origin[1]
         ),
         None => "empty".into(),
     }
@@ -481,7 +485,7 @@ impl Simulation {
         let origin = scene.local_origin();
         let terrain = terrain.translated(origin);
         let friction = scene_friction(scene, origin)?;
-        let mut sim = Simulation::build(&scene.to_local(origin), terrain, friction)?;
+        let mut sim = Simulation::build(&scene.to_local(origin), terrain, friction, origin)?;
         sim.origin = origin;
         Ok(sim)
     }
@@ -501,10 +505,12 @@ impl Simulation {
     }
 
     /// The world of a scene already in local coordinates.
+    /// `origin` is the scene coordinates of the local origin, for messages only.
     fn build(
         scene: &Scene,
         terrain: Terrain,
         friction: crate::step::friction::Friction,
+        origin: [f64; 2],
     ) -> Result<Simulation> {
         let mut particles = Particles::default();
         // Target depths of particles filled to a level (F1), NaN for fixed-depth bodies.
@@ -513,7 +519,7 @@ impl Simulation {
         let mut bodies = Vec::new();
         for (k, body) in scene.fluid.iter().enumerate() {
             let before = particles.len();
-            off_the_terrain(scene, k, &terrain)?;
+            off_the_terrain(scene, k, &terrain, origin)?;
             if fluid::fill(
                 body,
                 scene.model.dx,
@@ -554,7 +560,7 @@ impl Simulation {
                     format!("[[fluid]] number {}", k + 1),
                     format!(
                         "no part of this body lies inside the walls, 0.4 dx clear of them (its box is {})",
-                        body_box(&scene.fluid[k])
+                        body_box(&scene.fluid[k], origin)
                     ),
                     "move the body inside the domain outline and outside islands, or check the walls' coordinates",
                 ));
@@ -838,8 +844,8 @@ impl Simulation {
                  scene's scale (check [[fluid]] velocity and depth, and dx)",
                 lim.dt,
                 p.id[i],
-                p.x[i],
-                p.y[i],
+                p.x[i] + self.origin[0],
+                p.y[i] + self.origin[1],
                 p.u[i].hypot(p.v[i]),
                 p.h[i],
                 self.time
@@ -912,7 +918,11 @@ impl Simulation {
         let i = lim.worst;
         let at = format!(
             "particle {} at (x = {:.6}, y = {:.6}), t = {:.6} s, step {}",
-            p.id[i], p.x[i], p.y[i], self.time, self.steps
+            p.id[i],
+            p.x[i] + self.origin[0],
+            p.y[i] + self.origin[1],
+            self.time,
+            self.steps
         );
         if !lim.finite {
             return Err(Error::Numerical(format!(
