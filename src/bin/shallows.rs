@@ -385,6 +385,14 @@ fn main() -> ExitCode {
                 sim.generation_mismatch(),
                 sim.steepest_wet_slope()
             );
+            if !(s.inflow.is_empty() && s.source.is_empty()) {
+                println!(
+                    "  fed by {} inlet chain(s) and {} point source(s); {} outlet(s)",
+                    s.inflow.len(),
+                    s.source.len(),
+                    s.outflow.len()
+                );
+            }
             Ok(())
         })(),
         Command::Render { dir } => (|| {
