@@ -89,14 +89,7 @@ pub fn throughput(
             sim.step(f64::INFINITY).expect("benchmark step");
         }
         let secs = t0.elapsed().as_secs_f64();
-        let after = sim.stage_times();
-        let stages = StageTimes {
-            neighbours: after.neighbours - before.neighbours,
-            height: after.height - before.height,
-            forces: after.forces - before.forces,
-            integrate: after.integrate - before.integrate,
-            output: 0.0,
-        };
+        let stages = sim.stage_times().since(&before);
         let particles = sim.particles().len();
         Throughput {
             particles,
@@ -227,7 +220,6 @@ pub fn flood(dem: &std::path::Path, n: usize, threads: usize, steps: u64) -> cra
             sim.step(f64::INFINITY)?;
         }
         let secs = t0.elapsed().as_secs_f64();
-        let after = sim.stage_times();
         let particles = sim.particles().len();
         Ok(Flood {
             particles,
@@ -237,13 +229,7 @@ pub fn flood(dem: &std::path::Path, n: usize, threads: usize, steps: u64) -> cra
             seconds_per_step: secs / steps as f64,
             particle_steps_per_second: particles as f64 * steps as f64 / secs,
             bytes_per_particle: sim.memory().per_particle_parts() as f64 / particles as f64,
-            stages: StageTimes {
-                neighbours: after.neighbours - before.neighbours,
-                height: after.height - before.height,
-                forces: after.forces - before.forces,
-                integrate: after.integrate - before.integrate,
-                output: 0.0,
-            },
+            stages: sim.stage_times().since(&before),
         })
     })
 }

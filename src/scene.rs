@@ -481,7 +481,7 @@ impl Scene {
     }
 
     /// Inlets, outlets and sources: finite vertices, positive depths, one flow per inlet.
-    fn check_openings(&self, _text: &str, path: &Path) -> Result<()> {
+    fn check_openings(&self, text: &str, path: &Path) -> Result<()> {
         let finite = |pts: &[[f64; 2]]| pts.iter().all(|q| q[0].is_finite() && q[1].is_finite());
         for (k, f) in self.inflow.iter().enumerate() {
             let place = format!("[[inflow]] number {}", k + 1);
@@ -566,7 +566,7 @@ impl Scene {
         {
             return Err(Error::input(
                 path,
-                place_of(_text, "model", "manning"),
+                place_of(text, "model", "manning"),
                 format!("manning = {n} must be a roughness ≥ 0 in s/m^(1/3)"),
                 "e.g. manning = 0.03 for a natural channel",
             ));

@@ -134,12 +134,6 @@ pub fn digest(bytes: &[u8]) -> u64 {
     })
 }
 
-fn arrays(p: &Particles) -> [&Vec<f64>; 12] {
-    [
-        &p.x, &p.y, &p.u, &p.v, &p.vol, &p.h, &p.l, &p.omega, &p.area, &p.div, &p.ax, &p.ay,
-    ]
-}
-
 /// Writes `ck` to `path` atomically.
 pub fn write(path: &Path, ck: &Checkpoint) -> Result<()> {
     let s = &ck.state;
@@ -175,7 +169,7 @@ pub fn write(path: &Path, ck: &Checkpoint) -> Result<()> {
     bytes.extend_from_slice(MAGIC);
     bytes.extend_from_slice(&(json.len() as u64).to_le_bytes());
     bytes.extend_from_slice(&json);
-    for a in arrays(p) {
+    for a in p.columns() {
         a.iter()
             .for_each(|v| bytes.extend_from_slice(&v.to_le_bytes()));
     }
@@ -250,6 +244,7 @@ pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Checkpoint> {
             .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
             .collect::<Vec<f64>>()
     };
+    // In the order of `Particles::columns`, which the writer used.
     let mut p = Particles {
         x: take_f64(),
         y: take_f64(),
@@ -368,7 +363,7 @@ mod tests {
         write(&path, &a).unwrap();
         let b = read(&path).unwrap();
         let (pa, pb) = (&a.state.particles, &b.state.particles);
-        for (x, y) in arrays(pa).into_iter().zip(arrays(pb)) {
+        for (x, y) in pa.columns().into_iter().zip(pb.columns()) {
             let bits = |v: &Vec<f64>| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
             assert_eq!(bits(x), bits(y));
         }

@@ -119,7 +119,7 @@ pub fn run_with(
         next_frame: 0,
         files: Vec::new(),
         wall_before: 0.0,
-        scene_digest: scene_digest(scene)?,
+        scene_digest: scene_digest(scene),
     };
     drive(scene, out, opts, job, wall, progress)
 }
@@ -132,7 +132,7 @@ pub fn resume(dir: &Path, opts: RunOptions, progress: &mut dyn Progress) -> Resu
     let path = dir.join(checkpoint::FILE_NAME);
     let ck = checkpoint::read(&path)?;
     let scene = Scene::load(&ck.scene_file)?;
-    let digest = scene_digest(&scene)?;
+    let digest = scene_digest(&scene);
     if digest != ck.scene_digest {
         return Err(Error::input(
             &ck.scene_file,
@@ -175,7 +175,7 @@ struct Job {
 /// The digest of the scene a checkpoint records: of its parsed content (comments and layout
 /// may change; a value may not), so scenes built in code have one too, and of the files it
 /// reads (the DEM, wall files, a Manning raster), so a resume refuses a changed world.
-fn scene_digest(scene: &Scene) -> Result<u64> {
+fn scene_digest(scene: &Scene) -> u64 {
     use crate::scene::ManningSpec;
     use crate::world::terrain::TerrainSpec;
     let mut bytes = serde_json::to_vec(scene).expect("a scene serialises");
@@ -198,7 +198,7 @@ fn scene_digest(scene: &Scene) -> Result<u64> {
             bytes.extend_from_slice(&checkpoint::digest(&content).to_le_bytes());
         }
     }
-    Ok(checkpoint::digest(&bytes))
+    checkpoint::digest(&bytes)
 }
 
 /// Deletes the temporary files (`*.part`) a killed run can leave: every output is written to

@@ -147,6 +147,20 @@ pub struct StageTimes {
 /// their positions before the drift.
 pub type Between<'a> = &'a mut dyn FnMut(&mut Particles, &[[f64; 2]]);
 
+impl StageTimes {
+    /// The time spent in each stage since `before` (the output stage excluded), for timing a
+    /// span of steps.
+    pub fn since(&self, before: &StageTimes) -> StageTimes {
+        StageTimes {
+            neighbours: self.neighbours - before.neighbours,
+            height: self.height - before.height,
+            forces: self.forces - before.forces,
+            integrate: self.integrate - before.integrate,
+            output: 0.0,
+        }
+    }
+}
+
 /// Runs the passes of a step; owns the neighbour grid and scratch buffers so that a step
 /// allocates nothing once the buffers have grown to the particle count.
 #[derive(Debug)]

@@ -65,14 +65,16 @@ impl Hydrograph {
         match self {
             Hydrograph::Constant(q) => q * (t1 - t0),
             Hydrograph::Table(pts) => {
-                // Integrate over the breakpoints inside [t0, t1]: Q is linear between them.
-                let mut knots = vec![t0];
-                knots.extend(pts.iter().map(|p| p[0]).filter(|&t| t > t0 && t < t1));
-                knots.push(t1);
-                knots
-                    .windows(2)
-                    .map(|w| 0.5 * (self.at(w[0]) + self.at(w[1])) * (w[1] - w[0]))
-                    .sum()
+                // Trapezoids between t0, the breakpoints inside (t0, t1) and t1: Q is linear
+                // between them, so the sum is exact (and allocates nothing in a step).
+                let inside = pts.iter().map(|p| p[0]).filter(|&t| t > t0 && t < t1);
+                let mut prev = t0;
+                let mut sum = 0.0;
+                for t in inside.chain(std::iter::once(t1)) {
+                    sum += 0.5 * (self.at(prev) + self.at(t)) * (t - prev);
+                    prev = t;
+                }
+                sum
             }
         }
     }
@@ -197,6 +199,8 @@ pub struct Openings {
     pub dx: f64,
     /// The kernel's base support (m), which released particles start with.
     pub support: f64,
+    /// Scratch: which particles stay, reused so that a step allocates nothing.
+    pub(crate) keep: Vec<bool>,
 }
 
 /// The hexagonal lattice of the fluid bodies: spacing a along a row, rows s = a √3/2 apart,
@@ -287,9 +291,10 @@ impl Openings {
         if self.outlets.is_empty() && self.terrain_extent.is_none() {
             return 0;
         }
-        let mut keep = vec![true; p.len()];
+        self.keep.clear();
+        self.keep.resize(p.len(), true);
         let mut gone = 0;
-        for (i, keep) in keep.iter_mut().enumerate() {
+        for (i, keep) in self.keep.iter_mut().enumerate() {
             let now = [p.x[i], p.y[i]];
             if let Some(e) = self.terrain_extent
                 && !(now[0] >= e[0] && now[0] <= e[2] && now[1] >= e[1] && now[1] <= e[3])
@@ -314,7 +319,7 @@ impl Openings {
             }
         }
         if gone > 0 {
-            p.retain(&keep);
+            p.retain(&self.keep);
         }
         gone
     }

@@ -64,6 +64,25 @@ impl Particles {
         self.ay.push(0.0);
     }
 
+    /// Every f64 array, in a fixed order (x, y, u, v, V, h, l, Ω, A, ∇·u, a_x, a_y): what a
+    /// checkpoint writes and memory reports count.
+    pub fn columns(&self) -> [&Vec<f64>; 12] {
+        [
+            &self.x,
+            &self.y,
+            &self.u,
+            &self.v,
+            &self.vol,
+            &self.h,
+            &self.l,
+            &self.omega,
+            &self.area,
+            &self.div,
+            &self.ax,
+            &self.ay,
+        ]
+    }
+
     /// Every f64 array, for the operations that treat them alike (reorder, filter, shrink);
     /// a new per-particle quantity added here is carried through all of them.
     fn columns_mut(&mut self) -> [&mut Vec<f64>; 12] {
@@ -94,21 +113,11 @@ impl Particles {
 
     /// Bytes held by the arrays (their capacity), for memory reports.
     pub fn heap_bytes(&self) -> usize {
-        let f = [
-            &self.x,
-            &self.y,
-            &self.u,
-            &self.v,
-            &self.vol,
-            &self.h,
-            &self.l,
-            &self.omega,
-            &self.area,
-            &self.div,
-            &self.ax,
-            &self.ay,
-        ];
-        f.iter().map(|a| a.capacity() * 8).sum::<usize>() + self.id.capacity() * 4
+        self.columns()
+            .iter()
+            .map(|a| a.capacity() * 8)
+            .sum::<usize>()
+            + self.id.capacity() * 4
     }
 
     /// Total fluid volume Σ V_i (m³), summed in a fixed order for reproducibility.
