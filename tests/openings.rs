@@ -16,6 +16,10 @@ fn assert_balanced(sim: &Simulation, name: &str) {
     let v = sim.particles().total_volume();
     let e = sim.volume_expected();
     let scale = sim.volume_start() + sim.openings().volume_in;
+    println!(
+        "{name}: volume balance off by {:.1e}",
+        ((v - e) / scale).abs()
+    );
     assert!(
         ((v - e) / scale).abs() < 1e-12,
         "{name}: volume {v} but the balance says {e}"
