@@ -12,6 +12,7 @@ pub mod height;
 pub mod integrate;
 pub mod neighbours;
 pub mod shifting;
+pub mod wall_mass;
 
 use crate::kernel::Kernel;
 use crate::world::particles::Particles;

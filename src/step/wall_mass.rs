@@ -1,0 +1,726 @@
+//! The kernel mass behind walls, Γ_i, and its exact gradient: the paper's B1 written as
+//! Kulasegaram et al.'s (2004) wall renormalisation γ_i = 1 − Γ_i, so that the height
+//! h_i = S_i / γ_i (S_i the sum over the neighbours i sees) enters the energy, and the wall
+//! force is the derivative of the same quadrature that computes Γ (design.md §4, B1/B2;
+//! prebalanced.md §2).
+//!
+//! Γ_i is the part of particle i's kernel that lies beyond the first wall along each ray from
+//! p_i: in polar coordinates about p_i,
+//!
+//! ```text
+//! Γ = ∫ G(r_wall(θ) / l) dθ,      G(q) = ∫_q^1 W₁(u) u du,
+//! ```
+//!
+//! with W₁ the kernel at unit support and r_wall(θ) the distance to the first wall segment the
+//! ray at angle θ meets (G = 0 where it meets none within the support). Along a ray through a
+//! straight segment at line distance d with foot direction φ, r_wall = d / cos(θ − φ). The
+//! angles are cut at every segment end seen from p_i; in each piece one segment is in front
+//! (walls do not cross), and its piece is integrated by Gauss–Legendre. So corners, thin
+//! walls, islands, acute spikes and segments behind one another (a peninsula seen across a
+//! bay) are handled alike, and overlapping shadows are never counted twice.
+//!
+//! Every quantity is carried as a [`Dual`] number in (x, y, l), so the gradient ∇Γ and the
+//! support derivative ∂Γ/∂l are the exact derivatives of the quadrature (forward-mode
+//! automatic differentiation), not a second approximation: the wall force is then exactly the
+//! gradient of the energy that the height defines (checked by finite differences in the
+//! tests). By the divergence theorem ∇Γ = −Λ n along a long straight wall, with Λ = ∫ W dS
+//! the paper's line integral (B2).
+
+use crate::kernel::{Kernel, KernelKind};
+use std::f64::consts::PI;
+use std::ops::{Add, Div, Mul, Neg, Sub};
+
+/// A number with its derivatives with respect to (x, y, l): forward-mode differentiation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Dual {
+    /// The value.
+    pub v: f64,
+    /// ∂/∂x, ∂/∂y, ∂/∂l.
+    pub d: [f64; 3],
+}
+
+impl Dual {
+    /// A constant.
+    #[inline]
+    pub const fn c(v: f64) -> Dual {
+        Dual { v, d: [0.0; 3] }
+    }
+
+    /// The independent variable number `k` (0: x, 1: y, 2: l) at value `v`.
+    #[inline]
+    pub fn var(v: f64, k: usize) -> Dual {
+        let mut d = [0.0; 3];
+        d[k] = 1.0;
+        Dual { v, d }
+    }
+
+    #[inline]
+    fn chain(self, v: f64, dv: f64) -> Dual {
+        Dual {
+            v,
+            d: [self.d[0] * dv, self.d[1] * dv, self.d[2] * dv],
+        }
+    }
+
+    /// √x.
+    #[inline]
+    pub fn sqrt(self) -> Dual {
+        let s = self.v.sqrt();
+        self.chain(s, if s > 0.0 { 0.5 / s } else { 0.0 })
+    }
+
+    /// cos x.
+    #[inline]
+    pub fn cos(self) -> Dual {
+        self.chain(self.v.cos(), -self.v.sin())
+    }
+
+    /// sin x.
+    #[inline]
+    pub fn sin(self) -> Dual {
+        self.chain(self.v.sin(), self.v.cos())
+    }
+
+    /// ln x.
+    #[inline]
+    pub fn ln(self) -> Dual {
+        self.chain(self.v.ln(), 1.0 / self.v)
+    }
+
+    /// acos x, for |x| < 1.
+    #[inline]
+    pub fn acos(self) -> Dual {
+        let s = (1.0 - self.v * self.v).max(1e-300).sqrt();
+        self.chain(self.v.acos(), -1.0 / s)
+    }
+
+    /// atan2(y = self, x).
+    #[inline]
+    pub fn atan2(self, x: Dual) -> Dual {
+        let r2 = self.v * self.v + x.v * x.v;
+        let (gy, gx) = (x.v / r2, -self.v / r2);
+        Dual {
+            v: self.v.atan2(x.v),
+            d: [
+                gy * self.d[0] + gx * x.d[0],
+                gy * self.d[1] + gx * x.d[1],
+                gy * self.d[2] + gx * x.d[2],
+            ],
+        }
+    }
+
+    /// The one of `self` and `o` with the smaller value (its derivatives with it).
+    #[inline]
+    pub fn min(self, o: Dual) -> Dual {
+        if o.v < self.v { o } else { self }
+    }
+
+    /// The one with the larger value.
+    #[inline]
+    pub fn max(self, o: Dual) -> Dual {
+        if o.v > self.v { o } else { self }
+    }
+}
+
+impl Add for Dual {
+    type Output = Dual;
+    #[inline]
+    fn add(self, o: Dual) -> Dual {
+        Dual {
+            v: self.v + o.v,
+            d: [self.d[0] + o.d[0], self.d[1] + o.d[1], self.d[2] + o.d[2]],
+        }
+    }
+}
+
+impl Sub for Dual {
+    type Output = Dual;
+    #[inline]
+    fn sub(self, o: Dual) -> Dual {
+        Dual {
+            v: self.v - o.v,
+            d: [self.d[0] - o.d[0], self.d[1] - o.d[1], self.d[2] - o.d[2]],
+        }
+    }
+}
+
+impl Mul for Dual {
+    type Output = Dual;
+    #[inline]
+    fn mul(self, o: Dual) -> Dual {
+        Dual {
+            v: self.v * o.v,
+            d: [
+                self.d[0] * o.v + self.v * o.d[0],
+                self.d[1] * o.v + self.v * o.d[1],
+                self.d[2] * o.v + self.v * o.d[2],
+            ],
+        }
+    }
+}
+
+impl Div for Dual {
+    type Output = Dual;
+    #[inline]
+    fn div(self, o: Dual) -> Dual {
+        let inv = 1.0 / o.v;
+        let q = self.v * inv;
+        Dual {
+            v: q,
+            d: [
+                (self.d[0] - q * o.d[0]) * inv,
+                (self.d[1] - q * o.d[1]) * inv,
+                (self.d[2] - q * o.d[2]) * inv,
+            ],
+        }
+    }
+}
+
+impl Neg for Dual {
+    type Output = Dual;
+    #[inline]
+    fn neg(self) -> Dual {
+        Dual {
+            v: -self.v,
+            d: [-self.d[0], -self.d[1], -self.d[2]],
+        }
+    }
+}
+
+impl Add<f64> for Dual {
+    type Output = Dual;
+    #[inline]
+    fn add(self, o: f64) -> Dual {
+        Dual {
+            v: self.v + o,
+            ..self
+        }
+    }
+}
+
+impl Sub<f64> for Dual {
+    type Output = Dual;
+    #[inline]
+    fn sub(self, o: f64) -> Dual {
+        Dual {
+            v: self.v - o,
+            ..self
+        }
+    }
+}
+
+impl Mul<f64> for Dual {
+    type Output = Dual;
+    #[inline]
+    fn mul(self, o: f64) -> Dual {
+        Dual {
+            v: self.v * o,
+            d: [self.d[0] * o, self.d[1] * o, self.d[2] * o],
+        }
+    }
+}
+
+/// Most wall segments one particle's Γ integrates over; beyond that the nearest are kept (a
+/// support holds more only where the wall is resolved far below the particle spacing).
+pub const MAX_SEGMENTS: usize = 64;
+
+/// The smallest γ = 1 − Γ used: a particle pressed into an acute corner keeps a finite height.
+pub const MIN_GAMMA: f64 = 0.1;
+
+/// Γ and its derivatives at one particle: value, ∂Γ/∂x, ∂Γ/∂y (1/m) and ∂Γ/∂l (1/m).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Gamma {
+    /// Kernel mass behind the walls (dimensionless, in [0, 1 − MIN_GAMMA]).
+    pub value: f64,
+    /// ∇Γ (1/m).
+    pub grad: [f64; 2],
+    /// ∂Γ/∂l (1/m).
+    pub dl: f64,
+}
+
+impl Gamma {
+    /// γ = 1 − Γ, the fraction of the kernel in the water.
+    #[inline]
+    pub fn gamma(&self) -> f64 {
+        1.0 - self.value
+    }
+}
+
+/// The radial tail G(q) = ∫_q^1 W₁(u) u du of a 2D kernel at unit support, with
+/// G'(q) = −q W₁(q); both vanish for q ≥ 1, and ∫₀^{2π} G(0) dθ = 1. G is a polynomial in q
+/// (two pieces for the cubic spline, split at q = ½), so the kernel mass behind a straight
+/// segment has a closed form (see [`WallMass::gamma`]).
+#[derive(Debug, Clone, Copy)]
+pub struct WallMass {
+    /// Coefficients of q⁰ … q⁷ below `split`.
+    low: [f64; 8],
+    /// Coefficients of q⁰ … q⁷ from `split` to 1.
+    high: [f64; 8],
+    split: f64,
+}
+
+/// The coefficients of c · (a + b q)^n in powers of q, added into `out`.
+fn add_binomial(out: &mut [f64; 8], c: f64, a: f64, b: f64, n: usize) {
+    let mut binom = 1.0;
+    for k in 0..=n {
+        out[k] += c * binom * a.powi((n - k) as i32) * b.powi(k as i32);
+        binom = binom * (n - k) as f64 / (k + 1) as f64;
+    }
+}
+
+/// An end of an integration interval in τ = θ − φ: an angle, or the edge of the support
+/// (c sec τ = 1), where cos τ = c is known exactly; computing it as cos(acos c) would lose
+/// the relative precision of c for a particle close to its wall.
+#[derive(Debug, Clone, Copy)]
+enum End {
+    /// τ itself.
+    At(Dual),
+    /// τ = −acos c.
+    SupportLow,
+    /// τ = +acos c.
+    SupportHigh,
+}
+
+impl End {
+    /// (τ, sin τ, cos τ).
+    fn angle(self, c: Dual) -> (Dual, Dual, Dual) {
+        match self {
+            End::At(t) => (t, t.sin(), t.cos()),
+            End::SupportLow | End::SupportHigh => {
+                let sin = (Dual::c(1.0) - c * c).sqrt();
+                let t = c.acos();
+                if matches!(self, End::SupportLow) {
+                    (-t, -sin, c)
+                } else {
+                    (t, sin, c)
+                }
+            }
+        }
+    }
+
+    fn value(self, c: f64) -> f64 {
+        match self {
+            End::At(t) => t.v,
+            End::SupportLow => -c.acos(),
+            End::SupportHigh => c.acos(),
+        }
+    }
+}
+
+impl WallMass {
+    /// For the kernel function of `kernel` (its support is given per call).
+    pub fn new(kernel: &Kernel) -> WallMass {
+        match kernel.kind() {
+            KernelKind::Wendland => {
+                // W₁(u) = (7/π)(1 − u)⁴(1 + 4u); with s = 1 − u the integrand u W₁ is
+                // (7/π)(5s⁴ − 9s⁵ + 4s⁶), so G = (7/π)(s⁵ − 1.5 s⁶ + (4/7) s⁷) at s = 1 − q.
+                let mut g = [0.0; 8];
+                let c = 7.0 / PI;
+                add_binomial(&mut g, c, 1.0, -1.0, 5);
+                add_binomial(&mut g, -1.5 * c, 1.0, -1.0, 6);
+                add_binomial(&mut g, 4.0 / 7.0 * c, 1.0, -1.0, 7);
+                WallMass {
+                    low: g,
+                    high: g,
+                    split: 1.0,
+                }
+            }
+            KernelKind::CubicSpline => {
+                // W₁(u) = σ(1 − 6u² + 6u³) below u = ½ and 2σ(1 − u)³ above, σ = 40/(7π):
+                // G = 2σ(s⁴/4 − s⁵/5) above ½ (s = 1 − q), and below it
+                // G(½) + σ(F(½) − F(q)) with F(u) = u²/2 − 1.5u⁴ + 1.2u⁵.
+                let sigma = 40.0 / (7.0 * PI);
+                let mut high = [0.0; 8];
+                add_binomial(&mut high, 0.5 * sigma, 1.0, -1.0, 4);
+                add_binomial(&mut high, -0.4 * sigma, 1.0, -1.0, 5);
+                let f_half = 0.125 - 1.5 * 0.0625 + 1.2 * 0.03125;
+                let mut low = [0.0; 8];
+                low[0] = sigma * (0.018_75 + f_half);
+                low[2] = -0.5 * sigma;
+                low[4] = 1.5 * sigma;
+                low[5] = -1.2 * sigma;
+                WallMass {
+                    low,
+                    high,
+                    split: 0.5,
+                }
+            }
+        }
+    }
+
+    /// G(q) and G'(q).
+    pub fn tail(&self, q: f64) -> (f64, f64) {
+        if q >= 1.0 {
+            return (0.0, 0.0);
+        }
+        let q = q.max(0.0);
+        let c = if q < self.split {
+            &self.low
+        } else {
+            &self.high
+        };
+        let (mut g, mut dg) = (0.0, 0.0);
+        for k in (0..8).rev() {
+            g = g * q + c[k];
+            if k > 0 {
+                dg = dg * q + k as f64 * c[k];
+            }
+        }
+        (g, dg)
+    }
+
+    /// ∫ G(c sec τ) dτ over [τ0, τ1] for one polynomial piece `g`: Σ_k g_k c^k ∫ secᵏ τ dτ,
+    /// with ∫ sec⁰ = τ, ∫ sec = ln((1 + sin τ)/cos τ) and ∫ secᵏ = secᵏ⁻² tan/(k − 1)
+    /// + (k − 2)/(k − 1) ∫ secᵏ⁻². Exact: a segment's kernel mass needs no quadrature.
+    fn piece(g: &[f64; 8], c: Dual, t0: End, t1: End) -> Dual {
+        let integrals = |e: End| {
+            let (t, s, co) = e.angle(c);
+            let sec = Dual::c(1.0) / co;
+            let tan = s * sec;
+            let mut i = [Dual::c(0.0); 8];
+            i[0] = t;
+            i[1] = ((s + 1.0) / co).ln();
+            let mut p = Dual::c(1.0);
+            for k in 2..8 {
+                i[k] =
+                    p * tan * (1.0 / (k - 1) as f64) + i[k - 2] * ((k - 2) as f64 / (k - 1) as f64);
+                p = p * sec;
+            }
+            i
+        };
+        let (a, b) = (integrals(t0), integrals(t1));
+        let mut total = Dual::c(0.0);
+        let mut ck = Dual::c(1.0);
+        for k in 0..8 {
+            if g[k] != 0.0 {
+                total = total + ck * (b[k] - a[k]) * g[k];
+            }
+            ck = ck * c;
+        }
+        total
+    }
+
+    /// Γ at `p` for support `l`, over the wall segments `segs` (those within `l` of `p`;
+    /// more than [`MAX_SEGMENTS`] are cut to the nearest). A segment on whose line `p` lies
+    /// hides nothing and is skipped.
+    pub fn gamma(&self, segs: &[[[f64; 2]; 2]], p: [f64; 2], l: f64) -> Gamma {
+        let (x, y, ll) = (Dual::var(p[0], 0), Dual::var(p[1], 1), Dual::var(l, 2));
+        // Per segment: the dual angles of its two ends (counter-clockwise order as seen from
+        // p), its line distance d and the direction φ of the perpendicular from p to its line.
+        struct Seg {
+            lo: Dual,
+            hi: Dual,
+            lo_v: f64,
+            width: f64,
+            d: Dual,
+            phi: Dual,
+        }
+        let mut kept: [Option<Seg>; MAX_SEGMENTS] = std::array::from_fn(|_| None);
+        let mut n = 0;
+        for &[a, b] in segs.iter().take(MAX_SEGMENTS) {
+            let (ax, ay) = (Dual::c(a[0]) - x, Dual::c(a[1]) - y);
+            let (bx, by) = (Dual::c(b[0]) - x, Dual::c(b[1]) - y);
+            let (ex, ey) = (b[0] - a[0], b[1] - a[1]);
+            let len = ex.hypot(ey);
+            if len == 0.0 {
+                continue;
+            }
+            let cross = ax * by - ay * bx;
+            if cross.v.abs() <= 1e-12 * len * (ax.v.hypot(ay.v) + bx.v.hypot(by.v)) {
+                continue;
+            }
+            let (ta, tb) = (ay.atan2(ax), by.atan2(bx));
+            let (lo, hi) = if cross.v > 0.0 { (ta, tb) } else { (tb, ta) };
+            let lo_v = lo.v.rem_euclid(2.0 * PI);
+            let width = (hi.v - lo.v).rem_euclid(2.0 * PI);
+            // The foot of the perpendicular, F = A − (A·u) u with u the unit direction.
+            let (ux, uy) = (ex / len, ey / len);
+            let t = ax * ux + ay * uy;
+            let (fx, fy) = (ax - t * ux, ay - t * uy);
+            let d = (fx * fx + fy * fy).sqrt();
+            if d.v >= l {
+                continue;
+            }
+            kept[n] = Some(Seg {
+                lo,
+                hi,
+                lo_v,
+                width,
+                d,
+                phi: fy.atan2(fx),
+            });
+            n += 1;
+        }
+        let seg = |k: usize| kept[k].as_ref().expect("kept below n");
+        // The breakpoints: every end's angle, with its dual, sorted by value in [0, 2π).
+        let mut cuts: [(f64, Dual); 2 * MAX_SEGMENTS] = [(0.0, Dual::c(0.0)); 2 * MAX_SEGMENTS];
+        let mut m = 0;
+        for k in 0..n {
+            let s = seg(k);
+            for a in [s.lo, s.hi] {
+                let v = a.v.rem_euclid(2.0 * PI);
+                cuts[m] = (v, a + (v - a.v));
+                m += 1;
+            }
+        }
+        let cuts = &mut cuts[..m];
+        cuts.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let mut total = Dual::c(0.0);
+        for k in 0..m {
+            let (v0, a0) = cuts[k];
+            let (v1, a1) = if k + 1 < m {
+                cuts[k + 1]
+            } else {
+                (cuts[0].0 + 2.0 * PI, cuts[0].1 + 2.0 * PI)
+            };
+            if v1 - v0 <= 1e-14 {
+                continue;
+            }
+            let mid = 0.5 * (v0 + v1);
+            // The segment in front along the middle ray of this piece.
+            let (mut front, mut r_front) = (usize::MAX, f64::INFINITY);
+            for j in 0..n {
+                let s = seg(j);
+                if (mid - s.lo_v).rem_euclid(2.0 * PI) >= s.width {
+                    continue;
+                }
+                let c = (mid - s.phi.v).cos();
+                if c <= 0.0 {
+                    continue;
+                }
+                let r = s.d.v / c;
+                if r < r_front {
+                    (front, r_front) = (j, r);
+                }
+            }
+            if front == usize::MAX {
+                continue;
+            }
+            let s = seg(front);
+            // φ moved by whole turns next to this piece, and the rays within the support.
+            let turns = ((mid - s.phi.v) / (2.0 * PI)).round() * 2.0 * PI;
+            let phi = s.phi + turns;
+            // In τ = θ − φ the ray meets the line at d sec τ: the piece is ∫ G(c sec τ) dτ
+            // over the part of [a0, a1] within the support, |τ| < acos c (c = d/l), split
+            // where c sec τ = ½ for a kernel of two polynomial pieces.
+            let c = s.d / ll;
+            let alpha = c.v.acos();
+            let (w0, w1) = (a0 - phi, a1 - phi);
+            let u0 = if w0.v > -alpha {
+                End::At(w0)
+            } else {
+                End::SupportLow
+            };
+            let u1 = if w1.v < alpha {
+                End::At(w1)
+            } else {
+                End::SupportHigh
+            };
+            if u1.value(c.v) <= u0.value(c.v) {
+                continue;
+            }
+            let piece = if self.split < 1.0 && 2.0 * c.v < 1.0 {
+                let beta = (c * 2.0).acos();
+                let (lo, hi) = (End::At(-beta), End::At(beta));
+                let mut sum = Dual::c(0.0);
+                let (v0, v1) = (u0.value(c.v), u1.value(c.v));
+                // (−β, β) is the inner, low piece; the rest is the outer one.
+                let i0 = if v0 > -beta.v { u0 } else { lo };
+                let i1 = if v1 < beta.v { u1 } else { hi };
+                if i1.value(c.v) > i0.value(c.v) {
+                    sum = sum + Self::piece(&self.low, c, i0, i1);
+                }
+                if v0 < -beta.v {
+                    sum = sum + Self::piece(&self.high, c, u0, if v1 < -beta.v { u1 } else { lo });
+                }
+                if v1 > beta.v {
+                    sum = sum + Self::piece(&self.high, c, if v0 > beta.v { u0 } else { hi }, u1);
+                }
+                sum
+            } else {
+                Self::piece(&self.high, c, u0, u1)
+            };
+            // A piece's ends are shared with its neighbours, so along one wall the boundary
+            // terms of the derivative cancel; they remain at a wall's tip, as they must.
+            total = total + piece;
+        }
+        if total.v > 1.0 - MIN_GAMMA {
+            return Gamma {
+                value: 1.0 - MIN_GAMMA,
+                grad: [0.0; 2],
+                dl: 0.0,
+            };
+        }
+        Gamma {
+            value: total.v,
+            grad: [total.d[0], total.d[1]],
+            dl: total.d[2],
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn wm() -> (WallMass, Kernel) {
+        let k = Kernel::new(KernelKind::Wendland, 0.5);
+        (WallMass::new(&k), k)
+    }
+
+    /// The kernel mass outside `inside` (a predicate for the water), by a 2400² midpoint
+    /// sum over the support square.
+    fn brute(k: &Kernel, p: [f64; 2], inside: impl Fn(f64, f64) -> bool) -> f64 {
+        let l = k.support();
+        let n = 2400;
+        let h = 2.0 * l / n as f64;
+        let mut dry = 0.0;
+        for i in 0..n {
+            for j in 0..n {
+                let (x, y) = (
+                    p[0] - l + (i as f64 + 0.5) * h,
+                    p[1] - l + (j as f64 + 0.5) * h,
+                );
+                if !inside(x, y) {
+                    dry += k.w((x - p[0]).hypot(y - p[1])) * h * h;
+                }
+            }
+        }
+        dry
+    }
+
+    #[test]
+    fn tails_integrate_the_kernels() {
+        for kind in [KernelKind::Wendland, KernelKind::CubicSpline] {
+            let k = Kernel::new(kind, 0.5);
+            let wm = WallMass::new(&k);
+            // G(0) · 2π is the whole kernel; G' = −q W₁(q).
+            assert!((wm.tail(0.0).0 * 2.0 * PI - 1.0).abs() < 1e-14, "{kind:?}");
+            for q in [0.1, 0.3, 0.5, 0.7, 0.95] {
+                let e = 1e-6;
+                let fd = (wm.tail(q + e).0 - wm.tail(q - e).0) / (2.0 * e);
+                assert!((fd - wm.tail(q).1).abs() < 1e-7, "{kind:?} at {q}");
+                assert!((wm.tail(q).1 + q * k.w(q)).abs() < 1e-12, "{kind:?} at {q}");
+            }
+            assert_eq!(wm.tail(1.0), (0.0, 0.0));
+        }
+    }
+
+    #[test]
+    fn straight_wall_matches_design_values() {
+        // design.md §4, Wendland, support 2h: Γ = 0.5, 0.17650, 0.02851, 0.00087 at d/h = 0,
+        // 0.5, 1, 1.5 (d = 0 is on the wall, skipped: use a hair off it).
+        let (wm, k) = wm();
+        let h = k.h();
+        for (dh, want) in [(1e-7, 0.5), (0.5, 0.17650), (1.0, 0.02851), (1.5, 0.00087)] {
+            let p = [0.3, dh * h];
+            let segs = [
+                [[-5.0, 0.0], [-1.0, 0.0]],
+                [[-1.0, 0.0], [0.2, 0.0]],
+                [[0.2, 0.0], [5.0, 0.0]],
+            ];
+            let g = wm.gamma(&segs, p, k.support());
+            assert!((g.value - want).abs() < 1e-5, "d/h {dh}: {}", g.value);
+        }
+    }
+
+    #[test]
+    fn gamma_matches_brute_force_in_hard_geometry() {
+        let l = Kernel::new(KernelKind::Wendland, 0.5).support();
+        // Water in the quadrant x > 0, y > 0 (a convex domain corner); in three quadrants (a
+        // concave corner, the corner of a square island); beyond a thin wall on x = 0 from
+        // y = −0.2 up (its tip in the support); a 20° spike of land into the water.
+        type Case = (
+            &'static str,
+            Vec<[[f64; 2]; 2]>,
+            Box<dyn Fn(f64, f64) -> bool>,
+        );
+        let spike = |x: f64, y: f64| !(x > 0.0 && y.abs() < x * (10f64.to_radians()).tan());
+        let t10 = 10f64.to_radians().tan();
+        let cases: Vec<Case> = vec![
+            (
+                "domain corner",
+                vec![[[3.0, 0.0], [0.0, 0.0]], [[0.0, 0.0], [0.0, 3.0]]],
+                Box::new(|x, y| x > 0.0 && y > 0.0),
+            ),
+            (
+                "island corner",
+                vec![[[3.0, 0.0], [0.0, 0.0]], [[0.0, 0.0], [0.0, 3.0]]],
+                Box::new(|x, y| x < 0.0 || y < 0.0),
+            ),
+            (
+                "thin wall tip",
+                vec![[[0.0, -0.2], [0.0, 3.0]]],
+                Box::new(|x, y| x > 0.0 || y < -0.2),
+            ),
+            (
+                "spike",
+                vec![
+                    [[0.0, 0.0], [3.0, 3.0 * t10]],
+                    [[3.0, -3.0 * t10], [0.0, 0.0]],
+                ],
+                Box::new(spike),
+            ),
+            (
+                "peninsula across a bay",
+                vec![
+                    [[3.0, -0.3], [-3.0, -0.3]],
+                    [[0.1, -0.3], [0.1, 0.2]],
+                    [[0.1, 0.2], [0.15, 0.2]],
+                    [[0.15, 0.2], [0.15, -0.3]],
+                ],
+                Box::new(|x, y| y > -0.3 && !(x > 0.1 && x < 0.15 && y < 0.2)),
+            ),
+        ];
+        let mut worst: f64 = 0.0;
+        for (name, segs, inside) in cases {
+            for p in [[0.21, 0.33], [-0.3, 0.12], [0.55, 0.05], [0.4, -0.2]] {
+                if !inside(p[0], p[1]) {
+                    continue;
+                }
+                // A thin wall: the water seen from p is on p's side only.
+                let seen = |x: f64, y: f64| {
+                    inside(x, y)
+                        && segs.iter().all(|s| {
+                            let o = |a: [f64; 2], b: [f64; 2], c: [f64; 2]| {
+                                (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+                            };
+                            !(o(p, [x, y], s[0]) * o(p, [x, y], s[1]) < 0.0
+                                && o(s[0], s[1], p) * o(s[0], s[1], [x, y]) < 0.0)
+                        })
+                };
+                for kind in [KernelKind::Wendland, KernelKind::CubicSpline] {
+                    let k = Kernel::new(kind, 0.5);
+                    let g = WallMass::new(&k).gamma(&segs, p, l).value;
+                    let b = brute(&k, p, seen);
+                    worst = worst.max((g - b).abs());
+                    assert!((g - b).abs() < 2e-5, "{name} {kind:?} at {p:?}: {g} vs {b}");
+                }
+            }
+        }
+        println!("largest |Γ − brute force| = {worst:.1e}");
+    }
+
+    #[test]
+    fn gradient_is_the_exact_derivative_of_the_quadrature() {
+        let (wm, k) = wm();
+        let segs = vec![
+            [[3.0, 0.0], [0.0, 0.0]],
+            [[0.0, 0.0], [0.1, 0.7]],
+            [[0.1, 0.7], [-0.6, 1.4]],
+            [[0.9, 0.2], [1.0, 0.9]],
+        ];
+        let l = k.support();
+        for p in [[0.4, 0.3], [0.8, 0.5], [0.2, 0.45], [1.3, 0.6]] {
+            let g = wm.gamma(&segs, p, l);
+            let e = 1e-6;
+            let f = |q: [f64; 2], l: f64| wm.gamma(&segs, q, l).value;
+            let fx = (f([p[0] + e, p[1]], l) - f([p[0] - e, p[1]], l)) / (2.0 * e);
+            let fy = (f([p[0], p[1] + e], l) - f([p[0], p[1] - e], l)) / (2.0 * e);
+            let fl = (f(p, l + e) - f(p, l - e)) / (2.0 * e);
+            for (a, b) in [(g.grad[0], fx), (g.grad[1], fy), (g.dl, fl)] {
+                assert!((a - b).abs() < 1e-6 * (1.0 + b.abs()), "{p:?}: {a} vs {b}");
+            }
+        }
+    }
+}
