@@ -34,6 +34,8 @@ fn main() -> Result<()> {
             depth: Some(1.0),
             level: None,
             velocity: [0.0, 0.0],
+            rest: None,
+            hump: None,
         }],
         wall: Vec::new(),
         terrain_walls: None,

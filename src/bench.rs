@@ -45,6 +45,8 @@ pub fn lake(n: usize, smoothing: Smoothing, corrections: Corrections) -> Simulat
         depth: Some(1.0),
         level: None,
         velocity: [0.0, 0.0],
+        rest: None,
+        hump: None,
     };
     fluid::fill(&body, dx, 2, &Terrain::Flat(0.0), &mut p);
     let k = 2.0 * std::f64::consts::PI / side;
@@ -138,6 +140,8 @@ pub fn wall_overhead(
             depth: Some(1.0),
             level: None,
             velocity: [0.0, 0.0],
+            rest: None,
+            hump: None,
         };
         let mut p = Particles::default();
         fluid::fill(&body, dx, 2, &Terrain::Flat(0.0), &mut p);

@@ -36,6 +36,7 @@
 //!     wall_model: Default::default(),
 //!     shifting: 0.0,
 //!     friction: Default::default(),
+//!     repulsion: 0.0,
 //! };
 //! let mut sim = Simulation::new(Terrain::Flat(0.0), p, model).unwrap();
 //! sim.advance_to(0.05).unwrap();

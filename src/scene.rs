@@ -90,9 +90,18 @@ pub struct ModelSpec {
     /// The corrected kernels: `{ height = "sum" | "shepard", gradient = "plain" |
     /// "corrected", pressure = "non_difference" | "difference" }`.
     pub corrections: Corrections,
-    /// How walls enter the sums: `"mirror"` (default), `"tables"` (B1/B2 from per-segment
-    /// integrals) or `"penalty"` (a distance push, the baseline).
-    pub walls: WallModel,
+    /// How walls enter the sums: `"tables"` (B1/B2, the kernel mass behind the walls in the
+    /// height and its exact gradient in the force), `"mirror"` (mirror particles) or
+    /// `"penalty"` (a distance push, the baseline). Default: `"tables"` with the balanced
+    /// pressure form, `"mirror"` with the others.
+    pub walls: Option<WallModel>,
+    /// Strength k of the balanced form's short-range repulsion between particles closer than
+    /// 0.45 Δx and from walls closer than 0.35 Δx (0 = off; inactive on the lattice particles
+    /// start on). Default 0.05.
+    pub repulsion: f64,
+    /// A rest level for the whole scene (m), such as sea level: the balanced form measures
+    /// pressure against it wherever no body at rest gives its own. Default: none.
+    pub rest_level: Option<f64>,
     /// Particle-shifting coefficient D (default 0 = off; 0.02 is the tested value). The
     /// difference pressure form has no repulsion between particles, so a lattice that is not
     /// perfect (one cut by a wall at an angle, or stirred by a flow) clumps without it; but a
@@ -180,7 +189,9 @@ impl Default for ModelSpec {
             cfl: 0.25,
             smoothing: Smoothing::Adaptive { max_ratio: 4.0 },
             corrections: Corrections::default(),
-            walls: WallModel::default(),
+            walls: None,
+            repulsion: 0.05,
+            rest_level: None,
             shifting: 0.0,
             dimensions: 2,
             periodic_x: None,
@@ -209,10 +220,21 @@ impl ModelSpec {
             period: [self.periodic_x, self.periodic_y],
             smoothing: self.smoothing,
             corrections: self.corrections,
-            wall_model: self.walls,
+            wall_model: self.wall_model(),
             shifting: self.shifting,
             friction: Default::default(),
+            repulsion: self.repulsion,
         }
+    }
+
+    /// The wall model in use: the scene's, else `tables` with the balanced form (the
+    /// variational walls) and `mirror` with the others.
+    pub fn wall_model(&self) -> WallModel {
+        self.walls.unwrap_or(if self.corrections.balanced() {
+            WallModel::Tables
+        } else {
+            WallModel::Mirror
+        })
     }
 }
 
@@ -254,6 +276,35 @@ pub struct FluidSpec {
     /// Initial velocity (m/s).
     #[serde(default)]
     pub velocity: [f64; 2],
+    /// Whether the body starts at rest at its level, so that the balanced pressure form
+    /// measures pressure against it (`world::rest`). Default: decided from the body's outline
+    /// (at rest when nothing but walls, dry terrain or water at the same level holds it in).
+    #[serde(default)]
+    pub rest: Option<bool>,
+    /// A Gaussian hump on the surface of a body filled to a `level`, for waves from rest:
+    /// η = level + height · exp(−(r / radius)²).
+    #[serde(default)]
+    pub hump: Option<Hump>,
+}
+
+/// `hump = { at = [x, y], radius = r, height = a }` (m).
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Hump {
+    /// Centre (m).
+    pub at: [f64; 2],
+    /// e-folding radius (m).
+    pub radius: f64,
+    /// Height above the level at the centre (m); negative for a trough.
+    pub height: f64,
+}
+
+impl Hump {
+    /// The hump's height at `p` (m).
+    pub fn at(&self, p: [f64; 2]) -> f64 {
+        let r2 = (p[0] - self.at[0]).powi(2) + (p[1] - self.at[1]).powi(2);
+        self.height * (-r2 / (self.radius * self.radius)).exp()
+    }
 }
 
 /// An axis-aligned rectangle (m).
@@ -683,6 +734,50 @@ impl Scene {
                 ),
                 "0.005 is the default",
             ));
+        }
+        if !(m.repulsion.is_finite() && m.repulsion >= 0.0) {
+            return Err(bad(
+                "model",
+                "repulsion",
+                format!("repulsion = {} must be ≥ 0", m.repulsion),
+                "0.05 is the default; 0 switches it off",
+            ));
+        }
+        if let Some(level) = m.rest_level
+            && !level.is_finite()
+        {
+            return Err(bad(
+                "model",
+                "rest_level",
+                format!("rest_level = {level} must be a finite elevation in metres"),
+                "e.g. rest_level = 0.0 for a sea at datum",
+            ));
+        }
+        if m.corrections.balanced()
+            && m.corrections.gradient == crate::step::correction::GradientModel::Corrected
+        {
+            return Err(bad(
+                "model",
+                "corrections",
+                "the balanced pressure form needs the plain gradient: M⁻¹ would break the energy it conserves".into(),
+                "use corrections = { gradient = \"plain\", pressure = \"balanced\" }, or pressure = \"difference\" for the corrected difference form",
+            ));
+        }
+        for (k, f) in self.fluid.iter().enumerate() {
+            if let Some(h) = f.hump {
+                let ok = h.at.iter().all(|v| v.is_finite())
+                    && h.radius.is_finite()
+                    && h.radius > 0.0
+                    && h.height.is_finite();
+                if !ok || f.level.is_none() {
+                    return Err(Error::input(
+                        path,
+                        format!("[[fluid]] number {}, hump", k + 1),
+                        "a hump needs a finite centre `at`, a positive `radius` and a finite `height` (m), on a body filled to a `level`",
+                        "e.g. level = 50.0 with hump = { at = [0, 0], radius = 5000.0, height = 5.0 }",
+                    ));
+                }
+            }
         }
         if !(m.smoothing_ratio.is_finite() && (0.8..=4.0).contains(&m.smoothing_ratio)) {
             return Err(bad(

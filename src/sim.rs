@@ -3,9 +3,11 @@
 
 use crate::error::{Error, Result};
 use crate::scene::Scene;
+use crate::step::fill::FillReport;
 use crate::step::{Domain, Model, StageTimes, Stepper, Terms, height};
 use crate::world::openings::{Openings, OpeningsState};
 use crate::world::particles::Particles;
+use crate::world::rest::{self, RestBody, RestLevel};
 use crate::world::walls::Walls;
 use crate::world::{fluid, terrain::Terrain, terrain_walls};
 use serde::Serialize;
@@ -113,6 +115,25 @@ pub struct Simulation {
     origin: [f64; 2],
     /// Inlets, outlets, point sources and the DEM's edge.
     openings: Openings,
+    /// The rest level the balanced form measures pressure against.
+    rest: RestLevel,
+    /// Which bodies started at rest, and why.
+    rest_bodies: Vec<RestBody>,
+    /// What generation to a level did.
+    fill: FillReport,
+    /// Per body filled to a level: its particles' volume and its region's water (m³).
+    body_volumes: Vec<BodyVolume>,
+}
+
+/// The water a body filled to a level holds, as particles and as its region's integral.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct BodyVolume {
+    /// The body's number in the scene (1-based).
+    pub body: usize,
+    /// Σ V_i over the body's particles (m³).
+    pub particles: f64,
+    /// ∫ (η − b)₊ dA over the body's region inside the walls (m³): what it should hold.
+    pub region: f64,
 }
 
 /// The walls a scene describes, from its `[[wall]]` tables, its `[terrain_walls]` and the
@@ -167,6 +188,83 @@ fn scene_openings(scene: &Scene, terrain: &Terrain) -> Openings {
         o.terrain_extent = Some(e);
     }
     o
+}
+
+/// Per body filled to a level: Σ V of its particles against ∫ (η − b)₊ dA over its region
+/// inside the walls, by the midpoint rule on a grid of a quarter spacing (a sixteenth of the
+/// particles' cell).
+fn body_volumes(scene: &Scene, sim: &Simulation, body_of: &[usize]) -> Vec<BodyVolume> {
+    use rayon::prelude::*;
+    let p = &sim.particles;
+    let m = &scene.model;
+    let mut out = Vec::new();
+    for (k, body) in scene.fluid.iter().enumerate() {
+        let (Some(level), Some((lo, hi))) = (body.level, fluid::bounds(body)) else {
+            continue;
+        };
+        let particles: f64 = (0..p.len())
+            .filter(|&i| body_of[p.id[i] as usize] == k)
+            .map(|i| p.vol[i])
+            .sum();
+        let cell = 0.25 * m.dx;
+        let nx = ((hi[0] - lo[0]) / cell).ceil().max(1.0) as usize;
+        let (ny, cy) = if m.dimensions == 1 {
+            (1, 1.0)
+        } else {
+            let ny = ((hi[1] - lo[1]) / cell).ceil().max(1.0) as usize;
+            (ny, (hi[1] - lo[1]) / ny as f64)
+        };
+        let cx = (hi[0] - lo[0]) / nx as f64;
+        let region: f64 = (0..nx * ny)
+            .into_par_iter()
+            .map(|c| {
+                let q = [
+                    lo[0] + ((c % nx) as f64 + 0.5) * cx,
+                    if m.dimensions == 1 {
+                        0.0
+                    } else {
+                        lo[1] + ((c / nx) as f64 + 0.5) * cy
+                    },
+                ];
+                if let Some(poly) = &body.polygon
+                    && body.rectangle.is_none()
+                    && !fluid::inside(poly, q)
+                {
+                    return 0.0;
+                }
+                let d =
+                    level + body.hump.map_or(0.0, |h| h.at(q)) - sim.terrain.elevation(q[0], q[1]);
+                if d <= 0.0 || sim.walls.as_ref().is_some_and(|w| !w.contains(q)) {
+                    return 0.0;
+                }
+                d * cx * cy
+            })
+            .sum();
+        out.push(BodyVolume {
+            body: k + 1,
+            particles,
+            region,
+        });
+    }
+    out
+}
+
+/// The scene's rest level and which bodies are at rest (`world::rest`).
+fn scene_rest(
+    scene: &Scene,
+    terrain: &Terrain,
+    walls: Option<&Walls>,
+) -> (RestLevel, Vec<RestBody>) {
+    let m = &scene.model;
+    rest::build(
+        &scene.fluid,
+        m.rest_level,
+        terrain,
+        walls,
+        m.dx,
+        m.dimensions,
+        [m.periodic_x, m.periodic_y],
+    )
 }
 
 /// Refuses inlets whose water would enter outside the domain (a chain drawn the wrong way
@@ -308,6 +406,18 @@ impl Simulation {
         particles: Particles,
         model: Model,
     ) -> Result<Simulation> {
+        Simulation::with_rest(terrain, walls, RestLevel::none(), particles, model)
+    }
+
+    /// Like [`Simulation::with_walls`], with the rest level the balanced pressure form
+    /// measures pressure against (`world::rest`).
+    pub fn with_rest(
+        terrain: Terrain,
+        walls: Option<Walls>,
+        rest: RestLevel,
+        particles: Particles,
+        model: Model,
+    ) -> Result<Simulation> {
         let mut particles = particles;
         let mut walls = walls;
         if let Some(w) = &mut walls {
@@ -336,6 +446,7 @@ impl Simulation {
         let domain = Domain {
             terrain: &terrain,
             walls: walls.as_ref(),
+            rest: &rest,
         };
         let mut stepper = Stepper::new(model, domain);
         stepper.initialise(&mut particles, domain);
@@ -368,6 +479,10 @@ impl Simulation {
             clamped_steps: 0,
             origin: [0.0, 0.0],
             openings: Openings::default(),
+            rest,
+            rest_bodies: Vec::new(),
+            fill: FillReport::default(),
+            body_volumes: Vec::new(),
         })
     }
 
@@ -437,9 +552,11 @@ impl Simulation {
             ));
         }
         openings.state = openings_state;
+        let (rest, rest_bodies) = scene_rest(scene, &terrain, walls.as_ref());
         let domain = Domain {
             terrain: &terrain,
             walls: walls.as_ref(),
+            rest: &rest,
         };
         let mut stepper = Stepper::new(model, domain);
         if !stepper.restore(&mut particles, shift) {
@@ -469,23 +586,43 @@ impl Simulation {
             clamped_steps,
             origin,
             openings,
+            rest,
+            rest_bodies,
+            fill: FillReport::default(),
+            body_volumes: Vec::new(),
         })
     }
 
     /// Builds the world a scene describes: terrain, then particles from each fluid body.
     pub fn from_scene(scene: &Scene) -> Result<Simulation> {
+        Simulation::from_scene_with(scene, &mut |_| {})
+    }
+
+    /// [`Simulation::from_scene`], calling `progress` with the fraction of generation to a
+    /// level done (the one part of building a world that can take long).
+    pub fn from_scene_with(scene: &Scene, progress: &mut dyn FnMut(f64)) -> Result<Simulation> {
         let terrain = scene.terrain.build_for_scene(&scene.path)?;
-        Simulation::from_scene_over(scene, terrain)
+        Simulation::from_scene_over_with(scene, terrain, progress)
     }
 
     /// Like [`Simulation::from_scene`], over a bed built in code instead of the scene's
     /// `[terrain]` (validation cases and tests use analytic beds this way), in scene
     /// coordinates.
     pub fn from_scene_over(scene: &Scene, terrain: Terrain) -> Result<Simulation> {
+        Simulation::from_scene_over_with(scene, terrain, &mut |_| {})
+    }
+
+    /// [`Simulation::from_scene_over`] with progress, as [`Simulation::from_scene_with`].
+    pub fn from_scene_over_with(
+        scene: &Scene,
+        terrain: Terrain,
+        progress: &mut dyn FnMut(f64),
+    ) -> Result<Simulation> {
         let origin = scene.local_origin();
         let terrain = terrain.translated(origin);
         let friction = scene_friction(scene, origin)?;
-        let mut sim = Simulation::build(&scene.to_local(origin), terrain, friction, origin)?;
+        let mut sim =
+            Simulation::build(&scene.to_local(origin), terrain, friction, origin, progress)?;
         sim.origin = origin;
         Ok(sim)
     }
@@ -511,10 +648,12 @@ impl Simulation {
         terrain: Terrain,
         friction: crate::step::friction::Friction,
         origin: [f64; 2],
+        progress: &mut dyn FnMut(f64),
     ) -> Result<Simulation> {
         let mut particles = Particles::default();
-        // Target depths of particles filled to a level (F1), NaN for fixed-depth bodies.
-        let mut targets = Vec::new();
+        // Per particle (by id, which is the push order): its body and its lattice depth.
+        let mut body_of = Vec::new();
+        let mut depth = Vec::new();
         // The particles of each body, to tell a body the walls leave empty.
         let mut bodies = Vec::new();
         for (k, body) in scene.fluid.iter().enumerate() {
@@ -536,15 +675,11 @@ impl Simulation {
                 ));
             }
             bodies.push(before..particles.len());
-            let by_level = body.level.is_some();
-            targets.extend(
-                particles.h[before..]
-                    .iter()
-                    .map(|&d| if by_level { d } else { f64::NAN }),
-            );
+            body_of.resize(particles.len(), k);
+            depth.extend_from_slice(&particles.h[before..]);
         }
         let walls = scene_walls(scene, &terrain)?;
-        // Targets by id: particles dropped at the walls are renumbered, so filter alike.
+        // Particles dropped at the walls are renumbered, so filter their records alike.
         if let Some(w) = &walls {
             let keep: Vec<bool> = (0..particles.len())
                 .map(|i| {
@@ -565,16 +700,19 @@ impl Simulation {
                     "move the body inside the domain outline and outside islands, or check the walls' coordinates",
                 ));
             }
-            targets = (0..particles.len())
-                .filter(|&i| keep[i])
-                .map(|i| targets[i])
-                .collect();
+            fn kept<T: Copy>(v: &[T], keep: &[bool]) -> Vec<T> {
+                (0..v.len()).filter(|&i| keep[i]).map(|i| v[i]).collect()
+            }
+            body_of = kept(&body_of, &keep);
+            depth = kept(&depth, &keep);
         }
         let openings = scene_openings(scene, &terrain);
         check_openings_inside(scene, &openings, walls.as_ref())?;
+        let (rest, rest_bodies) = scene_rest(scene, &terrain, walls.as_ref());
         let mut model = scene.model.model();
         model.friction = friction;
-        let mut sim = Simulation::with_walls(terrain, walls, particles, model)?;
+        let mut sim = Simulation::with_rest(terrain, walls, rest, particles, model)?;
+        sim.rest_bodies = rest_bodies;
         sim.fixed_dt = scene.time.dt;
         sim.openings = openings;
         sim.openings.start(sim.particles.len() as u32);
@@ -587,10 +725,65 @@ impl Simulation {
                 "move the fluid bodies inside the domain outline and outside islands",
             ));
         }
+        // Targets (by id): a body at rest is filled so that every height is its depth below
+        // the level. A body filled to a level that is not at rest (released at t = 0) is
+        // filled so that its heights are those of its water columns, d_i C_i / C̄: the same
+        // depth where the neighbourhood is whole, and the smoothed edge where it is cut off,
+        // so its open edge is not inflated (Σ V = ∫ (η − b)₊ dA). Other bodies keep V = d A.
+        let at_rest: Vec<bool> = sim.rest_bodies.iter().map(|r| r.at_rest).collect();
+        let open_level: Vec<bool> = scene
+            .fluid
+            .iter()
+            .zip(&at_rest)
+            .map(|(f, &r)| f.level.is_some() && !r)
+            .collect();
+        let coverage = if open_level.iter().any(|&o| o) {
+            let areas: Vec<f64> = {
+                let p = &sim.particles;
+                (0..p.len())
+                    .map(|i| p.vol[i] / depth[p.id[i] as usize])
+                    .collect()
+            };
+            let c = sim.stepper.coverage(&sim.particles, &areas);
+            let mut by_id = vec![0.0; c.len()];
+            for (i, &ci) in c.iter().enumerate() {
+                by_id[sim.particles.id[i] as usize] = ci;
+            }
+            by_id
+        } else {
+            Vec::new()
+        };
+        let full: Vec<f64> = scene
+            .fluid
+            .iter()
+            .map(|f| {
+                fluid::full_coverage(
+                    f,
+                    scene.model.dx,
+                    scene.model.dimensions,
+                    &sim.model().kernel,
+                )
+            })
+            .collect();
+        let mut targets: Vec<f64> = (0..depth.len())
+            .map(|id| {
+                let k = body_of[id];
+                if at_rest[k] {
+                    depth[id]
+                } else if open_level[k] {
+                    depth[id] * coverage[id] / full[k]
+                } else {
+                    f64::NAN
+                }
+            })
+            .collect();
         if targets.iter().any(|t| t.is_finite()) {
-            if sim.walls.is_some() && scene.model.shifting > 0.0 {
-                // Relax the lattice against the walls first, keeping each target's surface
-                // elevation: η = b + d is what generation to a level must reproduce.
+            if sim.walls.is_some()
+                && scene.model.shifting > 0.0
+                && !sim.model().corrections.balanced()
+            {
+                // The difference form needs the lattice relaxed against the walls first,
+                // keeping each target's surface elevation η = b + d.
                 let eta_by_id: Vec<f64> = {
                     let p = &sim.particles;
                     let mut e = vec![0.0; p.len()];
@@ -607,6 +800,7 @@ impl Simulation {
                     let domain = Domain {
                         terrain: &sim.terrain,
                         walls: sim.walls.as_ref(),
+                        rest: &sim.rest,
                     };
                     let moved = sim
                         .stepper
@@ -631,41 +825,56 @@ impl Simulation {
                     }
                 }
             }
-            sim.settle_volumes(&targets);
+            sim.fill_with(&targets, progress);
         }
+        sim.body_volumes = body_volumes(scene, &sim, &body_of);
         Ok(sim)
     }
 
-    /// Generation to a level (F1, design.md §5): iterates V_i ← V_i · d_i / h_i until every
-    /// computed height h_i matches its target depth d_i (relative change < 1e-4, at most 100
-    /// sweeps), so still water starts flat. `targets` is indexed by particle id; NaN leaves a
-    /// particle's volume alone. Returns the largest relative height mismatch left.
+    /// Generation to a level (F1, design.md §5): solves for the volumes so that every
+    /// computed height h_i equals its target depth (m), to 1e-12 relative
+    /// ([`crate::step::fill`]), so still water starts flat and, with the balanced form,
+    /// exactly at rest. `targets` is indexed by particle id; NaN leaves a particle's volume
+    /// alone. Returns the largest relative height mismatch left.
     pub fn settle_volumes(&mut self, targets: &[f64]) -> f64 {
-        let mut worst = f64::INFINITY;
-        for _ in 0..100 {
-            worst = 0.0;
-            let p = &mut self.particles;
-            for i in 0..p.len() {
-                let d = targets[p.id[i] as usize];
-                if d.is_finite() && p.h[i] > 0.0 {
-                    let ratio = d / p.h[i];
-                    worst = worst.max((ratio - 1.0).abs());
-                    p.vol[i] *= ratio;
-                }
-            }
-            let domain = Domain {
-                terrain: &self.terrain,
-                walls: self.walls.as_ref(),
-            };
-            self.stepper.initialise(&mut self.particles, domain);
-            if worst < 1e-4 {
-                break;
-            }
-        }
+        self.fill_with(targets, &mut |_| {})
+    }
+
+    /// [`Simulation::settle_volumes`], calling `progress` with the fraction done.
+    pub fn fill_with(&mut self, targets: &[f64], progress: &mut dyn FnMut(f64)) -> f64 {
+        let domain = Domain {
+            terrain: &self.terrain,
+            walls: self.walls.as_ref(),
+            rest: &self.rest,
+        };
+        self.fill = self
+            .stepper
+            .fill(&mut self.particles, domain, targets, progress);
         self.volume_start = self.particles.total_volume();
         self.limit = None;
-        self.generation_mismatch = worst;
-        worst
+        self.generation_mismatch = self.fill.mismatch;
+        self.fill.mismatch
+    }
+
+    /// What generation to a level did: its mismatch, iterations and removed particles.
+    pub fn fill_report(&self) -> &FillReport {
+        &self.fill
+    }
+
+    /// Which bodies started at rest, and why (see `world::rest`).
+    pub fn rest_bodies(&self) -> &[RestBody] {
+        &self.rest_bodies
+    }
+
+    /// The rest level the balanced form measures pressure against.
+    pub fn rest(&self) -> &RestLevel {
+        &self.rest
+    }
+
+    /// Per body filled to a level: the volume its particles hold and the water its region
+    /// holds, ∫ (level − b)₊ dA inside the walls (m³).
+    pub fn body_volumes(&self) -> &[BodyVolume] {
+        &self.body_volumes
     }
 
     /// The largest relative mismatch |d_i/h_i − 1| that generation to a level (F1) left
@@ -874,6 +1083,7 @@ impl Simulation {
         let domain = Domain {
             terrain: &self.terrain,
             walls: self.walls.as_ref(),
+            rest: &self.rest,
         };
         let t0 = self.time;
         let openings = &mut self.openings;

@@ -17,6 +17,7 @@
 //! once, in units of the support l, so one table serves every particle's own support.
 
 use crate::kernel::Kernel;
+use crate::step::wall_mass::{Gamma, MAX_SEGMENTS, WallMass};
 use crate::world::particles::Particles;
 use crate::world::walls::Walls;
 use rayon::prelude::*;
@@ -242,42 +243,65 @@ fn wall_groups(walls: &Walls, p: [f64; 2], l: f64) -> ([(f64, [f64; 2], f64); 2]
     (groups, n)
 }
 
-/// Per particle within its support l_i of a wall: the wall kernel mass Γ_i for B1 and the
-/// vector Σ Λ n for B2 (1/m); Γ = 0 and a zero vector elsewhere.
-///
-/// Per-segment integrals (design.md §4): each segment inside the support adds the kernel mass
-/// of its shadow and its own line integral, so corners, short and curved walls and thin walls
-/// are integrated as they are instead of as one straight wall through the nearest point. A
-/// loop segment seen from its land side is hidden behind the land and adds nothing. Shadows
-/// of segments behind one another (only inside concave obstacles) would add up twice, so Γ is
-/// clamped in [`compensate_height`].
-pub fn wall_terms(
-    t: &WallTables,
+/// The wall segments within `l` of `p` into `out`, the nearest [`MAX_SEGMENTS`] if there are
+/// more; returns how many.
+pub fn segments_near(
     walls: &Walls,
-    p: &Particles,
-    gamma: &mut Vec<f64>,
-    b2: &mut Vec<[f64; 2]>,
-) {
-    gamma.resize(p.len(), 0.0);
-    b2.resize(p.len(), [0.0; 2]);
+    p: [f64; 2],
+    l: f64,
+    out: &mut [[[f64; 2]; 2]; MAX_SEGMENTS],
+) -> usize {
+    let mut dist = [f64::INFINITY; MAX_SEGMENTS];
+    let mut n = 0;
+    walls.for_each_segment_near(p, l, |d, _, _, seg| {
+        let k = if n < MAX_SEGMENTS {
+            n += 1;
+            n - 1
+        } else {
+            let (far, &fd) = dist
+                .iter()
+                .enumerate()
+                .max_by(|a, b| a.1.total_cmp(b.1))
+                .expect("MAX_SEGMENTS > 0");
+            if d >= fd {
+                return;
+            }
+            far
+        };
+        dist[k] = d;
+        out[k] = seg;
+    });
+    n
+}
+
+/// Γ at `p` for support `l` over the walls near it (B1 of the `tables` model).
+pub fn gamma_at(wm: &WallMass, walls: &Walls, p: [f64; 2], l: f64) -> Gamma {
+    let mut segs = [[[0.0; 2]; 2]; MAX_SEGMENTS];
+    let n = segments_near(walls, p, l, &mut segs);
+    if n == 0 {
+        return Gamma::default();
+    }
+    wm.gamma(&segs[..n], p, l)
+}
+
+/// The `tables` model's kernel mass behind the walls, Γ_i with its derivatives, at each
+/// near-wall particle's current support, into the views.
+pub fn wall_mass(wm: &WallMass, walls: &Walls, p: &Particles, views: &mut WallViews) {
+    let WallViews {
+        owner, near, gamma, ..
+    } = views;
+    gamma.resize(near.len(), Gamma::default());
     gamma
         .par_iter_mut()
-        .zip(b2.par_iter_mut())
-        .enumerate()
-        .for_each(|(i, (g, v))| {
-            let (l, pi) = (p.l[i], [p.x[i], p.y[i]]);
-            let (mut gs, mut vx, mut vy) = (0.0, 0.0, 0.0);
-            walls.for_each_segment_near(pi, l, |_, nv, d_line, seg| {
-                if d_line < 0.0 {
-                    return;
-                }
-                let (gam, lam) = t.segment(pi, l, seg, d_line);
-                gs += gam;
-                vx += lam * nv[0];
-                vy += lam * nv[1];
-            });
-            *g = gs;
-            *v = [vx, vy];
+        .zip(near.par_iter())
+        .zip(owner.par_iter())
+        .for_each(|((g, v), &i)| {
+            let i = i as usize;
+            *g = if v.near_wall() {
+                gamma_at(wm, walls, [p.x[i], p.y[i]], p.l[i])
+            } else {
+                Gamma::default()
+            };
         });
 }
 
@@ -298,26 +322,28 @@ pub fn penalty(walls: &Walls, g: f64, p: &mut Particles) {
         });
 }
 
-/// B1: h_i ← h_i / (1 − Γ_i), Γ capped at 0.9 so a sharp corner cannot blow a height up.
-pub fn compensate_height(gamma: &[f64], p: &mut Particles) {
-    p.h.par_iter_mut()
-        .zip(gamma.par_iter())
-        .for_each(|(h, &g)| {
-            if g > 0.0 {
-                *h /= 1.0 - g.min(0.9);
-            }
-        });
+/// B1 with a fixed support: h_i ← h_i / γ_i, γ_i = 1 − Γ_i (Γ is capped so that γ ≥
+/// [`crate::step::wall_mass::MIN_GAMMA`]).
+pub fn compensate_height(views: &WallViews, p: &mut Particles) {
+    p.h.par_iter_mut().enumerate().for_each(|(i, h)| {
+        if let Some(g) = views.gamma(i) {
+            *h /= g.gamma();
+        }
+    });
 }
 
-/// B2: a_i += g h_i Σ_c Λ(d_c) n_c, for the non-difference pressure form.
-pub fn pressure_term(g: f64, b2: &[[f64; 2]], p: &mut Particles) {
+/// B2 for the non-difference pressure form: a_i += g h_i ∇γ_i = −g h_i ∇Γ_i, which along a
+/// straight wall is the paper's g h_i Λ_i n (the divergence theorem).
+pub fn pressure_term(g: f64, views: &WallViews, p: &mut Particles) {
     let h = &p.h;
     p.ax.par_iter_mut()
         .zip(p.ay.par_iter_mut())
         .enumerate()
         .for_each(|(i, (ax, ay))| {
-            *ax += g * h[i] * b2[i][0];
-            *ay += g * h[i] * b2[i][1];
+            if let Some(gm) = views.gamma(i) {
+                *ax -= g * h[i] * gm.grad[0];
+                *ay -= g * h[i] * gm.grad[1];
+            }
         });
 }
 
@@ -487,6 +513,8 @@ pub struct WallViews {
     owner: Vec<u32>,
     /// The views of the particles near a wall.
     near: Vec<WallView>,
+    /// Per view, the kernel mass behind the walls (`tables` model only).
+    gamma: Vec<Gamma>,
 }
 
 impl WallViews {
@@ -501,11 +529,23 @@ impl WallViews {
         v.near_wall().then_some(v)
     }
 
+    /// Particle `i`'s kernel mass behind the walls, when the `tables` model computed it and
+    /// a wall lies within its support.
+    #[inline]
+    pub fn gamma(&self, i: usize) -> Option<&Gamma> {
+        let k = *self.slot.get(i)?;
+        if k == u32::MAX {
+            return None;
+        }
+        self.gamma.get(k as usize).filter(|g| g.value > 0.0)
+    }
+
     /// Bytes held, for memory reports.
     pub fn heap_bytes(&self) -> usize {
         self.slot.capacity() * 4
             + self.owner.capacity() * 4
             + self.near.capacity() * std::mem::size_of::<WallView>()
+            + self.gamma.capacity() * std::mem::size_of::<Gamma>()
     }
 }
 

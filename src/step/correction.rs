@@ -40,9 +40,9 @@ pub enum HeightModel {
 #[serde(rename_all = "snake_case")]
 pub enum GradientModel {
     /// ∇W_ij as it is (E4).
+    #[default]
     Plain,
     /// M_i⁻¹ ∇W_ij (E8–E9).
-    #[default]
     Corrected,
 }
 
@@ -54,13 +54,18 @@ pub enum PressureForm {
     NonDifference,
     /// Σ_j A_j (η_j − η_i) ∇W_ij with η = b + h: zero for a flat surface whatever the
     /// neighbourhood and the terrain; replaces the analytic slope term E4b.
-    #[default]
     Difference,
+    /// The variational form measured against the rest state (prebalanced.md,
+    /// [`crate::step::pressure`]): exactly zero on a lake at rest for any arrangement, and
+    /// energy-conserving with a non-negative energy. Needs the plain gradient.
+    #[default]
+    Balanced,
 }
 
-/// The three choices together. The default, E3 with the corrected difference form, is the
-/// only mode that keeps a lake at rest over uneven terrain (README, "What each correction
-/// costs and what it buys"); [`Corrections::LEE_HAN`] is the uncorrected baseline.
+/// The three choices together. The default is E3 with the balanced variational form
+/// ([`Corrections::BALANCED`]); [`Corrections::DIFFERENCE`] is the corrected difference form
+/// that was the default before it (README, "What each correction costs and what it buys"),
+/// and [`Corrections::LEE_HAN`] the uncorrected baseline.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields, default)]
 pub struct Corrections {
@@ -79,6 +84,65 @@ impl Corrections {
         gradient: GradientModel::Plain,
         pressure: PressureForm::NonDifference,
     };
+
+    /// The default: E3 with the balanced variational pressure form.
+    pub const BALANCED: Corrections = Corrections {
+        height: HeightModel::Sum,
+        gradient: GradientModel::Plain,
+        pressure: PressureForm::Balanced,
+    };
+
+    /// E3 with the corrected difference form on η (E8–E9): well balanced over any bed, but
+    /// not variational (unstable beside walls; README, "Limits").
+    pub const DIFFERENCE: Corrections = Corrections {
+        height: HeightModel::Sum,
+        gradient: GradientModel::Corrected,
+        pressure: PressureForm::Difference,
+    };
+
+    /// Every mode the validation, the CLI's benchmarks and the tests compare, by name.
+    pub const NAMED: [(&'static str, Corrections); 7] = [
+        ("balanced", Corrections::BALANCED),
+        ("lee_han", Corrections::LEE_HAN),
+        (
+            "corrected_e4",
+            Corrections {
+                height: HeightModel::Sum,
+                gradient: GradientModel::Corrected,
+                pressure: PressureForm::NonDifference,
+            },
+        ),
+        (
+            "plain_difference",
+            Corrections {
+                height: HeightModel::Sum,
+                gradient: GradientModel::Plain,
+                pressure: PressureForm::Difference,
+            },
+        ),
+        ("difference", Corrections::DIFFERENCE),
+        (
+            "shepard_difference",
+            Corrections {
+                height: HeightModel::Shepard,
+                gradient: GradientModel::Corrected,
+                pressure: PressureForm::Difference,
+            },
+        ),
+        (
+            "shepard_lee_han",
+            Corrections {
+                height: HeightModel::Shepard,
+                gradient: GradientModel::Plain,
+                pressure: PressureForm::NonDifference,
+            },
+        ),
+    ];
+
+    /// True for the balanced variational form.
+    pub fn balanced(&self) -> bool {
+        self.pressure == PressureForm::Balanced
+    }
 
     /// True when the pressure gradient is the plain, non-difference E4, which the height pass
     /// can produce itself.

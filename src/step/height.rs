@@ -7,9 +7,11 @@
 //! gradient then needs the neighbours' new l_j and Ω_j, so it moves to the force pass.
 
 use crate::kernel::Kernel;
-use crate::step::boundary::{WallViews, for_each_ghost};
+use crate::step::boundary::{WallViews, for_each_ghost, gamma_at};
 use crate::step::neighbours::CellGrid;
+use crate::step::wall_mass::WallMass;
 use crate::world::particles::Particles;
+use crate::world::walls::Walls;
 use rayon::prelude::*;
 
 /// Fixed support: computes `p.h` (m) by E3 and stores ∇h (dimensionless) in `grad`.
@@ -68,12 +70,17 @@ pub struct SupportBounds {
 /// Adaptive support: one damped Newton step on F(l) = h(l) l^D − η^D V_i = 0 per particle
 /// from its previous l_i (D = 1 or 2 dimensions), then h_i = η^D V_i / l_i^D (the relation
 /// the step solves) and the grad-h factor Ω_i = 1 + (l_i / D h_i) ∂h_i/∂l_i.
+///
+/// With `mass` (the variational walls), h(l) = S(l)/γ(l) for the particles near a wall, with
+/// γ = 1 − Γ and ∂γ/∂l from [`crate::step::wall_mass`], so that the relation, Ω and the
+/// energy all see the same renormalised height.
 pub fn adapt_support(
     grid: &CellGrid,
     kernel: &Kernel,
     eta: f64,
     bounds: SupportBounds,
     views: Option<&WallViews>,
+    mass: Option<(&Walls, &WallMass)>,
     p: &mut Particles,
 ) {
     let (x, y, vol) = (&p.x, &p.y, &p.vol);
@@ -86,32 +93,21 @@ pub fn adapt_support(
         .enumerate()
         .for_each(|(i, ((h, l), omega))| {
             let l0 = *l;
-            let k = kernel.with_support(l0);
-            // s = Σ V W, d = Σ V (D W + r W') so that ∂h/∂l = −d / l, as W = f(r/l) / l^D.
             let (xi, yi) = (x[i], y[i]);
             let view = views.and_then(|v| v.get(i));
-            let (mut s, mut d) = (0.0, 0.0);
-            grid.for_each_run(xi, yi, l0, |lo, hi| {
-                grid.scan(xi, yi, x, y, lo, hi, l0 * l0, |j, dx, dy, r2| {
-                    if view.is_some_and(|v| !v.sees([xi, yi], [xi - dx, yi - dy])) {
-                        return;
-                    }
-                    let (w, dw_r) = k.w_and_dw_over_r(r2.sqrt());
-                    s += vol[j] * w;
-                    d += vol[j] * (dim * w + r2 * dw_r);
-                });
-            });
-            if let Some(v) = view {
-                for mi in v.images() {
-                    for_each_ghost(grid, v, mi, [xi, yi], l0, (x, y), |j, _, _, r2| {
-                        let (w, dw_r) = k.w_and_dw_over_r(r2.sqrt());
-                        s += vol[j] * w;
-                        d += vol[j] * (dim * w + r2 * dw_r);
-                    });
+            let (s, d) = support_sums(grid, &kernel.with_support(l0), view, (x, y, vol), i);
+            // h = s/γ near a wall: ∂h/∂l = −d/(l γ) − s γ_l/γ², with γ_l = −∂Γ/∂l.
+            let (gamma, gamma_l) = match (mass, view) {
+                (Some((w, wm)), Some(_)) => {
+                    let g = gamma_at(wm, w, [xi, yi], l0);
+                    (g.gamma(), -g.dl)
                 }
-            }
-            let f = s * pow_d(l0) - eta_d * vol[i];
-            let df = pow_d(l0) / l0 * (dim * s - d);
+                _ => (1.0, 0.0),
+            };
+            let hs = s / gamma;
+            let dh_dl = -d / (l0 * gamma) - s * gamma_l / (gamma * gamma);
+            let f = hs * pow_d(l0) - eta_d * vol[i];
+            let df = pow_d(l0) * (dh_dl + dim * hs / l0);
             // Newton where it is well posed; damped to ±25 % a step so a particle that lost
             // its neighbours grows its support gradually instead of jumping.
             let step = if df > 0.0 {
@@ -127,8 +123,46 @@ pub fn adapt_support(
             *l = ln;
             *h = eta_d * vol[i] / pow_d(ln);
             // Ω → 0 for a lone particle (its h is scale free); bounded so forces stay finite.
-            *omega = (1.0 - d / (dim * s)).clamp(0.5, 2.0);
+            *omega = (1.0 + l0 * dh_dl / (dim * hs)).clamp(0.5, 2.0);
         });
+}
+
+/// For particle `i` with the kernel `k` at its support l: s = Σ_j V_j W(r_ij, l) over the
+/// neighbours it sees and the mirror ghosts (E3), and d = Σ_j V_j (D W + r W') so that
+/// ∂s/∂l = −d / l (W = f(r/l)/l^D). `vol` may be any volumes, not only the particles' own:
+/// generation to a level applies this sum as a linear operator on trial volumes.
+#[inline]
+pub fn support_sums(
+    grid: &CellGrid,
+    k: &Kernel,
+    view: Option<&crate::step::boundary::WallView>,
+    (x, y, vol): (&[f64], &[f64], &[f64]),
+    i: usize,
+) -> (f64, f64) {
+    let l0 = k.support();
+    let dim = k.dim() as f64;
+    let (xi, yi) = (x[i], y[i]);
+    let (mut s, mut d) = (0.0, 0.0);
+    grid.for_each_run(xi, yi, l0, |lo, hi| {
+        grid.scan(xi, yi, x, y, lo, hi, l0 * l0, |j, dx, dy, r2| {
+            if view.is_some_and(|v| !v.sees([xi, yi], [xi - dx, yi - dy])) {
+                return;
+            }
+            let (w, dw_r) = k.w_and_dw_over_r(r2.sqrt());
+            s += vol[j] * w;
+            d += vol[j] * (dim * w + r2 * dw_r);
+        });
+    });
+    if let Some(v) = view {
+        for mi in v.images() {
+            for_each_ghost(grid, v, mi, [xi, yi], l0, (x, y), |j, _, _, r2| {
+                let (w, dw_r) = k.w_and_dw_over_r(r2.sqrt());
+                s += vol[j] * w;
+                d += vol[j] * (dim * w + r2 * dw_r);
+            });
+        }
+    }
+    (s, d)
 }
 
 /// Pressure gradient with adaptive supports, from the variational form

@@ -6,16 +6,19 @@
 
 pub mod boundary;
 pub mod correction;
+pub mod fill;
 pub mod forces;
 pub mod friction;
 pub mod height;
 pub mod integrate;
 pub mod neighbours;
+pub mod pressure;
 pub mod shifting;
 pub mod wall_mass;
 
 use crate::kernel::Kernel;
 use crate::world::particles::Particles;
+use crate::world::rest::RestLevel;
 use crate::world::terrain::Terrain;
 use crate::world::walls::Walls;
 use boundary::WallTables;
@@ -24,6 +27,7 @@ use neighbours::CellGrid;
 use rayon::prelude::*;
 use serde::Serialize;
 use std::time::Instant;
+use wall_mass::WallMass;
 
 /// Newton sweeps on the adaptive support per step. One sweep leaves h and l inconsistent
 /// enough that the variational force no longer conserves energy: a jittered lake at rest
@@ -68,6 +72,9 @@ pub struct Model {
     pub shifting: f64,
     /// Bed friction (Manning), applied implicitly with each half kick.
     pub friction: friction::Friction,
+    /// Strength k of the balanced form's short-range repulsion ([`pressure::Repulsion`];
+    /// 0: off).
+    pub repulsion: f64,
 }
 
 /// How the kernel support l_i is chosen.
@@ -96,8 +103,10 @@ pub enum WallModel {
     /// corners), so the truncated sums are completed by the lattice itself.
     #[default]
     Mirror,
-    /// B1 and B2 from per-segment integrals of the kernel: each wall segment in the support
-    /// adds the kernel mass of its shadow (Γ) and its line integral (Λ).
+    /// B1 and B2 from the kernel mass behind the walls, Γ, integrated exactly over the
+    /// region beyond the first wall along each ray ([`wall_mass`]): the height is
+    /// renormalised, h = S/(1 − Γ), and with the balanced form the wall force is the exact
+    /// gradient of the energy (Kulasegaram's γ = 1 − Γ). The default with the balanced form.
     Tables,
     /// No wall terms in the sums; a distance penalty a += g (1 − d/l)² n pushes particles
     /// within one support away from the wall, after the authors' 2010 flood paper
@@ -105,13 +114,16 @@ pub enum WallModel {
     Penalty,
 }
 
-/// What the fluid moves over and between: the bed and the walls.
+/// What the fluid moves over and between, and the state it rests in: the bed, the walls and
+/// the rest level.
 #[derive(Clone, Copy)]
 pub struct Domain<'a> {
     /// The bed b(x, y).
     pub terrain: &'a Terrain,
     /// The walls, if the scene has any.
     pub walls: Option<&'a Walls>,
+    /// The rest level the balanced form measures pressure against.
+    pub rest: &'a RestLevel,
 }
 
 /// The terms a scene switched on, as reported in `summary.json`.
@@ -172,13 +184,16 @@ pub struct Stepper {
     grad_h: Vec<[f64; 2]>,
     /// Bed elevation at each particle, for the difference form on η.
     bed: Vec<f64>,
-    /// Straight-wall integrals Γ, Λ (when the scene has walls).
+    /// Straight-wall integrals Γ, Λ (when the scene has walls), for the surface
+    /// reconstruction.
     tables: Option<WallTables>,
+    /// The kernel mass behind walls, for the `tables` wall model.
+    wall_mass: Option<WallMass>,
+    /// Balanced form: per particle, the rest depth H_i and c_i = ψ_i/(Ω_i γ_i).
+    href: Vec<f64>,
+    coef: Vec<f64>,
     /// Per particle: the walls it sees (occluders, and mirrors in the mirror model).
     views: boundary::WallViews,
-    /// Per particle: wall kernel mass Γ (B1) and Σ Λ n (B2, 1/m).
-    wall_gamma: Vec<f64>,
-    wall_b2: Vec<[f64; 2]>,
     /// Per particle: the shift to apply after the next drift.
     shift: Vec<[f64; 2]>,
     /// Per particle: the bore sensor of the numerical viscosity.
@@ -210,6 +225,8 @@ impl Stepper {
         };
         let grid = CellGrid::new(model.kernel.support(), model.period);
         let tables = has_walls.then(|| WallTables::new(&model.kernel));
+        let wall_mass = (has_walls && model.wall_model == WallModel::Tables)
+            .then(|| WallMass::new(&model.kernel));
         Stepper {
             model,
             terms,
@@ -217,9 +234,10 @@ impl Stepper {
             grad_h: Vec::new(),
             bed: Vec::new(),
             tables,
+            wall_mass,
+            href: Vec::new(),
+            coef: Vec::new(),
             views: boundary::WallViews::default(),
-            wall_gamma: Vec::new(),
-            wall_b2: Vec::new(),
             old: Vec::new(),
             shift: Vec::new(),
             bore: Vec::new(),
@@ -250,8 +268,8 @@ impl Stepper {
             + self.grad_h.capacity() * 16
             + self.bed.capacity() * 8
             + self.views.heap_bytes()
-            + self.wall_gamma.capacity() * 8
-            + self.wall_b2.capacity() * 16
+            + self.href.capacity() * 8
+            + self.coef.capacity() * 8
             + self.shift.capacity() * 16
             + self.bore.capacity() * 8
             + self.old.capacity() * 16
@@ -289,10 +307,11 @@ impl Stepper {
         p.omega.iter_mut().for_each(|o| *o = 1.0);
         if let Smoothing::Adaptive { .. } = self.model.smoothing {
             self.grid.rebuild(p);
-            self.wall_pass(p, domain.walls);
+            let walls = domain.walls.filter(|_| self.terms.walls);
+            self.wall_pass(p, walls);
             // Each sweep moves l by at most 25 %; 30 sweeps settle it to round-off.
             for _ in 0..30 {
-                self.adapt(p);
+                self.adapt(p, walls);
             }
         }
         self.evaluate(p, domain);
@@ -300,8 +319,9 @@ impl Stepper {
             // E7's areas start from the summed height at t = 0, then follow continuity.
             // (The first evaluation divided by Σ A W with areas V/depth; redo it.)
             self.grid.rebuild(p);
-            self.wall_pass(p, domain.walls);
-            self.raw_height(p);
+            let walls = domain.walls.filter(|_| self.terms.walls);
+            self.wall_pass(p, walls);
+            self.raw_height(p, walls);
             for i in 0..p.len() {
                 p.area[i] = p.vol[i] / p.h[i];
             }
@@ -316,27 +336,35 @@ impl Stepper {
         };
         let mirror = self.model.wall_model == WallModel::Mirror;
         boundary::wall_views(w, p, mirror, &mut self.views);
-        if let (WallModel::Tables, Some(t)) = (self.model.wall_model, &self.tables) {
-            boundary::wall_terms(t, w, p, &mut self.wall_gamma, &mut self.wall_b2)
+        if let Some(wm) = &self.wall_mass {
+            boundary::wall_mass(wm, w, p, &mut self.views);
         }
     }
 
-    fn raw_height(&mut self, p: &mut Particles) {
+    /// Heights (and, with a fixed support, the raw gradient Σ V ∇W): with the variational
+    /// walls, h = S/γ, and Γ is left at the final supports for the forces.
+    fn raw_height(&mut self, p: &mut Particles, walls: Option<&Walls>) {
         self.grad_h.resize(p.len(), [0.0; 2]);
         match self.model.smoothing {
             Smoothing::Fixed => {
                 let v = self.terms.walls.then_some(&self.views);
-                height::height_and_gradient(&self.grid, &self.model.kernel, v, p, &mut self.grad_h)
+                height::height_and_gradient(&self.grid, &self.model.kernel, v, p, &mut self.grad_h);
+                if walls.is_some() && self.wall_mass.is_some() {
+                    boundary::compensate_height(&self.views, p);
+                }
             }
             Smoothing::Adaptive { .. } => {
                 for _ in 0..ADAPT_SWEEPS {
-                    self.adapt(p)
+                    self.adapt(p, walls)
+                }
+                if let (Some(w), Some(wm)) = (walls, &self.wall_mass) {
+                    boundary::wall_mass(wm, w, p, &mut self.views);
                 }
             }
         }
     }
 
-    fn adapt(&mut self, p: &mut Particles) {
+    fn adapt(&mut self, p: &mut Particles, walls: Option<&Walls>) {
         if let Smoothing::Adaptive { max_ratio } = self.model.smoothing {
             let l0 = self.model.kernel.support();
             let bounds = height::SupportBounds {
@@ -345,7 +373,8 @@ impl Stepper {
             };
             let eta = l0 / self.model.dx;
             let v = self.terms.walls.then_some(&self.views);
-            height::adapt_support(&self.grid, &self.model.kernel, eta, bounds, v, p);
+            let mass = walls.zip(self.wall_mass.as_ref());
+            height::adapt_support(&self.grid, &self.model.kernel, eta, bounds, v, mass, p);
             self.grid.set_reach(&p.l);
         }
     }
@@ -360,7 +389,11 @@ impl Stepper {
         let t1 = Instant::now();
         let c = self.model.corrections;
         // Plain E4 with a fixed support comes out of the height pass itself.
-        self.raw_height(p);
+        self.raw_height(p, walls);
+        if c.balanced() {
+            self.balanced(p, domain, walls, t0, t1);
+            return;
+        }
         let kernel = &self.model.kernel;
         let shepard = c.height == HeightModel::Shepard;
         if shepard {
@@ -372,9 +405,6 @@ impl Stepper {
             );
         }
         let tables = walls.is_some() && self.model.wall_model == WallModel::Tables;
-        if tables {
-            boundary::compensate_height(&self.wall_gamma, p);
-        }
         let plain = c.plain_pressure();
         if plain && matches!(self.model.smoothing, Smoothing::Adaptive { .. }) {
             height::gradient_adaptive(
@@ -415,11 +445,77 @@ impl Stepper {
         let slope = (self.terms.terrain_slope && !bed_in_sph).then_some(terrain);
         forces::pressure_and_slope(self.model.g, &self.grad_h, slope, p);
         if tables && !difference {
-            boundary::pressure_term(self.model.g, &self.wall_b2, p);
+            boundary::pressure_term(self.model.g, &self.views, p);
         }
         if let Some(w) = walls.filter(|_| self.model.wall_model == WallModel::Penalty) {
             boundary::penalty(w, self.model.g, p);
         }
+        self.viscosity_and_shifting(p);
+        let t3 = Instant::now();
+        self.times.neighbours += (t1 - t0).as_secs_f64();
+        self.times.height += (t2 - t1).as_secs_f64();
+        self.times.forces += (t3 - t2).as_secs_f64();
+    }
+
+    /// The balanced form's passes after the heights: coefficients, then one force sweep.
+    fn balanced(
+        &mut self,
+        p: &mut Particles,
+        domain: Domain,
+        walls: Option<&Walls>,
+        t0: Instant,
+        t1: Instant,
+    ) {
+        let around = pressure::Around {
+            g: self.model.g,
+            terrain: domain.terrain,
+            rest: domain.rest,
+            views: self.terms.walls.then_some(&self.views),
+            walls,
+            repulsion: self.repulsion(),
+        };
+        pressure::coefficients(&around, p, &mut self.href, &mut self.coef);
+        let t2 = Instant::now();
+        pressure::accelerations(
+            &self.grid,
+            &self.model.kernel,
+            &around,
+            &self.href,
+            &self.coef,
+            p,
+        );
+        self.viscosity_and_shifting(p);
+        let t3 = Instant::now();
+        self.times.neighbours += (t1 - t0).as_secs_f64();
+        self.times.height += (t2 - t1).as_secs_f64();
+        self.times.forces += (t3 - t2).as_secs_f64();
+    }
+
+    /// The balanced form's repulsion for this model.
+    pub fn repulsion(&self) -> pressure::Repulsion {
+        let strength = if self.model.corrections.balanced() {
+            self.model.repulsion
+        } else {
+            0.0
+        };
+        pressure::Repulsion::new(strength, self.model.dx, self.model.kernel.dim())
+    }
+
+    /// The energies of the current state ([`pressure::energy`]); heights must be current.
+    pub fn energy(&self, p: &Particles, domain: Domain) -> pressure::Energy {
+        let around = pressure::Around {
+            g: self.model.g,
+            terrain: domain.terrain,
+            rest: domain.rest,
+            views: self.terms.walls.then_some(&self.views),
+            walls: domain.walls.filter(|_| self.terms.walls),
+            repulsion: self.repulsion(),
+        };
+        pressure::energy(&self.grid, &around, p)
+    }
+
+    /// E5 (and the bore sensor), then particle shifting, each when the scene asks for it.
+    fn viscosity_and_shifting(&mut self, p: &mut Particles) {
         if self.terms.viscosity {
             let m = &self.model;
             if m.bore_viscosity > 0.0 {
@@ -451,10 +547,6 @@ impl Stepper {
                 &mut self.shift,
             );
         }
-        let t3 = Instant::now();
-        self.times.neighbours += (t1 - t0).as_secs_f64();
-        self.times.height += (t2 - t1).as_secs_f64();
-        self.times.forces += (t3 - t2).as_secs_f64();
     }
 
     /// One relaxation sweep at rest: evaluates, then moves the particles by shifts of

@@ -310,7 +310,7 @@ impl Mode {
     /// Sets this mode's choices in a model spec.
     fn apply(&self, spec: &mut ModelSpec) {
         spec.corrections = self.corrections;
-        spec.walls = self.walls;
+        spec.walls = Some(self.walls);
         spec.bore_viscosity = self.bore_viscosity;
     }
 }

@@ -21,22 +21,7 @@ pub fn fill(spec: &FluidSpec, dx: f64, dim: u8, terrain: &Terrain, out: &mut Par
     let Some((min, max)) = bounds(spec) else {
         return 0;
     };
-    // Hexagonal spacing a with the same particle density as a square lattice of side dx:
-    // a² √3/2 = dx². Whole cells tile the box exactly, so a rectangle's volume is exact, and
-    // the row count is even so the lattice also tiles a periodic box.
-    let a = if dim == 1 {
-        dx
-    } else {
-        dx * (2.0 / 3f64.sqrt()).sqrt()
-    };
-    let n = [
-        ((max[0] - min[0]) / a).round().max(1.0) as usize,
-        (((max[1] - min[1]) / (0.5 * 3f64.sqrt() * a) / 2.0).round() * 2.0).max(1.0) as usize,
-    ];
-    let s = [
-        (max[0] - min[0]) / n[0] as f64,
-        (max[1] - min[1]) / n[1] as f64,
-    ];
+    let (n, s) = lattice(min, max, dx, dim);
     let (rows, area) = if dim == 1 {
         (1, s[0])
     } else {
@@ -60,7 +45,9 @@ pub fn fill(spec: &FluidSpec, dx: f64, dim: u8, terrain: &Terrain, out: &mut Par
             }
             let depth = match (spec.depth, spec.level) {
                 (Some(d), _) => d,
-                (None, Some(level)) => level - terrain.elevation(p[0], p[1]),
+                (None, Some(level)) => {
+                    level + spec.hump.map_or(0.0, |h| h.at(p)) - terrain.elevation(p[0], p[1])
+                }
                 (None, None) => 0.0,
             };
             if depth > 0.0 {
@@ -69,6 +56,55 @@ pub fn fill(spec: &FluidSpec, dx: f64, dim: u8, terrain: &Terrain, out: &mut Par
         }
     }
     out.len() - before
+}
+
+/// The lattice of a body's box: columns and rows, and their spacings (m). Hexagonal spacing
+/// a with the same particle density as a square lattice of side dx: a² √3/2 = dx². Whole
+/// cells tile the box exactly, so a rectangle's volume is exact, and the row count is even so
+/// the lattice also tiles a periodic box.
+fn lattice(min: [f64; 2], max: [f64; 2], dx: f64, dim: u8) -> ([usize; 2], [f64; 2]) {
+    let a = if dim == 1 {
+        dx
+    } else {
+        dx * (2.0 / 3f64.sqrt()).sqrt()
+    };
+    let n = [
+        ((max[0] - min[0]) / a).round().max(1.0) as usize,
+        (((max[1] - min[1]) / (0.5 * 3f64.sqrt() * a) / 2.0).round() * 2.0).max(1.0) as usize,
+    ];
+    let s = [
+        (max[0] - min[0]) / n[0] as f64,
+        (max[1] - min[1]) / n[1] as f64,
+    ];
+    (n, s)
+}
+
+/// C̄ = Σ_j A W(r_j, l) over a whole neighbourhood of the body's lattice (A its cell area, l
+/// the kernel's support): what Σ_j A_j W_ij sums to inside the body, ≈ 1 to the lattice's
+/// discretisation error. A cut-off neighbourhood sums to less.
+pub fn full_coverage(spec: &FluidSpec, dx: f64, dim: u8, kernel: &crate::kernel::Kernel) -> f64 {
+    let Some((min, max)) = bounds(spec) else {
+        return 1.0;
+    };
+    let (_, s) = lattice(min, max, dx, dim);
+    let l = kernel.support();
+    if dim == 1 {
+        let m = (l / s[0]).ceil() as i64 + 1;
+        return (-m..=m)
+            .map(|i| s[0] * kernel.w((i as f64 * s[0]).abs()))
+            .sum();
+    }
+    let (mx, my) = ((l / s[0]).ceil() as i64 + 2, (l / s[1]).ceil() as i64 + 2);
+    let mut c = 0.0;
+    for j in -my..=my {
+        for i in -mx..=mx {
+            // Odd rows are shifted by half a column, as in [`fill`].
+            let x = (i as f64 + 0.5 * (j.rem_euclid(2)) as f64) * s[0];
+            let y = j as f64 * s[1];
+            c += s[0] * s[1] * kernel.w(x.hypot(y));
+        }
+    }
+    c
 }
 
 /// The body's bounding box (south-west and north-east corners, m); None for a body with
@@ -126,6 +162,8 @@ mod tests {
             depth,
             level,
             velocity: [0.0; 2],
+            rest: None,
+            hump: None,
         }
     }
 

@@ -1,0 +1,464 @@
+//! The balanced pressure form (prebalanced.md §2): the variational SPH shallow-water force,
+//! with the internal energy per unit volume measured against the rest state,
+//!
+//! ```text
+//! e(h, x) = g h/2 + g b − g η₀ + g H²/(2h),   H(x) = (η₀ − b(x))₊,
+//! E'      = Σ_i V_i e(h_i, x_i) = ½ g Σ_i A_i (η_i − η₀)²  where the water is below η₀,
+//! ```
+//!
+//! so that E' ≥ 0 and E' = 0 exactly on the lake at rest, whatever the particle arrangement,
+//! the walls or the bed. Its forces, by the grad-h derivation with the wall renormalisation
+//! h_i = S_i / γ_i (Kulasegaram et al. 2004; `wall_mass`):
+//!
+//! ```text
+//! a_i = − Σ_j V_j [c_i ∇W(r_ij, l_i) + c_j ∇W(r_ij, l_j)] + c_i h_i ∇γ_i − g (1 − H_i/h_i) ∇b_i
+//! c_i = ψ_i / (Ω_i γ_i),   ψ_i = ∂e/∂h = (g/2)(1 − H_i²/h_i²).
+//! ```
+//!
+//! Every term is proportional to ψ or to h − H, so the lake at rest feels exactly no force.
+//! With no rest level (H = 0) the form is the plain variational one, Lee & Han's E4 with the
+//! grad-h terms. In the continuum it is −g∇η exactly (consistent); its discrete error scales
+//! with h − H rather than with the whole pressure.
+//!
+//! The short-range repulsion of prebalanced.md's pitfall 1 is part of the same energy:
+//! E_rep = Σ_pairs k g d̄ V̄ (1 − r/r_c)³ for r < r_c (d̄, V̄ the pair's mean generation depth
+//! and volume), and E_wall = Σ_i k g d_i V_i (1 − d_i^wall/r_w)³ within r_w of a wall. Both
+//! are zero on the particles' starting lattice (nearest neighbours 1.07 Δx apart, walls
+//! 0.4 Δx away), so they act only where a flow presses particles together or into a wall.
+//!
+//! The forces are the exact gradient of E' + E_rep + E_wall (tested by finite differences)
+//! when the supports are fixed or their Newton sweeps converged, with the variational walls
+//! (`tables`); mirror walls keep the exact balance at rest but are not variational.
+
+use crate::kernel::Kernel;
+use crate::step::boundary::{WallViews, for_each_ghost};
+use crate::step::neighbours::CellGrid;
+use crate::world::particles::Particles;
+use crate::world::rest::RestLevel;
+use crate::world::terrain::Terrain;
+use crate::world::walls::Walls;
+use rayon::prelude::*;
+
+/// The repulsion's strength k and ranges, in the scene's particle spacing.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Repulsion {
+    /// k (dimensionless); 0 switches the repulsion off.
+    pub strength: f64,
+    /// r_c between particles (m).
+    pub pair_range: f64,
+    /// r_w from walls (m).
+    pub wall_range: f64,
+    /// Δx^D (m², or m in 1D): a particle's generation depth is V / Δx^D.
+    pub cell: f64,
+}
+
+impl Repulsion {
+    /// k = 0.05 by default; r_c = 0.45 Δx (prebalanced.md, pitfall 1: it kept the minimum
+    /// spacing ≥ 0.30 Δx under strong waves); r_w = 0.35 Δx, inside the 0.4 Δx clearance that
+    /// particles start with, so that still water next to a wall feels nothing.
+    pub fn new(strength: f64, dx: f64, dims: u8) -> Repulsion {
+        Repulsion {
+            strength,
+            pair_range: 0.45 * dx,
+            wall_range: 0.35 * dx,
+            cell: if dims == 1 { dx } else { dx * dx },
+        }
+    }
+
+    /// Pair energy (J per unit density: m⁵/s²) and −∂E/∂r, for two particles `r` apart.
+    #[inline]
+    fn pair(&self, g: f64, vi: f64, vj: f64, r: f64) -> (f64, f64) {
+        if r >= self.pair_range || self.strength == 0.0 {
+            return (0.0, 0.0);
+        }
+        let q = 1.0 - r / self.pair_range;
+        let vbar = 0.5 * (vi + vj);
+        let c = self.strength * g * (vbar / self.cell) * vbar;
+        (c * q * q * q, 3.0 * c * q * q / self.pair_range)
+    }
+
+    /// A particle's wall energy at distance `d` from the nearest wall, and −∂E/∂d.
+    #[inline]
+    fn wall(&self, g: f64, v: f64, d: f64) -> (f64, f64) {
+        if d >= self.wall_range || self.strength == 0.0 {
+            return (0.0, 0.0);
+        }
+        let q = 1.0 - d / self.wall_range;
+        let c = self.strength * g * (v / self.cell) * v;
+        (c * q * q * q, 3.0 * c * q * q / self.wall_range)
+    }
+}
+
+/// What the balanced pass reads besides the particles.
+#[derive(Clone, Copy)]
+pub struct Around<'a> {
+    /// Gravitational acceleration (m/s²).
+    pub g: f64,
+    /// The bed.
+    pub terrain: &'a Terrain,
+    /// The rest level.
+    pub rest: &'a RestLevel,
+    /// Wall views (occluders, mirrors, and Γ in the variational wall model).
+    pub views: Option<&'a WallViews>,
+    /// The walls, for the wall repulsion.
+    pub walls: Option<&'a Walls>,
+    /// The repulsion.
+    pub repulsion: Repulsion,
+}
+
+/// Per particle: the rest depth H_i (m) into `href`, and c_i = ψ_i / (Ω_i γ_i) (m/s²) into
+/// `coef`. `p.h` must be the final heights (wall-renormalised).
+pub fn coefficients(around: &Around, p: &Particles, href: &mut Vec<f64>, coef: &mut Vec<f64>) {
+    let n = p.len();
+    href.resize(n, 0.0);
+    coef.resize(n, 0.0);
+    let (g, t, rest, views) = (around.g, around.terrain, around.rest, around.views);
+    href.par_iter_mut()
+        .zip(coef.par_iter_mut())
+        .enumerate()
+        .for_each(|(i, (hr, c))| {
+            let (x, y) = (p.x[i], p.y[i]);
+            let big_h = if rest.is_none() {
+                0.0
+            } else {
+                rest.depth(x, y, t.elevation(x, y))
+            };
+            let h = p.h[i];
+            let r = big_h / h;
+            let psi = 0.5 * g * (1.0 - r * r);
+            let gamma = views.and_then(|v| v.gamma(i)).map_or(1.0, |gm| gm.gamma());
+            *hr = big_h;
+            *c = psi / (p.omega[i] * gamma);
+        });
+}
+
+/// The balanced accelerations (module docs) into `p.ax`, `p.ay`, replacing what was there.
+/// `href` and `coef` are from [`coefficients`].
+pub fn accelerations(
+    grid: &CellGrid,
+    kernel: &Kernel,
+    around: &Around,
+    href: &[f64],
+    coef: &[f64],
+    p: &mut Particles,
+) {
+    let (x, y, vol, l, h) = (&p.x, &p.y, &p.vol, &p.l, &p.h);
+    let (g, views, rep) = (around.g, around.views, around.repulsion);
+    let flat = around.terrain.is_flat();
+    p.ax.par_iter_mut()
+        .zip(p.ay.par_iter_mut())
+        .enumerate()
+        .for_each(|(i, (ax, ay))| {
+            let (xi, yi) = (x[i], y[i]);
+            let view = views.and_then(|v| v.get(i));
+            let ki = kernel.with_support(l[i]);
+            let ci = coef[i];
+            let (mut fx, mut fy) = (0.0, 0.0);
+            let reach = l[i];
+            grid.for_each_run(xi, yi, reach, |lo, hi| {
+                for j in lo..hi {
+                    if j == i {
+                        continue;
+                    }
+                    let (dx, dy) = grid.min_image(xi - x[j], yi - y[j]);
+                    let r2 = dx * dx + dy * dy;
+                    let lmax = l[i].max(l[j]);
+                    if r2 >= lmax * lmax || r2 == 0.0 {
+                        continue;
+                    }
+                    let r = r2.sqrt();
+                    // i's sum holds j if i sees j; j's holds i if j sees i (each by its own
+                    // view, as each computed its height).
+                    let mut s = 0.0;
+                    if r < l[i] && view.is_none_or(|v| v.sees([xi, yi], [x[j], y[j]])) {
+                        s += ci * ki.dw_over_r(r);
+                        let (_, f) = rep.pair(g, vol[i], vol[j], r);
+                        // −∂E_rep/∂r pushes i away from j: a_i += f/(V_i) (p_i − p_j)/r.
+                        fx += f / (vol[i] * r) * dx;
+                        fy += f / (vol[i] * r) * dy;
+                    }
+                    if r < l[j]
+                        && views
+                            .and_then(|v| v.get(j))
+                            .is_none_or(|v| v.sees([x[j], y[j]], [xi, yi]))
+                    {
+                        s += coef[j] * kernel.with_support(l[j]).dw_over_r(r);
+                    }
+                    fx -= vol[j] * s * dx;
+                    fy -= vol[j] * s * dy;
+                }
+            });
+            if let Some(v) = view {
+                // Mirror ghosts carry their source's volume, support and coefficient. They
+                // keep the exact balance (every term ∝ c) but are not variational.
+                for m in v.images() {
+                    for_each_ghost(grid, v, m, [xi, yi], reach, (x, y), |j, dx, dy, r2| {
+                        if r2 == 0.0 {
+                            return;
+                        }
+                        let r = r2.sqrt();
+                        let s =
+                            ci * ki.dw_over_r(r) + coef[j] * kernel.with_support(l[j]).dw_over_r(r);
+                        fx -= vol[j] * s * dx;
+                        fy -= vol[j] * s * dy;
+                    });
+                }
+                if let Some(gm) = views.and_then(|vs| vs.gamma(i)) {
+                    // ∂h_i/∂x_i holds −(h_i/γ_i) ∇γ_i, and ∇γ = −∇Γ.
+                    fx -= ci * h[i] * gm.grad[0];
+                    fy -= ci * h[i] * gm.grad[1];
+                }
+                if let Some(w) = around.walls
+                    && let Some(hit) = w.nearest([xi, yi], rep.wall_range)
+                {
+                    let (_, f) = rep.wall(g, vol[i], hit.d);
+                    fx += f / vol[i] * hit.n[0];
+                    fy += f / vol[i] * hit.n[1];
+                }
+            }
+            if !flat {
+                let [bx, by] = around.terrain.gradient(xi, yi);
+                let s = g * (1.0 - href[i] / h[i]);
+                fx -= s * bx;
+                fy -= s * by;
+            }
+            *ax = fx;
+            *ay = fy;
+        });
+}
+
+/// The energies of a state, each summed in particle order (J per unit density, m⁵/s²).
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Energy {
+    /// Σ ½ V |u|².
+    pub kinetic: f64,
+    /// The physical potential Σ V g (h/2 + b).
+    pub potential: f64,
+    /// What the balanced form conserves besides the kinetic energy: Σ V e(h, x) + E_rep +
+    /// E_wall (≥ 0, and 0 on the lake at rest). Equal to `potential` minus a constant
+    /// where the scene has no rest level, apart from the repulsion.
+    pub internal: f64,
+    /// The repulsion's share of `internal`.
+    pub repulsion: f64,
+}
+
+impl Energy {
+    /// Kinetic plus internal: the balanced form's conserved energy.
+    pub fn total(&self) -> f64 {
+        self.kinetic + self.internal
+    }
+}
+
+/// The energies of the particles' state. `p.h` must be current.
+pub fn energy(grid: &CellGrid, around: &Around, p: &Particles) -> Energy {
+    let (g, t, rest, rep) = (around.g, around.terrain, around.rest, around.repulsion);
+    let n = p.len();
+    // Per particle, then summed in order so that the result does not depend on threads.
+    let parts: Vec<[f64; 4]> = (0..n)
+        .into_par_iter()
+        .map(|i| {
+            let (x, y, v, h) = (p.x[i], p.y[i], p.vol[i], p.h[i]);
+            let b = t.elevation(x, y);
+            let kinetic = 0.5 * v * (p.u[i] * p.u[i] + p.v[i] * p.v[i]);
+            let potential = v * g * (0.5 * h + b);
+            let (eta0, big_h) = match rest.level_at(x, y) {
+                Some(level) => (level, (level - b).max(0.0)),
+                None => (0.0, 0.0),
+            };
+            let mut internal = v * g * (0.5 * h + b - eta0 + 0.5 * big_h * big_h / h);
+            let mut repulsion = 0.0;
+            if rep.strength > 0.0 {
+                // Each pair once: half to each.
+                grid.for_each_neighbour(x, y, rep.pair_range, p, |j, _, _, r2| {
+                    if j != i {
+                        repulsion += 0.5 * rep.pair(g, v, p.vol[j], r2.sqrt()).0;
+                    }
+                });
+                if let Some(w) = around.walls
+                    && let Some(hit) = w.nearest([x, y], rep.wall_range)
+                {
+                    repulsion += rep.wall(g, v, hit.d).0;
+                }
+            }
+            internal += repulsion;
+            [kinetic, potential, internal, repulsion]
+        })
+        .collect();
+    let mut e = [0.0f64; 4];
+    for q in &parts {
+        for k in 0..4 {
+            e[k] += q[k];
+        }
+    }
+    Energy {
+        kinetic: e[0],
+        potential: e[1],
+        internal: e[2],
+        repulsion: e[3],
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kernel::KernelKind;
+    use crate::step::correction::Corrections;
+    use crate::step::{Domain, Model, Smoothing, Stepper, WallModel};
+    use crate::world::walls::{Wall, Walls};
+
+    /// A jittered hexagonal patch of ~400 particles with uneven volumes, in a box whose left
+    /// wall is cut at an angle and with a square island, over a tilted bowl, with a rest level
+    /// that leaves every particle off its rest depth.
+    fn setup(smoothing: Smoothing) -> (Model, Terrain, Walls, RestLevel, Particles) {
+        let dx = 0.1;
+        let mut p = Particles::default();
+        let mut seed = 7u64;
+        let mut rnd = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let a = dx * 1.0746;
+        for j in 0..22 {
+            for i in 0..20 {
+                let x = 0.2 + a * (i as f64 + 0.5 * (j % 2) as f64) + 0.35 * dx * rnd();
+                let y = 0.15 + 0.866 * a * j as f64 + 0.35 * dx * rnd();
+                if x < 2.3 && y < 2.0 {
+                    p.push([x, y], [0.0; 2], 0.3 * dx * dx * (1.0 + 0.4 * rnd()), 0.3);
+                }
+            }
+        }
+        // A few particles pressed close to others, so the repulsion acts.
+        for k in (0..p.len()).step_by(37) {
+            let (x, y) = (p.x[k] + 0.3 * dx, p.y[k] + 0.1 * dx);
+            p.push([x, y], [0.0; 2], 0.3 * dx * dx, 0.3);
+        }
+        let walls = Walls::new(vec![
+            Wall {
+                points: vec![[0.1, 0.0], [2.4, 0.0], [2.4, 2.1], [0.52, 2.1]],
+                closed: true,
+            },
+            Wall {
+                points: vec![[0.9, 0.9], [0.9, 1.3], [1.3, 1.3], [1.3, 0.9]],
+                closed: true,
+            },
+        ]);
+        // In the water, at least 0.2 Δx from the walls: some within the wall repulsion's range.
+        let keep: Vec<bool> = (0..p.len())
+            .map(|i| walls.admits([p.x[i], p.y[i]], 0.2 * dx))
+            .collect();
+        p.retain(&keep);
+        let terrain = Terrain::Plane {
+            z0: 0.0,
+            slope: [0.05, -0.03],
+        };
+        let model = Model {
+            g: 9.81,
+            viscosity: 0.0,
+            artificial_viscosity: 0.0,
+            bore_viscosity: 0.0,
+            kernel: Kernel::new(KernelKind::Wendland, 1.3 * dx),
+            cfl: 0.25,
+            dx,
+            period: [None, None],
+            smoothing,
+            corrections: Corrections::BALANCED,
+            wall_model: WallModel::Tables,
+            shifting: 0.0,
+            friction: Default::default(),
+            repulsion: 0.05,
+        };
+        (model, terrain, walls, RestLevel::uniform(0.32), p)
+    }
+
+    fn energy_and_forces(smoothing: Smoothing, with_walls: bool) {
+        let (model, terrain, walls, rest, mut p) = setup(smoothing);
+        let walls = with_walls.then_some(walls);
+        let domain = Domain {
+            terrain: &terrain,
+            walls: walls.as_ref(),
+            rest: &rest,
+        };
+        let mut st = Stepper::new(model, domain);
+        st.initialise(&mut p, domain);
+        // Close pairs and near-wall particles must be in the sample for the test to mean
+        // anything.
+        let mut close = 0;
+        for i in 0..p.len() {
+            for j in 0..i {
+                if (p.x[i] - p.x[j]).hypot(p.y[i] - p.y[j]) < 0.45 * 0.1 {
+                    close += 1;
+                }
+            }
+        }
+        assert!(close > 3, "{close} close pairs");
+        if let Some(w) = &walls {
+            let pressed = (0..p.len())
+                .filter(|&i| w.nearest([p.x[i], p.y[i]], 0.35 * 0.1).is_some())
+                .count();
+            assert!(pressed > 0, "no particle within the wall repulsion's range");
+        }
+        let e = |q: &Particles, st: &mut Stepper| {
+            let mut q = q.clone();
+            st.initialise(&mut q, domain);
+            st.energy(&q, domain).internal
+        };
+        let mut worst: f64 = 0.0;
+        let scale =
+            p.ax.iter()
+                .zip(&p.ay)
+                .map(|(a, b)| a.hypot(*b))
+                .fold(0.0, f64::max);
+        // The bounds on Ω (pitfall 4 of prebalanced.md) break the energy exactly where they
+        // act: leave out the particles whose sums meet a clamped neighbour.
+        let clamped: Vec<usize> = (0..p.len())
+            .filter(|&j| p.omega[j] <= 0.5 + 1e-12 || p.omega[j] >= 2.0 - 1e-12)
+            .collect();
+        let near_clamp = |i: usize| {
+            clamped
+                .iter()
+                .any(|&j| (p.x[i] - p.x[j]).hypot(p.y[i] - p.y[j]) < 2.0 * p.l[i].max(p.l[j]))
+        };
+        let mut checked = 0;
+        for i in (0..p.len()).step_by(5) {
+            if near_clamp(i) {
+                continue;
+            }
+            checked += 1;
+            for axis in 0..2 {
+                let eps = 1e-6;
+                let mut plus = p.clone();
+                let mut minus = p.clone();
+                if axis == 0 {
+                    plus.x[i] += eps;
+                    minus.x[i] -= eps;
+                } else {
+                    plus.y[i] += eps;
+                    minus.y[i] -= eps;
+                }
+                let fd = -(e(&plus, &mut st) - e(&minus, &mut st)) / (2.0 * eps * p.vol[i]);
+                let a = if axis == 0 { p.ax[i] } else { p.ay[i] };
+                worst = worst.max((a - fd).abs() / scale);
+            }
+        }
+        println!(
+            "{smoothing:?}, walls {with_walls}: {checked} particles ({} with Ω clamped left out with their neighbours), largest |a − (−∇E/V)| / max |a| = {worst:.2e}",
+            clamped.len()
+        );
+        assert!(checked > 40, "{checked}");
+        assert!(worst < 1e-5, "{worst}");
+    }
+
+    #[test]
+    fn balanced_forces_are_the_gradient_of_the_energy_fixed_support() {
+        energy_and_forces(Smoothing::Fixed, false);
+        energy_and_forces(Smoothing::Fixed, true);
+    }
+
+    #[test]
+    fn balanced_forces_are_the_gradient_of_the_energy_adaptive_support() {
+        energy_and_forces(Smoothing::Adaptive { max_ratio: 4.0 }, false);
+        energy_and_forces(Smoothing::Adaptive { max_ratio: 4.0 }, true);
+    }
+}
