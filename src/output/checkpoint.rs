@@ -165,7 +165,7 @@ pub fn write(path: &Path, ck: &Checkpoint) -> Result<()> {
         stage_times: s.stage_times.clone(),
     };
     let json = serde_json::to_vec(&header).expect("the header serialises");
-    let mut bytes = Vec::with_capacity(32 + json.len() + n * (14 * 8 + 4));
+    let mut bytes = Vec::with_capacity(32 + json.len() + n * ((Particles::COLUMNS + 2) * 8 + 4));
     bytes.extend_from_slice(MAGIC);
     bytes.extend_from_slice(&(json.len() as u64).to_le_bytes());
     bytes.extend_from_slice(&json);
@@ -232,7 +232,7 @@ pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Checkpoint> {
     let json = body.get(16..end).ok_or_else(|| damaged("header"))?;
     let h: Header = serde_json::from_slice(json).map_err(|_| damaged("header"))?;
     let n = h.particles;
-    let columns = 12 + if h.shift { 2 } else { 0 };
+    let columns = Particles::COLUMNS + if h.shift { 2 } else { 0 };
     let mut rest = &body[end..];
     if n.checked_mul(8 * columns + 4) != Some(rest.len()) {
         return Err(damaged("particle arrays"));
@@ -258,6 +258,7 @@ pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Checkpoint> {
         div: take_f64(),
         ax: take_f64(),
         ay: take_f64(),
+        depth0: take_f64(),
         id: Vec::new(),
     };
     let shift = if h.shift {

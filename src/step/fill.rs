@@ -3,42 +3,46 @@
 //!
 //! With the supports frozen the height is linear in the volumes, h = K V with
 //! K_ij = W(r_ij, l_i)/γ_i (E3, walls and mirror ghosts included), and the Wendland matrix is
-//! positive definite for distinct points (prebalanced.md, pitfall 5). With an adaptive support
-//! each l_i = η (V_i/t_i)^{1/D} follows its own volume, so the system is solved by Newton's
-//! method on V with the exact Jacobian J = K + diag(∂h_i/∂l_i · ∂l_i/∂V_i), each Newton step by
-//! restarted GMRES (matrix-free, one height sum per iteration, Jacobi-preconditioned). The
-//! multiplicative update V ← V t/h that F1 used before converges the smooth part of the error
-//! at once but stalls on the particle-scale part that walls and shores leave.
+//! positive definite for distinct points (prebalanced.md, pitfall 5). The supports are known
+//! before the volumes: an adaptive support follows l_i = l₀ (d_i/h_i)^{1/D} with d_i the
+//! particle's reference depth, so at h_i = t_i it is l₀ (d_i/t_i)^{1/D} (l₀ itself for a body
+//! at rest, whose reference depth is its target). So one linear solve gives the volumes:
+//! restarted GMRES, matrix-free (one height sum per iteration) and Jacobi-preconditioned,
+//! refined until the heights match. The multiplicative update V ← V t/h that F1 used before
+//! converges the smooth part of the error at once but stalls on the particle-scale part that
+//! walls and shores leave. (Solving for the supports as well, with Vacondio's l = η √(V/h),
+//! is ill posed: a particle with few neighbours has a height that does not depend on its own
+//! volume, and Newton's method on the coupled system did not converge at the Faroe coast.)
 //!
-//! A particle whose target needs a volume ≤ 0, or a support below the smallest allowed, is too
-//! thin to hold still at this spacing (the outermost row of a beach, a sliver at a wall): it is
-//! removed, counted, and the rest solved again.
+//! A particle whose target needs a volume ≤ 0 is too thin to hold still at this spacing (the
+//! outermost row of a beach, a sliver at a wall): it is removed, counted, and the rest solved
+//! again. Particles without a target keep their volumes; their adaptive supports follow the
+//! new heights around them, and the solve is repeated until they settle.
 
 use super::{Domain, Smoothing, Stepper, height};
 use crate::world::particles::Particles;
 use rayon::prelude::*;
 use serde::Serialize;
 
-/// Newton steps at most.
-const MAX_NEWTON: usize = 30;
 /// Stop when every |h_i − t_i| / t_i is below this.
 pub const TOLERANCE: f64 = 1e-12;
+/// Refinements (and rounds with the untargeted particles' supports) at most.
+const MAX_ROUNDS: usize = 12;
 /// GMRES restart length.
 const RESTART: usize = 40;
-/// GMRES iterations at most per Newton step.
-const MAX_KRYLOV: usize = 2000;
+/// GMRES iterations at most per solve.
+const MAX_KRYLOV: usize = 3000;
 
 /// What a fill did.
 #[derive(Debug, Clone, Copy, Default, Serialize, PartialEq)]
 pub struct FillReport {
     /// Largest |h_i / t_i − 1| left over the particles with a target.
     pub mismatch: f64,
-    /// Newton steps.
-    pub newton: usize,
-    /// GMRES iterations (height sums) over all Newton steps.
+    /// Linear solves (refinements included).
+    pub solves: usize,
+    /// GMRES iterations (height sums) over all solves.
     pub krylov: usize,
-    /// Particles removed because their target needed a volume ≤ 0 or a support below the
-    /// smallest allowed.
+    /// Particles removed because their target needed a volume ≤ 0.
     pub removed: usize,
     /// Particles with a target.
     pub targets: usize,
@@ -46,8 +50,9 @@ pub struct FillReport {
 
 impl Stepper {
     /// Solves for the volumes of the particles whose `targets[id]` is finite so that their
-    /// heights equal the targets (m); the others keep their volumes. Calls `progress` with
-    /// the fraction done. Leaves heights, supports and forces evaluated.
+    /// heights equal the targets (m); the others keep their volumes. A targeted particle's
+    /// support is frozen at l₀ (d_i/t_i)^{1/D} (d_i its `depth0`). Calls `progress` with the
+    /// fraction done. Leaves heights, supports and forces evaluated.
     pub fn fill(
         &mut self,
         p: &mut Particles,
@@ -62,12 +67,7 @@ impl Stepper {
             Smoothing::Adaptive { max_ratio } => (true, 0.5 * l0, max_ratio * l0),
             Smoothing::Fixed => (false, l0, l0),
         };
-        let dim = self.model.kernel.dim() as i32;
-        let eta = l0 / self.model.dx;
-        let support_of = |v: f64, t: f64| {
-            let l = eta * (v / t).powf(1.0 / dim as f64);
-            (l, l >= lmin && l <= lmax)
-        };
+        let dim = self.model.kernel.dim() as f64;
         'restart: loop {
             self.grid.rebuild(p);
             let n = p.len();
@@ -77,70 +77,60 @@ impl Stepper {
             if unknown.is_empty() {
                 break;
             }
-            if adaptive {
-                for &i in &unknown {
-                    p.l[i] = support_of(p.vol[i], t[i]).0.clamp(lmin, lmax);
-                }
+            let others = unknown.len() < n;
+            for &i in &unknown {
+                p.l[i] = if adaptive {
+                    (l0 * (p.depth0[i] / t[i]).powf(1.0 / dim)).clamp(lmin, lmax)
+                } else {
+                    l0
+                };
             }
-            let mut first = None;
-            for newton in 0..MAX_NEWTON {
-                report.newton += 1;
+            let frozen: Vec<f64> = unknown.iter().map(|&i| p.l[i]).collect();
+            let mut start = None;
+            for _ in 0..MAX_ROUNDS {
                 self.grid.set_reach(&p.l);
                 self.wall_pass(p, walls);
-                // The heights at the current volumes and supports, and ∂h/∂l.
-                let (h, dh_dl) = self.heights_with(p, &p.vol);
-                let mut worst = 0.0f64;
-                for &i in &unknown {
-                    worst = worst.max(((h[i] - t[i]) / t[i]).abs());
-                }
+                let (h, _) = self.heights_with(p, &p.vol);
+                let r: Vec<f64> = unknown.iter().map(|&i| t[i] - h[i]).collect();
+                let worst = unknown
+                    .iter()
+                    .zip(&r)
+                    .map(|(&i, ri)| (ri / t[i]).abs())
+                    .fold(0.0, f64::max);
                 report.mismatch = worst;
-                let start = *first.get_or_insert(worst.max(TOLERANCE));
+                let first = *start.get_or_insert(worst.max(TOLERANCE));
                 progress(
-                    ((start / worst.max(TOLERANCE)).ln() / (start / TOLERANCE).ln())
-                        .clamp(0.0, 1.0),
+                    ((first / worst.max(TOLERANCE)).ln() / (first / TOLERANCE).ln())
+                        .clamp(0.0, 0.99),
                 );
                 if worst < TOLERANCE {
                     break;
                 }
-                let _ = newton;
-                // J = K + diag(∂h_i/∂l_i · ∂l_i/∂V_i); ∂l/∂V = l/(D V) while l is free.
-                let jd: Vec<f64> = unknown
-                    .iter()
-                    .map(|&i| {
-                        if adaptive && support_of(p.vol[i], t[i]).1 {
-                            dh_dl[i] * p.l[i] / (dim as f64 * p.vol[i])
-                        } else {
-                            0.0
-                        }
-                    })
-                    .collect();
                 let diag: Vec<f64> = unknown
                     .iter()
-                    .zip(&jd)
-                    .map(|(&i, &d)| {
-                        let k = self.model.kernel.with_support(p.l[i]).w(0.0);
-                        let g = self
-                            .views_gamma(i)
-                            .map_or(1.0, |g: crate::step::wall_mass::Gamma| g.gamma());
-                        k / g + d
+                    .map(|&i| {
+                        let w0 = self.model.kernel.with_support(p.l[i]).w(0.0);
+                        w0 / self.views_gamma(i).map_or(1.0, |g| g.gamma())
                     })
                     .collect();
-                let r: Vec<f64> = unknown.iter().map(|&i| t[i] - h[i]).collect();
-                let (dv, its) = self.gmres(p, &unknown, &jd, &diag, &r, 1e-7);
+                let (dv, its) = self.gmres(p, &unknown, &diag, &r, 1e-10);
                 report.krylov += its;
-                let mut bad = Vec::new();
-                for (k, &i) in unknown.iter().enumerate() {
-                    let v = p.vol[i] + dv[k];
-                    if v <= 0.0 || (adaptive && support_of(v, t[i]).0 < lmin) {
-                        bad.push(i);
-                    } else {
-                        p.vol[i] = v;
-                        if adaptive {
-                            p.l[i] = support_of(v, t[i]).0.clamp(lmin, lmax);
+                report.solves += 1;
+                let bad: Vec<usize> = unknown
+                    .iter()
+                    .zip(&dv)
+                    .filter(|&(&i, &d)| p.vol[i] + d <= 0.0)
+                    .map(|(&i, _)| i)
+                    .collect();
+                if !bad.is_empty() {
+                    if std::env::var("SHALLOWS_DEBUG_FILL").is_ok() {
+                        for &i in &bad {
+                            eprintln!(
+                                "fill: removes {} at ({:.4}, {:.4}), t {:.3e}",
+                                p.id[i], p.x[i], p.y[i], t[i]
+                            );
                         }
                     }
-                }
-                if !bad.is_empty() {
                     let mut keep = vec![true; n];
                     for &i in &bad {
                         keep[i] = false;
@@ -149,14 +139,16 @@ impl Stepper {
                     p.retain(&keep);
                     continue 'restart;
                 }
-                if adaptive {
+                for (k, &i) in unknown.iter().enumerate() {
+                    p.vol[i] += dv[k];
+                }
+                if adaptive && others {
                     // The particles without a target adapt to the new heights around them.
-                    let saved: Vec<f64> = unknown.iter().map(|&i| p.l[i]).collect();
                     for _ in 0..2 {
                         self.adapt(p, walls);
                     }
                     for (k, &i) in unknown.iter().enumerate() {
-                        p.l[i] = saved[k];
+                        p.l[i] = frozen[k];
                     }
                 }
             }
@@ -219,8 +211,8 @@ impl Stepper {
             .unzip()
     }
 
-    /// J x for the unknowns' volume changes `x` (zero for the other particles).
-    fn apply_jacobian(&self, p: &Particles, unknown: &[usize], jd: &[f64], x: &[f64]) -> Vec<f64> {
+    /// K x for the unknowns' volume changes `x` (zero for the other particles).
+    fn apply(&self, p: &Particles, unknown: &[usize], x: &[f64]) -> Vec<f64> {
         let mut full = vec![0.0; p.len()];
         for (k, &i) in unknown.iter().enumerate() {
             full[i] = x[k];
@@ -229,24 +221,22 @@ impl Stepper {
         let kernel = &self.model.kernel;
         unknown
             .par_iter()
-            .enumerate()
-            .map(|(k, &i)| {
+            .map(|&i| {
                 let view = views.and_then(|v| v.get(i));
                 let kk = kernel.with_support(p.l[i]);
                 let (s, _) = height::support_sums(&self.grid, &kk, view, (&p.x, &p.y, &full), i);
                 let g = self.views_gamma(i).map_or(1.0, |g| g.gamma());
-                s / g + jd[k] * x[k]
+                s / g
             })
             .collect()
     }
 
-    /// Restarted GMRES on J x = r with right Jacobi preconditioning, to |J x − r| ≤ `tol` |r|
+    /// Restarted GMRES on K x = r with right Jacobi preconditioning, to |K x − r| ≤ `tol` |r|
     /// (2-norms). Returns x and the iterations taken.
     fn gmres(
         &self,
         p: &Particles,
         unknown: &[usize],
-        jd: &[f64],
         diag: &[f64],
         r: &[f64],
         tol: f64,
@@ -276,7 +266,7 @@ impl Stepper {
             for k in 0..RESTART {
                 its += 1;
                 let z: Vec<f64> = v[k].iter().zip(diag).map(|(a, d)| a / d).collect();
-                let mut w = self.apply_jacobian(p, unknown, jd, &z);
+                let mut w = self.apply(p, unknown, &z);
                 for (j, vj) in v.iter().enumerate() {
                     let hjk = dot(&w, vj);
                     hmat[k][j] = hjk;
@@ -317,7 +307,7 @@ impl Stepper {
                     *xq += yj * vq / diag[q];
                 }
             }
-            let jx = self.apply_jacobian(p, unknown, jd, &x);
+            let jx = self.apply(p, unknown, &x);
             res = r.iter().zip(&jx).map(|(a, b)| a - b).collect();
         }
         (x, its)

@@ -67,9 +67,11 @@ pub struct SupportBounds {
     pub max: f64,
 }
 
-/// Adaptive support: one damped Newton step on F(l) = h(l) l^D − η^D V_i = 0 per particle
-/// from its previous l_i (D = 1 or 2 dimensions), then h_i = η^D V_i / l_i^D (the relation
-/// the step solves) and the grad-h factor Ω_i = 1 + (l_i / D h_i) ∂h_i/∂l_i.
+/// Adaptive support: one damped Newton step on F(l) = h(l) l^D − d_i l₀^D = 0 per particle
+/// from its previous l_i (D = 1 or 2 dimensions; d_i its reference depth `depth0`, l₀ the
+/// base support), then h_i = d_i l₀^D / l_i^D (the relation the step solves) and the grad-h
+/// factor Ω_i = 1 + (l_i / D h_i) ∂h_i/∂l_i. For a particle of the lattice (V = d Δx²) the
+/// relation is Vacondio et al.'s l = η √(V/h), η = l₀/Δx.
 ///
 /// With `mass` (the variational walls), h(l) = S(l)/γ(l) for the particles near a wall, with
 /// γ = 1 − Γ and ∂γ/∂l from [`crate::step::wall_mass`], so that the relation, Ω and the
@@ -77,7 +79,7 @@ pub struct SupportBounds {
 pub fn adapt_support(
     grid: &CellGrid,
     kernel: &Kernel,
-    eta: f64,
+    base: f64,
     bounds: SupportBounds,
     views: Option<&WallViews>,
     mass: Option<(&Walls, &WallMass)>,
@@ -85,7 +87,8 @@ pub fn adapt_support(
 ) {
     let (x, y, vol) = (&p.x, &p.y, &p.vol);
     let dim = kernel.dim() as f64;
-    let eta_d = eta.powi(kernel.dim() as i32);
+    let base_d = base.powi(kernel.dim() as i32);
+    let depth0 = &p.depth0;
     let pow_d = |l: f64| if kernel.dim() == 1 { l } else { l * l };
     p.h.par_iter_mut()
         .zip(p.l.par_iter_mut())
@@ -106,7 +109,7 @@ pub fn adapt_support(
             };
             let hs = s / gamma;
             let dh_dl = -d / (l0 * gamma) - s * gamma_l / (gamma * gamma);
-            let f = hs * pow_d(l0) - eta_d * vol[i];
+            let f = hs * pow_d(l0) - base_d * depth0[i];
             let df = pow_d(l0) * (dh_dl + dim * hs / l0);
             // Newton where it is well posed; damped to ±25 % a step so a particle that lost
             // its neighbours grows its support gradually instead of jumping.
@@ -121,7 +124,7 @@ pub fn adapt_support(
                 .clamp(0.8 * l0, 1.25 * l0)
                 .clamp(bounds.min, bounds.max);
             *l = ln;
-            *h = eta_d * vol[i] / pow_d(ln);
+            *h = base_d * depth0[i] / pow_d(ln);
             // Ω → 0 for a lone particle (its h is scale free); bounded so forces stay finite.
             *omega = (1.0 + l0 * dh_dl / (dim * hs)).clamp(0.5, 2.0);
         });

@@ -371,10 +371,9 @@ impl Stepper {
                 min: 0.5 * l0,
                 max: max_ratio * l0,
             };
-            let eta = l0 / self.model.dx;
             let v = self.terms.walls.then_some(&self.views);
             let mass = walls.zip(self.wall_mass.as_ref());
-            height::adapt_support(&self.grid, &self.model.kernel, eta, bounds, v, mass, p);
+            height::adapt_support(&self.grid, &self.model.kernel, l0, bounds, v, mass, p);
             self.grid.set_reach(&p.l);
         }
     }

@@ -32,6 +32,11 @@ pub struct Particles {
     pub ax: Vec<f64>,
     /// Acceleration, y (m/s²).
     pub ay: Vec<f64>,
+    /// Reference depth d_i (m): where h_i = d_i an adaptive support is the base support l,
+    /// and elsewhere l_i = l (d_i/h_i)^{1/D} (Vacondio et al. 2013, relative to each particle:
+    /// for a particle on the lattice, V = d Δx², it is their l = η √(V/h)). It is the depth a
+    /// particle was generated at, or the depth generation to a level filled it to.
+    pub depth0: Vec<f64>,
     /// Identity of the particle, stable under reordering.
     pub id: Vec<u32>,
 }
@@ -62,11 +67,15 @@ impl Particles {
         self.h.push(h);
         self.ax.push(0.0);
         self.ay.push(0.0);
+        self.depth0.push(h);
     }
 
-    /// Every f64 array, in a fixed order (x, y, u, v, V, h, l, Ω, A, ∇·u, a_x, a_y): what a
-    /// checkpoint writes and memory reports count.
-    pub fn columns(&self) -> [&Vec<f64>; 12] {
+    /// How many f64 arrays a particle has.
+    pub const COLUMNS: usize = 13;
+
+    /// Every f64 array, in a fixed order (x, y, u, v, V, h, l, Ω, A, ∇·u, a_x, a_y, d): what
+    /// a checkpoint writes and memory reports count.
+    pub fn columns(&self) -> [&Vec<f64>; Self::COLUMNS] {
         [
             &self.x,
             &self.y,
@@ -80,12 +89,13 @@ impl Particles {
             &self.div,
             &self.ax,
             &self.ay,
+            &self.depth0,
         ]
     }
 
     /// Every f64 array, for the operations that treat them alike (reorder, filter, shrink);
     /// a new per-particle quantity added here is carried through all of them.
-    fn columns_mut(&mut self) -> [&mut Vec<f64>; 12] {
+    fn columns_mut(&mut self) -> [&mut Vec<f64>; Self::COLUMNS] {
         [
             &mut self.x,
             &mut self.y,
@@ -99,6 +109,7 @@ impl Particles {
             &mut self.div,
             &mut self.ax,
             &mut self.ay,
+            &mut self.depth0,
         ]
     }
 
