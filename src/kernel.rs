@@ -27,6 +27,9 @@ pub struct Kernel {
     h: f64,
     inv_h: f64,
     sigma: f64,
+    /// A constant factor on W (1 for the continuum-normalised kernel): see
+    /// [`Kernel::normalised_on_lattice`].
+    norm: f64,
 }
 
 impl Kernel {
@@ -50,13 +53,57 @@ impl Kernel {
             h,
             inv_h: 1.0 / h,
             sigma,
+            norm: 1.0,
         }
     }
 
-    /// The same kernel function with support radius `l` (m).
+    /// The same kernel function with support radius `l` (m), and the same normalisation.
     #[inline]
     pub fn with_support(&self, l: f64) -> Self {
-        Kernel::with_dim(self.kind, 0.5 * l, self.dim)
+        let mut k = Kernel::with_dim(self.kind, 0.5 * l, self.dim);
+        k.sigma *= self.norm;
+        k.norm = self.norm;
+        k
+    }
+
+    /// The kernel scaled by a constant so that its sum over the lattice particles are
+    /// generated on (hexagonal, one particle per `dx`², rows √3/2 apart; a line of spacing
+    /// `dx` in 1D) is exactly 1: Σ_j A W(r_j) = 1 with A = dx^D. On the lattice the
+    /// continuum-normalised kernel sums to C̄ = 1.0088 at h = 1.3 Δx (Wendland, 2D), so a body
+    /// of depth d started 0.9 % high and one filled to its level held 0.9 % too little water.
+    /// Forces stay the exact gradient of the energy: the factor is a constant.
+    pub fn normalised_on_lattice(self, dx: f64) -> Kernel {
+        let c = self.lattice_sum(dx);
+        Kernel {
+            sigma: self.sigma / c,
+            norm: self.norm / c,
+            ..self
+        }
+    }
+
+    /// Σ_j A W(r_j) over the generation lattice of spacing `dx` around one of its points.
+    pub fn lattice_sum(&self, dx: f64) -> f64 {
+        let l = self.support();
+        if self.dim == 1 {
+            let m = (l / dx).ceil() as i64 + 1;
+            return (-m..=m).map(|i| dx * self.w((i as f64 * dx).abs())).sum();
+        }
+        let a = dx * (2.0 / 3f64.sqrt()).sqrt();
+        let row = 0.5 * 3f64.sqrt() * a;
+        let (mx, my) = ((l / a).ceil() as i64 + 2, (l / row).ceil() as i64 + 2);
+        let mut c = 0.0;
+        for j in -my..=my {
+            for i in -mx..=mx {
+                let x = (i as f64 + 0.5 * (j.rem_euclid(2)) as f64) * a;
+                c += dx * dx * self.w(x.hypot(j as f64 * row));
+            }
+        }
+        c
+    }
+
+    /// The constant factor on W (1 unless [`Kernel::normalised_on_lattice`]).
+    pub fn norm(&self) -> f64 {
+        self.norm
     }
 
     /// Number of space dimensions, 1 or 2.

@@ -202,9 +202,11 @@ impl Default for ModelSpec {
 }
 
 impl ModelSpec {
-    /// The smoothing kernel this spec describes.
+    /// The smoothing kernel this spec describes, normalised on the lattice particles are
+    /// generated on ([`Kernel::normalised_on_lattice`]).
     pub fn kernel(&self) -> Kernel {
         Kernel::with_dim(self.kernel, self.smoothing_ratio * self.dx, self.dimensions)
+            .normalised_on_lattice(self.dx)
     }
 
     /// The model this spec describes.

@@ -656,16 +656,25 @@ impl Simulation {
         let mut depth = Vec::new();
         // The particles of each body, to tell a body the walls leave empty.
         let mut bodies = Vec::new();
+        let walls = scene_walls(scene, &terrain)?;
         for (k, body) in scene.fluid.iter().enumerate() {
             let before = particles.len();
             off_the_terrain(scene, k, &terrain, origin)?;
-            if fluid::fill(
+            if fluid::fill_between(
                 body,
                 scene.model.dx,
                 scene.model.dimensions,
                 &terrain,
+                walls.as_ref(),
                 &mut particles,
             ) == 0
+                && fluid::fill(
+                    body,
+                    scene.model.dx,
+                    scene.model.dimensions,
+                    &terrain,
+                    &mut Particles::default(),
+                ) == 0
             {
                 return Err(Error::input(
                     &scene.path,
@@ -678,7 +687,6 @@ impl Simulation {
             body_of.resize(particles.len(), k);
             depth.extend_from_slice(&particles.h[before..]);
         }
-        let walls = scene_walls(scene, &terrain)?;
         // Particles dropped at the walls are renumbered, so filter their records alike.
         if let Some(w) = &walls {
             let keep: Vec<bool> = (0..particles.len())

@@ -13,11 +13,40 @@
 use crate::scene::FluidSpec;
 use crate::world::particles::Particles;
 use crate::world::terrain::Terrain;
+use crate::world::walls::Walls;
+
+/// Lattice particles keep this many Δx from a wall; the wall layer fills the strip between.
+const LATTICE_CLEARANCE: f64 = 1.0;
+/// The wall layer runs this many Δx from its wall, a particle every Δx along it ...
+const LAYER_OFFSET: f64 = 0.5;
+/// ... at least this many Δx from any wall (offset points past a corner are dropped) ...
+const LAYER_CLEARANCE: f64 = 0.45;
+/// ... and this many Δx from each other (layers of walls meeting at a corner overlap).
+const LAYER_SPACING: f64 = 0.7;
+/// A lattice particle closer than this many Δx to a layer particle is dropped.
+const CROWD: f64 = 0.5;
 
 /// Appends the particles of one fluid body; returns how many were added. In 1D
 /// (`dim` = 1) the body's x-extent is filled along y = 0 and V_i is a volume per unit width.
 pub fn fill(spec: &FluidSpec, dx: f64, dim: u8, terrain: &Terrain, out: &mut Particles) -> usize {
+    fill_between(spec, dx, dim, terrain, None, out)
+}
+
+/// [`fill`] inside walls, so that the particles tile the water up to the walls: the lattice
+/// keeps a spacing from every wall, and a layer of particles runs half a spacing from each
+/// wall, one every Δx along it. A lattice merely clipped at the walls leaves a strip of
+/// 0.4–1.3 Δx without particles along them, and water filled to a level there was missing:
+/// 2.8 % of a 3 m box at Δx = 5 cm, 3.3 % of the Faroe sea at Δx = 1 km.
+pub fn fill_between(
+    spec: &FluidSpec,
+    dx: f64,
+    dim: u8,
+    terrain: &Terrain,
+    walls: Option<&Walls>,
+    out: &mut Particles,
+) -> usize {
     let before = out.len();
+    let walls = walls.filter(|w| dim == 2 && !w.is_empty());
     let Some((min, max)) = bounds(spec) else {
         return 0;
     };
@@ -43,19 +72,142 @@ pub fn fill(spec: &FluidSpec, dx: f64, dim: u8, terrain: &Terrain, out: &mut Par
             {
                 continue;
             }
-            let depth = match (spec.depth, spec.level) {
-                (Some(d), _) => d,
-                (None, Some(level)) => {
-                    level + spec.hump.map_or(0.0, |h| h.at(p)) - terrain.elevation(p[0], p[1])
-                }
-                (None, None) => 0.0,
-            };
+            if let Some(w) = walls
+                && !w.admits(p, LATTICE_CLEARANCE * dx)
+            {
+                continue;
+            }
+            let depth = depth_at(spec, terrain, p);
             if depth > 0.0 {
                 out.push(p, spec.velocity, depth * area, depth);
             }
         }
     }
+    if let Some(w) = walls {
+        wall_layer(spec, dx, terrain, w, (min, max), out, before);
+    }
     out.len() - before
+}
+
+/// The water depth a body gives at `p` (m): its `depth`, or its level (with any hump) above
+/// the bed.
+fn depth_at(spec: &FluidSpec, terrain: &Terrain, p: [f64; 2]) -> f64 {
+    match (spec.depth, spec.level) {
+        (Some(d), _) => d,
+        (None, Some(level)) => {
+            level + spec.hump.map_or(0.0, |h| h.at(p)) - terrain.elevation(p[0], p[1])
+        }
+        (None, None) => 0.0,
+    }
+}
+
+/// Appends the wall layer of a body: along every wall, points half a spacing into the water
+/// (to the left of a loop's segments, where the water is; on both sides of a thin chain),
+/// one every Δx of arc length, kept where the body has water, clear of every wall and of
+/// each other. Lattice particles of this body (from `first` on) closer than the layer spacing
+/// to a layer point are dropped.
+fn wall_layer(
+    spec: &FluidSpec,
+    dx: f64,
+    terrain: &Terrain,
+    walls: &Walls,
+    (min, max): ([f64; 2], [f64; 2]),
+    out: &mut Particles,
+    first: usize,
+) {
+    let in_body = |q: [f64; 2]| {
+        q[0] >= min[0]
+            && q[0] <= max[0]
+            && q[1] >= min[1]
+            && q[1] <= max[1]
+            && spec.polygon.as_ref().is_none_or(|poly| inside(poly, q))
+    };
+    let mut points: Vec<[f64; 2]> = Vec::new();
+    for w in walls.walls() {
+        let n = w.points.len();
+        let segs = if w.closed { n } else { n - 1 };
+        let sides: &[f64] = if w.closed { &[1.0] } else { &[1.0, -1.0] };
+        let perimeter: f64 = (0..segs)
+            .map(|k| {
+                let (a, b) = (w.points[k], w.points[(k + 1) % n]);
+                (b[0] - a[0]).hypot(b[1] - a[1])
+            })
+            .sum();
+        let count = (perimeter / dx).round().max(1.0) as usize;
+        let step = perimeter / count as f64;
+        // Walk the wall by arc length, a point at the middle of every step.
+        let (mut seg, mut walked) = (0usize, 0.0f64);
+        for k in 0..count {
+            let s = (k as f64 + 0.5) * step;
+            loop {
+                let (a, b) = (w.points[seg], w.points[(seg + 1) % n]);
+                let len = (b[0] - a[0]).hypot(b[1] - a[1]);
+                if s <= walked + len || seg + 1 == segs {
+                    let t = ((s - walked) / len).clamp(0.0, 1.0);
+                    let (ux, uy) = ((b[0] - a[0]) / len, (b[1] - a[1]) / len);
+                    let at = [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])];
+                    for &side in sides {
+                        let o = side * LAYER_OFFSET * dx;
+                        points.push([at[0] - o * uy, at[1] + o * ux]);
+                    }
+                    break;
+                }
+                walked += len;
+                seg += 1;
+            }
+        }
+    }
+    // Keep the points in the body's water and clear of the walls, then thin them on a grid.
+    let cell = LAYER_SPACING * dx;
+    let mut grid: std::collections::HashMap<(i64, i64), Vec<[f64; 2]>> = Default::default();
+    let key = |q: [f64; 2]| ((q[0] / cell).floor() as i64, (q[1] / cell).floor() as i64);
+    let near = |grid: &std::collections::HashMap<(i64, i64), Vec<[f64; 2]>>, q: [f64; 2]| {
+        let (i, j) = key(q);
+        (i - 1..=i + 1).any(|a| {
+            (j - 1..=j + 1).any(|b| {
+                grid.get(&(a, b))
+                    .is_some_and(|v| v.iter().any(|p| (p[0] - q[0]).hypot(p[1] - q[1]) < cell))
+            })
+        })
+    };
+    let mut kept = Vec::new();
+    for q in points {
+        if !in_body(q) || !walls.admits(q, LAYER_CLEARANCE * dx) || near(&grid, q) {
+            continue;
+        }
+        let d = depth_at(spec, terrain, q);
+        if d <= 0.0 {
+            continue;
+        }
+        grid.entry(key(q)).or_default().push(q);
+        kept.push((q, d));
+    }
+    // Lattice particles of this body that crowd a layer particle make way for it.
+    let crowd = CROWD * dx;
+    let keep: Vec<bool> = (0..out.len())
+        .map(|i| {
+            let q = [out.x[i], out.y[i]];
+            let (a, b) = key(q);
+            i < first
+                || !(a - 1..=a + 1).any(|u| {
+                    (b - 1..=b + 1).any(|v| {
+                        grid.get(&(u, v)).is_some_and(|ps| {
+                            ps.iter().any(|p| (p[0] - q[0]).hypot(p[1] - q[1]) < crowd)
+                        })
+                    })
+                })
+        })
+        .collect();
+    if keep.iter().any(|k| !k) {
+        out.retain(&keep);
+        // Ids follow the push order; renumber after the removal.
+        for (k, id) in out.id.iter_mut().enumerate() {
+            *id = k as u32;
+        }
+    }
+    for (q, d) in kept {
+        out.push(q, spec.velocity, d * dx * dx, d);
+    }
 }
 
 /// The lattice of a body's box: columns and rows, and their spacings (m). Hexagonal spacing
