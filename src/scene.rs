@@ -18,6 +18,9 @@ use std::path::{Path, PathBuf};
 /// beyond what a run finishes on a workstation, so only a unit slip reaches it.
 pub const MAX_PARTICLES: f64 = 1e8;
 
+/// The balanced form's default bore viscosity (README, "Validation").
+pub const BALANCED_BORE_VISCOSITY: f64 = 1.0;
+
 /// A whole scene, as written in the file.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -72,11 +75,12 @@ pub struct ModelSpec {
     /// Numerical viscosity α (dimensionless): μ += α l √(g h). Needed for stability by the
     /// difference pressure form, which has no repulsion between particles.
     pub artificial_viscosity: f64,
-    /// Bore viscosity (dimensionless, default 0 = off; 0.5 is the tested value): approaching
-    /// particles in a bore add this times the bore sensor (0 in still water and expansions,
-    /// ≈ 0.3 in a bore) to α. It removes the oscillations behind a bore (Stoker: 1.5 % → 0.6 %
-    /// mean error at Δx = 5 m, README "Validation"), but it also smooths a reflected crest.
-    pub bore_viscosity: f64,
+    /// Bore viscosity (dimensionless; 0 = off): approaching particles in a bore add this
+    /// times the bore sensor (0 in still water and expansions, ≈ 0.3 in a bore) to α. It
+    /// removes the oscillations behind a bore (README "Validation"). Default: 0.5 with the
+    /// balanced form (it acts only where particles approach, so it leaves still water exactly
+    /// still), 0 with the others (it cost the difference form's still water beside walls).
+    pub bore_viscosity: Option<f64>,
     /// `"wendland"` (default) or `"cubic_spline"`.
     pub kernel: KernelKind,
     /// Particle spacing Δx (m).
@@ -182,7 +186,7 @@ impl Default for ModelSpec {
             g: 9.81,
             viscosity: 0.0,
             artificial_viscosity: 0.005,
-            bore_viscosity: 0.0,
+            bore_viscosity: None,
             kernel: KernelKind::Wendland,
             dx: 0.05,
             smoothing_ratio: 1.3,
@@ -215,7 +219,7 @@ impl ModelSpec {
             g: self.g,
             viscosity: self.viscosity,
             artificial_viscosity: self.artificial_viscosity,
-            bore_viscosity: self.bore_viscosity,
+            bore_viscosity: self.bore_viscosity(),
             kernel: self.kernel(),
             cfl: self.cfl,
             dx: self.dx,
@@ -227,6 +231,17 @@ impl ModelSpec {
             friction: Default::default(),
             repulsion: self.repulsion,
         }
+    }
+
+    /// The bore viscosity in use: the scene's, else [`BALANCED_BORE_VISCOSITY`] with the
+    /// balanced form and 0 with the others.
+    pub fn bore_viscosity(&self) -> f64 {
+        self.bore_viscosity
+            .unwrap_or(if self.corrections.balanced() {
+                BALANCED_BORE_VISCOSITY
+            } else {
+                0.0
+            })
     }
 
     /// The wall model in use: the scene's, else `tables` with the balanced form (the

@@ -70,7 +70,47 @@ pub struct Snapshot {
     pub singular_fallbacks: u64,
     /// Time per stage so far.
     pub stage_times: StageTimes,
+    /// The energy balance so far.
+    pub energy: EnergyBudget,
+    /// The wave speed still water must stay below (m/s), if the scene starts at rest.
+    pub still_speed: Option<f64>,
 }
+
+/// The energy a run started with and what its open boundaries added and took away: the
+/// balance that `energy.csv` and `summary.json` report, and that the run is held to
+/// (m⁵/s², energy per unit density: multiply by ρ for joules).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct EnergyBudget {
+    /// Kinetic plus internal energy at the start.
+    pub start: f64,
+    /// What inlets and sources released: the new particles' kinetic and internal energy.
+    pub inflow: f64,
+    /// What outlets and the DEM's edge took: the leaving particles' energy.
+    pub outflow: f64,
+    /// The scale growth is measured against: ½ Σ V g h at the start, plus what entered.
+    pub scale: f64,
+    /// The largest (E − (start + inflow − outflow)) / scale seen so far. Viscosity, friction
+    /// and non-penetration only take energy away, so growth is a numerical fault.
+    pub largest_growth: f64,
+}
+
+impl EnergyBudget {
+    /// The energy there may be now: the start's plus what entered, minus what left.
+    pub fn allowed(&self) -> f64 {
+        self.start + self.inflow - self.outflow
+    }
+}
+
+/// Energy may grow beyond its budget by at most this fraction of the budget's scale before a
+/// run is stopped as failed. Time integration and the clamps of the model (prebalanced.md,
+/// pitfall 4) move it by far less; the non-variational forms (the difference form, a bed step
+/// sharper than the spacing) by a few per cent; still water blowing up to the wave speed by
+/// about half the scale.
+pub const ENERGY_GROWTH_LIMIT: f64 = 0.1;
+
+/// The energy is checked every this many steps (one pass over the particles and their close
+/// pairs).
+const ENERGY_CHECK_EVERY: u64 = 20;
 
 /// Heap memory by part (bytes).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -123,6 +163,11 @@ pub struct Simulation {
     fill: FillReport,
     /// Per body filled to a level: its particles' volume and its region's water (m³).
     body_volumes: Vec<BodyVolume>,
+    /// The energy balance.
+    energy: EnergyBudget,
+    /// If the scene starts at rest, the largest wave speed there: still water that moves
+    /// faster than this has blown up.
+    still_speed: Option<f64>,
 }
 
 /// The water a body filled to a level holds, as particles and as its region's integral.
@@ -483,7 +528,10 @@ impl Simulation {
             rest_bodies: Vec::new(),
             fill: FillReport::default(),
             body_volumes: Vec::new(),
-        })
+            energy: EnergyBudget::default(),
+            still_speed: None,
+        }
+        .with_energy_start())
     }
 
     /// The state to save in a checkpoint.
@@ -502,7 +550,55 @@ impl Simulation {
             wall_corrections: self.stepper.wall_corrections,
             singular_fallbacks: self.stepper.singular_fallbacks,
             stage_times: self.stepper.times.clone(),
+            energy: self.energy,
+            still_speed: self.still_speed,
         }
+    }
+
+    /// Sets the energy balance's start to the current state.
+    fn with_energy_start(mut self) -> Simulation {
+        self.restart_energy();
+        self
+    }
+
+    /// The energy balance starts over from the current state (after generation to a level
+    /// changed the volumes, say).
+    fn restart_energy(&mut self) {
+        let e = self.energy();
+        let g = self.model().g;
+        let p = &self.particles;
+        let scale: f64 = (0..p.len()).map(|i| 0.5 * g * p.vol[i] * p.h[i]).sum();
+        self.energy = EnergyBudget {
+            start: e.total(),
+            inflow: 0.0,
+            outflow: 0.0,
+            scale,
+            largest_growth: 0.0,
+        };
+    }
+
+    /// The energies of the current state: kinetic, physical potential, and the internal
+    /// energy the pressure form conserves (with the balanced form 0 on the lake at rest).
+    pub fn energy(&self) -> crate::step::pressure::Energy {
+        let domain = Domain {
+            terrain: &self.terrain,
+            walls: self.walls.as_ref(),
+            rest: &self.rest,
+        };
+        self.stepper.energy(&self.particles, domain)
+    }
+
+    /// The energy balance so far.
+    pub fn energy_budget(&self) -> &EnergyBudget {
+        &self.energy
+    }
+
+    /// Declares the current state still water: from now on the run fails if any particle
+    /// moves faster than the fastest wave speed now. `from_scene` does this for scenes whose
+    /// bodies all start at rest, with no inflow.
+    pub fn watch_still_water(&mut self) {
+        let lim = self.stepper.stable_dt(&self.particles);
+        self.still_speed = Some(lim.max_wave_speed);
     }
 
     /// Takes up a saved state in the world `scene` describes (its terrain and walls; the
@@ -536,6 +632,8 @@ impl Simulation {
             wall_corrections,
             singular_fallbacks,
             stage_times,
+            energy,
+            still_speed,
         } = state;
         let st = &openings_state;
         let (ni, ns) = (openings.inlets.len(), openings.sources.len());
@@ -590,6 +688,8 @@ impl Simulation {
             rest_bodies,
             fill: FillReport::default(),
             body_volumes: Vec::new(),
+            energy,
+            still_speed,
         })
     }
 
@@ -836,6 +936,16 @@ impl Simulation {
             sim.fill_with(&targets, progress);
         }
         sim.body_volumes = body_volumes(scene, &sim, &body_of);
+        let still = !fed
+            && !sim.rest_bodies.is_empty()
+            && sim.rest_bodies.iter().all(|r| r.at_rest)
+            && scene
+                .fluid
+                .iter()
+                .all(|f| f.velocity == [0.0, 0.0] && f.hump.is_none());
+        if still {
+            sim.watch_still_water();
+        }
         Ok(sim)
     }
 
@@ -861,6 +971,7 @@ impl Simulation {
         self.volume_start = self.particles.total_volume();
         self.limit = None;
         self.generation_mismatch = self.fill.mismatch;
+        self.restart_energy();
         self.fill.mismatch
     }
 
@@ -1098,12 +1209,34 @@ impl Simulation {
         if openings.is_empty() {
             self.stepper.step(&mut self.particles, domain, dt);
         } else {
+            let g = self.stepper.model().g;
+            let none = RestLevel::none();
+            let rest = self.stepper.energy_rest(&self.rest, &none);
+            let terrain = &self.terrain;
+            let mut e_out = 0.0;
+            let first_new = openings.state.next_id;
             let mut between = |p: &mut Particles, before: &[[f64; 2]]| {
-                openings.remove_leaving(p, before);
+                openings.remove_leaving(p, before, &mut |p, i| {
+                    e_out += crate::step::pressure::particle_energy(g, terrain, rest, p, i)
+                });
                 openings.release(p, t0, dt);
             };
             self.stepper
                 .step_with(&mut self.particles, domain, dt, Some(&mut between));
+            self.energy.outflow += e_out;
+            if self.openings.state.next_id > first_new {
+                // What the released particles bring, at the heights their first evaluation gave
+                // them: water pushed into water ahead of it is compressed, and the inlet does
+                // that work too.
+                let p = &self.particles;
+                for i in 0..p.len() {
+                    if p.id[i] >= first_new {
+                        self.energy.inflow +=
+                            crate::step::pressure::particle_energy(g, &self.terrain, rest, p, i);
+                        self.energy.scale += 0.5 * g * p.vol[i] * p.h[i];
+                    }
+                }
+            }
         }
         self.steps += 1;
         self.time = if dt == remaining {
@@ -1149,22 +1282,88 @@ impl Simulation {
             )));
         }
         if lim.max_wave_speed > self.runaway_speed {
-            let [bx, by] = self.terrain.gradient(p.x[i], p.y[i]);
-            let cause = if bx.hypot(by) > STEEPEST_VALID_SLOPE {
-                format!(
-                    "the bed there is as steep as {:.2} (above 1, 45°), where the shallow water \
-                     model does not hold and water accelerates without bound; turn such \
-                     terrain into walls with [terrain_walls] slope = 1.0",
-                    bx.hypot(by)
-                )
-            } else {
+            let cause = self.steep_bed_at(i).unwrap_or_else(|| {
                 "particles too close (pairing) or a CFL number too high; lower cfl or raise \
                  artificial_viscosity"
                     .to_string()
-            };
+            });
             return Err(Error::Numerical(format!(
                 "blow-up: wave speed {:.3e} m/s exceeds {:.3e} m/s at {at}; likely cause: {cause}",
                 lim.max_wave_speed, self.runaway_speed
+            )));
+        }
+        if self.steps.is_multiple_of(ENERGY_CHECK_EVERY) {
+            self.check_energy()?;
+        }
+        Ok(())
+    }
+
+    /// The steep-bed explanation of a failure at particle `i`, if the bed there is steeper
+    /// than the model holds.
+    fn steep_bed_at(&self, i: usize) -> Option<String> {
+        let p = &self.particles;
+        let [bx, by] = self.terrain.gradient(p.x[i], p.y[i]);
+        (bx.hypot(by) > STEEPEST_VALID_SLOPE).then(|| {
+            format!(
+                "the bed there is as steep as {:.2} (above 1, 45°), where the shallow water \
+                 model does not hold and water accelerates without bound; turn such terrain \
+                 into walls with [terrain_walls] slope = 1.0",
+                bx.hypot(by)
+            )
+        })
+    }
+
+    /// Stops a run whose still water moves faster than its waves, or whose energy grew
+    /// beyond what its open boundaries supplied (by more than [`ENERGY_GROWTH_LIMIT`] of its
+    /// scale): either is a numerical fault, not physics, however finite the state still is.
+    fn check_energy(&mut self) -> Result<()> {
+        let p = &self.particles;
+        let fastest = (0..p.len())
+            .map(|i| (p.u[i].hypot(p.v[i]), i))
+            .fold((0.0, 0), |a, b| if b.0 > a.0 { b } else { a });
+        let at = |i: usize| {
+            format!(
+                "particle {} at (x = {:.6}, y = {:.6}), t = {:.6} s, step {}",
+                p.id[i],
+                p.x[i] + self.origin[0],
+                p.y[i] + self.origin[1],
+                self.time,
+                self.steps
+            )
+        };
+        let form = if self.model().corrections.balanced() {
+            "the balanced pressure form with"
+        } else {
+            "a pressure form that does not conserve energy, or"
+        };
+        let walls = format!("{:?}", self.model().wall_model).to_lowercase();
+        let cause = self.steep_bed_at(fastest.1).unwrap_or_else(|| {
+            format!(
+                "{form} a wall model that is not variational ({walls}), or a time step too large for the flow (lower cfl)"
+            )
+        });
+        if let Some(c) = self.still_speed
+            && fastest.0 > c
+        {
+            return Err(Error::Numerical(format!(
+                "still water moved at {:.3e} m/s, faster than its wave speed {c:.3e} m/s, at {}; likely cause: {form} the {walls} wall model not holding this water at rest (README, \"Walls\")",
+                fastest.0,
+                at(fastest.1)
+            )));
+        }
+        let e = self.energy().total();
+        let b = &mut self.energy;
+        let growth = (e - b.allowed()) / b.scale.max(f64::MIN_POSITIVE);
+        b.largest_growth = b.largest_growth.max(growth);
+        if growth > ENERGY_GROWTH_LIMIT {
+            return Err(Error::Numerical(format!(
+                "energy blow-up: the energy grew to {e:.6e} m⁵/s², {:.2} % of its scale {:.3e} above what the run started with and its openings supplied ({:.6e}), by t = {:.6} s (step {}); fastest at {}; likely cause: {cause}",
+                100.0 * growth,
+                b.scale,
+                b.allowed(),
+                self.time,
+                self.steps,
+                at(fastest.1)
             )));
         }
         Ok(())

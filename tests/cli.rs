@@ -49,7 +49,7 @@ fn run_writes_frames_csv_and_summary() {
     }
     let csv = std::fs::read_to_string(out.join("particles_0002.csv")).unwrap();
     let mut lines = csv.lines();
-    assert_eq!(lines.next(), Some("x,y,u,v,h,V"));
+    assert_eq!(lines.next(), Some("x,y,u,v,h,V,d"));
     let rows: Vec<Vec<f64>> = lines
         .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
         .collect();

@@ -174,8 +174,8 @@ fn coincident_particles_move_as_one_body_of_twice_the_volume() {
 }
 
 /// One particle alone: its neighbourhood is itself, so by symmetry it feels no force. The
-/// adaptive support's h = (l₀/Δx)² V / l² has no fixed point for it, so l grows to
-/// its bound 4 l₀ and the height floors at V / (4 Δx)².
+/// adaptive support's h = d (l₀/l)² (d its reference depth, the depth it was made at) has no
+/// fixed point for it, so l grows to its bound 4 l₀ and the height floors at d / 16.
 #[test]
 fn an_isolated_particle_stays_put_at_its_floor_height() {
     let text = "[terrain]\nkind = \"flat\"\n[model]\ndx = 0.1\n[time]\nend = 1.0\n[[fluid]]\nrectangle = { min = [0.0, 0.0], max = [0.05, 0.05] }\ndepth = 0.5\n";
@@ -184,7 +184,8 @@ fn an_isolated_particle_stays_put_at_its_floor_height() {
     let p = sim.particles();
     assert_eq!(p.len(), 1);
     assert_eq!((p.u[0], p.v[0]), (0.0, 0.0));
-    let floor = p.vol[0] / (4.0 * sim.model().dx).powi(2);
+    let floor = p.depth0[0] / 16.0;
+    assert_eq!(p.depth0[0], 0.5);
     assert!(
         (p.h[0] / floor - 1.0).abs() < 1e-12,
         "h {} vs floor {floor}",

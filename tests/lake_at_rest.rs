@@ -3,34 +3,12 @@
 mod common;
 use common::*;
 use shallows::Simulation;
-use shallows::step::correction::{Corrections, GradientModel, HeightModel, PressureForm};
+use shallows::step::correction::Corrections;
 use shallows::world::terrain::Terrain;
-use shallows::world::{fluid, particles::Particles};
 
-/// The modes compared, by name.
-pub fn modes() -> Vec<(&'static str, Corrections)> {
-    use GradientModel::*;
-    use HeightModel::*;
-    use PressureForm::*;
-    let c = |height, gradient, pressure| Corrections {
-        height,
-        gradient,
-        pressure,
-    };
-    vec![
-        ("plain E3 + E4", c(Sum, Plain, NonDifference)),
-        ("E4 corrected (E8)", c(Sum, Corrected, NonDifference)),
-        ("difference", c(Sum, Plain, Difference)),
-        ("difference corrected", c(Sum, Corrected, Difference)),
-        (
-            "Shepard + difference corrected",
-            c(Shepard, Corrected, Difference),
-        ),
-        ("Shepard + plain E4", c(Shepard, Plain, NonDifference)),
-    ]
-}
-
-/// Runs a lake at rest; returns (max |u| / √(g h_max), max |η − η₀| / h_max) after `steps`.
+/// Runs a lake at rest, filled to `level` over `region` (whose outline is dry, so the body is
+/// at rest); returns (max |u| / √(g h_max), max |η − η₀| / h_max) after `steps`, or the error
+/// a mode that cannot hold it stops with.
 pub fn lake(
     terrain: Terrain,
     level: f64,
@@ -39,21 +17,18 @@ pub fn lake(
     periodic_y: Option<[f64; 2]>,
     c: Corrections,
     steps: usize,
-) -> (f64, f64) {
+) -> Result<(f64, f64), String> {
     let mut spec = scene(&format!(
         "[terrain]\nkind = \"flat\"\n[model]\ndx = {dx}\n[time]\nend = 1.0\n[[fluid]]\nrectangle = {{ min = [{}, {}], max = [{}, {}] }}\nlevel = {level}\n",
         region[0], region[1], region[2], region[3]
     ));
     spec.model.periodic_y = periodic_y;
     spec.model.corrections = c;
-    let mut p = Particles::default();
-    fluid::fill(&spec.fluid[0], dx, 2, &terrain, &mut p);
-    let hmax = p.h.iter().cloned().fold(0.0, f64::max);
-    let targets = p.h.clone();
-    let mut sim = Simulation::new(terrain, p, spec.model.model()).unwrap();
-    sim.settle_volumes(&targets);
+    let mut sim = Simulation::from_scene_over(&spec, terrain).map_err(|e| e.to_string())?;
+    assert!(sim.rest_bodies()[0].at_rest, "{:?}", sim.rest_bodies());
+    let hmax = sim.particles().h.iter().cloned().fold(0.0, f64::max);
     for _ in 0..steps {
-        sim.step(f64::INFINITY).unwrap();
+        sim.step(f64::INFINITY).map_err(|e| e.to_string())?;
     }
     let p = sim.particles();
     let (mut umax, mut emax) = (0.0f64, 0.0f64);
@@ -62,32 +37,35 @@ pub fn lake(
         let eta = sim.terrain().elevation(p.x[i], p.y[i]) + p.h[i];
         emax = emax.max((eta - level).abs());
     }
-    (umax / (G * hmax).sqrt(), emax / hmax)
+    Ok(((umax / (G * hmax).sqrt()), emax / hmax))
 }
 
 #[test]
 fn lake_at_rest_over_a_sloping_valley_and_a_bumpy_dem() {
-    let mut rows = Vec::new();
-    for (name, c) in modes() {
+    let mut default = None;
+    for (name, c) in Corrections::NAMED {
         let (t, level, region) = valley();
         let v = lake(t, level, region, 0.05, Some([0.0, 1.0]), c, 2000);
         let (t, level, region) = bumpy_bowl();
         let b = lake(t, level, region, 0.2, None, c, 2000);
-        println!(
-            "{name:32} valley: |u|/c {:.2e}  |Δη|/h {:.2e}   bumpy DEM: |u|/c {:.2e}  |Δη|/h {:.2e}",
-            v.0, v.1, b.0, b.1
-        );
-        rows.push((c, v, b));
+        let show = |r: &Result<(f64, f64), String>| match r {
+            Ok((u, e)) => format!("|u|/c {u:.2e}  |Δη|/h {e:.2e}"),
+            Err(e) => format!("stopped: {}", e.chars().take(60).collect::<String>()),
+        };
+        println!("{name:20} valley: {:44} bumpy DEM: {}", show(&v), show(&b));
+        if c == Corrections::default() {
+            default = Some((v, b));
+        }
     }
-    // The corrected difference form is well balanced: a flat surface feels exactly zero force,
-    // so only F1's residual (|Δη|/h ≤ 1e-4 after generation) can drive motion. That residual's
-    // potential energy bounds the speed: ½u² ≤ g δη, so |u|/√(g h) ≤ √(2 · 1e-4) = 1.4e-2,
-    // and |Δη|/h stays of the residual's order (bound 1e-3). Measured: 2.5e-6 / 1.2e-6 in the
-    // valley, 2.1e-6 / 1.3e-6 over the DEM. The other modes are not meant to pass (README).
-    let (_, v, b) = rows.iter().find(|r| r.0 == Corrections::default()).unwrap();
-    for (name, (u, e)) in [("valley", v), ("bumpy DEM", b)] {
+    // The balanced form is exactly balanced for any arrangement: generation to the level
+    // leaves h − H at round-off (1e-12 relative), and every force is proportional to it, so the
+    // lake stays at rest to round-off whatever the bed. The other modes are not meant to pass
+    // (README, "What each correction costs and what it buys").
+    let (v, b) = default.expect("the default is a named mode");
+    for (name, r) in [("valley", v), ("bumpy DEM", b)] {
+        let (u, e) = r.unwrap_or_else(|e| panic!("{name}: {e}"));
         assert!(
-            *u < 1.4e-2 && *e < 1e-3,
+            u < 1e-8 && e < 1e-8,
             "{name}: |u|/c {u:.2e}, |Δη|/h {e:.2e}"
         );
     }

@@ -27,15 +27,18 @@ fn box_corners(deg: f64) -> Vec<[f64; 2]> {
         .collect()
 }
 
-/// The box of [`box_corners`], filled with still water 0.4 m deep, with particle shifting
-/// D = 0.02 (so the lattice is relaxed against the walls while the volumes are settled to the
-/// level).
+/// The box of [`box_corners`], filled with still water 0.4 m deep. The difference form gets
+/// particle shifting D = 0.02 (so the lattice is relaxed against the walls while the volumes
+/// are settled to the level); the balanced form needs none.
 fn box_lake(deg: f64, corrections: Corrections) -> Simulation {
     let mut s = scene(&format!(
-        "[terrain]\nkind = \"flat\"\n[model]\ndx = 0.05\nshifting = 0.02\n[time]\nend = 1.0\n[[wall]]\nloop = {}\n[[fluid]]\nrectangle = {{ min = [-1, -1], max = [4, 2.6] }}\nlevel = 0.4\n",
+        "[terrain]\nkind = \"flat\"\n[model]\ndx = 0.05\n[time]\nend = 1.0\n[[wall]]\nloop = {}\n[[fluid]]\nrectangle = {{ min = [-1, -1], max = [4, 2.6] }}\nlevel = 0.4\n",
         toml_points(&box_corners(deg))
     ));
     s.model.corrections = corrections;
+    if !corrections.balanced() {
+        s.model.shifting = 0.02;
+    }
     Simulation::from_scene(&s).unwrap()
 }
 
@@ -65,15 +68,15 @@ fn near_wall_stats(sim: &Simulation, corners: &[[f64; 2]]) -> (f64, f64, f64) {
     (straight, corner, hsum / n as f64)
 }
 
-/// Still water against straight walls, axis-aligned and rotated by 17°, both generated to the
-/// level over an axis-aligned lattice: the lattice is relaxed against the walls, the volumes
-/// settled, and then the water must stay still. The acceleration next to the straight walls is
-/// held below 1e-3 g over 1000 steps (13 s, nine crossings of the box by a gravity wave); the
-/// corners, where four mirror images meet, are reported.
+/// Still water against straight walls, axis-aligned and rotated by 17° and 31°, generated
+/// to the level over an axis-aligned lattice with the wall layer, in the default model (the
+/// balanced form with the variational walls): every force is proportional to ψ or h − H, so
+/// the water must stay at rest to round-off. Over 1000 steps (13 s, nine crossings of the box
+/// by a gravity wave) max |a| / g next to the straight walls and at the corners stays below
+/// 1e-10, and the near-wall heights equal the level to 1e-10.
 #[test]
 fn still_water_at_straight_and_rotated_walls() {
-    let mut heights = Vec::new();
-    for deg in [0.0, 17.0] {
+    for deg in [0.0, 17.0, 31.0] {
         let corners = box_corners(deg);
         let mut sim = box_lake(deg, Corrections::default());
         let (mut straight, mut corner) = (0.0f64, 0.0f64);
@@ -90,15 +93,15 @@ fn still_water_at_straight_and_rotated_walls() {
             }
         }
         println!(
-            "box rotated {deg}°: over 1000 steps to t = {:.1} s, max |a|/g along the straight walls {straight:.2e}, at the corners {corner:.2e}; mean h along the walls {h_wall:.6} m",
+            "box rotated {deg}°: over 1000 steps to t = {:.1} s, max |a|/g along the straight walls {straight:.2e}, at the corners {corner:.2e}; mean h along the walls {h_wall:.12} m",
             sim.time()
         );
-        assert!(straight < 1e-3, "rotated {deg}°: |a|/g = {straight}");
-        heights.push(h_wall);
+        assert!(
+            straight < 1e-10 && corner < 1e-10,
+            "rotated {deg}°: |a|/g = {straight} {corner}"
+        );
+        assert!((h_wall - 0.4).abs() < 1e-10, "{h_wall}");
     }
-    // Rotating the domain changes nothing measurable: near-wall heights agree to 1e-3.
-    let (h0, h17) = (heights[0], heights[1]);
-    assert!((h0 - h17).abs() / h0 < 1e-3, "{h0} vs {h17}");
 }
 
 #[test]
@@ -197,8 +200,10 @@ fn hostile_basin_leaks_nothing_over_ten_thousand_steps() {
     assert_eq!(crossings, 0);
 }
 
-/// With particle shifting D = 0.02: without it the crest after the reflection is round only to
-/// 2.6 % (front 0.93 % before); with it, 1.2 % and 1.0 %.
+/// In the default model (balanced form, variational walls, bore viscosity 1.0): front 0.99 %
+/// before the wall, crest 1.06 % after the reflection. Without the bore viscosity the
+/// reflected crest is round only to 3.6 % (with the corrected difference form and shifting,
+/// the previous default, 1.17 % and 0.51 %).
 #[test]
 fn cylindrical_dam_break_in_a_circular_wall_stays_round() {
     let n = 720;
@@ -215,7 +220,7 @@ fn cylindrical_dam_break_in_a_circular_wall_stays_round() {
         })
         .collect();
     let s = scene(&format!(
-        "[terrain]\nkind = \"flat\"\n[model]\ndx = 0.02\nshifting = 0.02\n[time]\nend = 0.3\n[[wall]]\nloop = {}\n[[fluid]]\npolygon = {}\ndepth = 1.0\n",
+        "[terrain]\nkind = \"flat\"\n[model]\ndx = 0.02\n[time]\nend = 0.3\n[[wall]]\nloop = {}\n[[fluid]]\npolygon = {}\ndepth = 1.0\n",
         toml_points(&circle),
         toml_points(&column)
     ));
@@ -357,13 +362,15 @@ fn shipped_scenes_build_with_every_particle_inside_the_walls() {
 /// The mirror model is the method of images: in a rectangular box, the heights and
 /// accelerations it computes must equal, to round-off, those of the box's particles
 /// reflected into a periodic domain of twice the box's size with no walls at all (the exact
-/// symmetric extension of still water at a straight wall and a right-angled corner).
+/// symmetric extension of still water at a straight wall and a right-angled corner). The body
+/// is declared not at rest, so the balanced form is the plain variational one and the forces
+/// compared are not zero.
 #[test]
 fn mirror_walls_equal_the_explicit_symmetric_extension() {
     use shallows::world::particles::Particles;
     let (w, h) = (20_000.0, 12_000.0);
     let s = scene(&format!(
-        "[terrain]\nkind = \"flat\"\n[model]\ndx = 1000.0\nsmoothing = {{ kind = \"fixed\" }}\n[time]\nend = 1.0\n[[wall]]\nloop = [[0, 0], [{w}, 0], [{w}, {h}], [0, {h}]]\n[[fluid]]\nrectangle = {{ min = [-5000, -5000], max = [25000, 17000] }}\nlevel = 50.0\n"
+        "[terrain]\nkind = \"flat\"\n[model]\ndx = 1000.0\nsmoothing = {{ kind = \"fixed\" }}\nwalls = \"mirror\"\n[time]\nend = 1.0\n[[wall]]\nloop = [[0, 0], [{w}, 0], [{w}, {h}], [0, {h}]]\n[[fluid]]\nrectangle = {{ min = [-5000, -5000], max = [25000, 17000] }}\nlevel = 50.0\nrest = false\n"
     ));
     let walled = Simulation::from_scene(&s).unwrap();
     let q = walled.particles();

@@ -94,6 +94,9 @@ enum Command {
         /// Only the cases whose names contain this (e.g. "ritter").
         #[arg(long)]
         only: Option<String>,
+        /// Only the modes of these names, comma-separated (e.g. "default,lee_han").
+        #[arg(long)]
+        modes: Option<String>,
     },
     /// Re-renders a finished run from its particle CSVs without simulating it again (after
     /// changing the scene's [output] section, say).
@@ -184,13 +187,20 @@ fn main() -> ExitCode {
         return ExitCode::FAILURE;
     }
     let result = match cli.command {
-        Command::Validate { quick, out, only } => (|| {
+        Command::Validate {
+            quick,
+            out,
+            only,
+            modes,
+        } => (|| {
             use shallows::validate;
+            let modes: Option<Vec<&str>> = modes.as_deref().map(|m| m.split(',').collect());
             let jobs: Vec<validate::Job> = validate::suite(quick)
                 .into_iter()
                 .filter(|j| {
                     only.as_ref()
                         .is_none_or(|o| j.case.name().contains(o.as_str()))
+                        && modes.as_ref().is_none_or(|m| m.contains(&j.mode.name))
                 })
                 .collect();
             let rows = validate::run_suite(&jobs, |k, n, r| {

@@ -17,7 +17,7 @@
 //! reproduce the uninterrupted one to the last bit.
 
 use crate::error::{Error, Result};
-use crate::sim::Snapshot;
+use crate::sim::{EnergyBudget, Snapshot};
 use crate::step::StageTimes;
 use crate::world::openings::OpeningsState;
 use crate::world::particles::Particles;
@@ -78,6 +78,10 @@ struct Header {
     wall_corrections: u64,
     singular_fallbacks: u64,
     stage_times: StageTimes,
+    /// The energy balance: start, inflow, outflow, scale, largest growth.
+    energy: [u64; 5],
+    /// The speed still water must stay below, if the scene started at rest.
+    still_speed: Option<u64>,
 }
 
 /// [`OpeningsState`] with its floats as bits: the inlet clocks decide when the next row
@@ -163,6 +167,15 @@ pub fn write(path: &Path, ck: &Checkpoint) -> Result<()> {
         wall_corrections: s.wall_corrections,
         singular_fallbacks: s.singular_fallbacks,
         stage_times: s.stage_times.clone(),
+        energy: [
+            s.energy.start,
+            s.energy.inflow,
+            s.energy.outflow,
+            s.energy.scale,
+            s.energy.largest_growth,
+        ]
+        .map(f64::to_bits),
+        still_speed: s.still_speed.map(f64::to_bits),
     };
     let json = serde_json::to_vec(&header).expect("the header serialises");
     let mut bytes = Vec::with_capacity(32 + json.len() + n * ((Particles::COLUMNS + 2) * 8 + 4));
@@ -297,6 +310,17 @@ pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Checkpoint> {
             wall_corrections: h.wall_corrections,
             singular_fallbacks: h.singular_fallbacks,
             stage_times: h.stage_times,
+            energy: {
+                let [start, inflow, outflow, scale, largest_growth] = h.energy.map(f64::from_bits);
+                EnergyBudget {
+                    start,
+                    inflow,
+                    outflow,
+                    scale,
+                    largest_growth,
+                }
+            },
+            still_speed: h.still_speed.map(f64::from_bits),
         },
     })
 }
@@ -351,6 +375,14 @@ mod tests {
                 wall_corrections: 9,
                 singular_fallbacks: 2,
                 stage_times: StageTimes::default(),
+                energy: EnergyBudget {
+                    start: 1.0 / 3.0,
+                    inflow: 0.1,
+                    outflow: 0.2,
+                    scale: 7.0,
+                    largest_growth: -1e-9,
+                },
+                still_speed: Some(3.0f64.sqrt()),
             },
         }
     }

@@ -28,7 +28,8 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
 }
 
-/// The particles as CSV, `x,y,u,v,h,V` (m, m/s, m, m³), in particle-id order, positions in
+/// The particles as CSV, `x,y,u,v,h,V,d` (m, m/s, m, m³, and the reference depth d of the
+/// adaptive support, m), in particle-id order, positions in
 /// scene coordinates.
 pub fn particles_csv(sim: &Simulation) -> Result<Vec<u8>> {
     let p = sim.particles();
@@ -36,7 +37,7 @@ pub fn particles_csv(sim: &Simulation) -> Result<Vec<u8>> {
     let mut order: Vec<usize> = (0..p.len()).collect();
     order.sort_unstable_by_key(|&i| p.id[i]);
     let mut s = String::with_capacity(64 * p.len() + 32);
-    s.push_str("x,y,u,v,h,V\n");
+    s.push_str("x,y,u,v,h,V,d\n");
     use std::fmt::Write as _;
     for i in order {
         let row = [
@@ -46,19 +47,20 @@ pub fn particles_csv(sim: &Simulation) -> Result<Vec<u8>> {
             p.v[i],
             p.h[i],
             p.vol[i],
+            p.depth0[i],
         ];
         if let Some(bad) = row.iter().position(|v| !v.is_finite()) {
             return Err(Error::Numerical(format!(
                 "particle {} has a non-finite {} at t = {} s; the CSV is not written",
                 p.id[i],
-                ["x", "y", "u", "v", "h", "V"][bad],
+                ["x", "y", "u", "v", "h", "V", "d"][bad],
                 sim.time()
             )));
         }
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{}",
-            row[0], row[1], row[2], row[3], row[4], row[5]
+            "{},{},{},{},{},{},{}",
+            row[0], row[1], row[2], row[3], row[4], row[5], row[6]
         );
     }
     Ok(s.into_bytes())

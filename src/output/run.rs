@@ -612,7 +612,7 @@ pub fn rerender(dir: &Path) -> Result<Vec<String>> {
     Ok(files)
 }
 
-/// Particles from a `particles_NNNN.csv` (`x,y,u,v,h,V`, scene coordinates), moved to the
+/// Particles from a `particles_NNNN.csv` (`x,y,u,v,h,V,d`, scene coordinates), moved to the
 /// simulation's `origin`.
 fn read_particles(path: &Path, origin: [f64; 2]) -> Result<Particles> {
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
@@ -627,15 +627,15 @@ fn read_particles(path: &Path, origin: [f64; 2]) -> Result<Particles> {
                     path,
                     format!("line {}", n + 1),
                     format!("not a number: {e}"),
-                    "the CSV must be x,y,u,v,h,V as `shallows run` writes it",
+                    "the CSV must be x,y,u,v,h,V,d as `shallows run` writes it",
                 )
             })?;
-        if v.len() != 6 || v.iter().any(|x| !x.is_finite()) {
+        if v.len() != 7 || v.iter().any(|x| !x.is_finite()) {
             return Err(Error::input(
                 path,
                 format!("line {}", n + 1),
-                format!("expected 6 finite numbers, found {}", v.len()),
-                "the CSV must be x,y,u,v,h,V as `shallows run` writes it",
+                format!("expected 7 finite numbers, found {}", v.len()),
+                "the CSV must be x,y,u,v,h,V,d as `shallows run` writes it (a run of an older shallows: run it again)",
             ));
         }
         p.push(
@@ -644,6 +644,7 @@ fn read_particles(path: &Path, origin: [f64; 2]) -> Result<Particles> {
             v[5],
             v[4],
         );
+        *p.depth0.last_mut().expect("just pushed") = v[6];
     }
     Ok(p)
 }

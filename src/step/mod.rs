@@ -84,10 +84,11 @@ pub enum Smoothing {
     /// l_i = l for every particle (Lee & Han 2010). A lone particle keeps the height
     /// V W(0), about a third of the initial depth, so dry fronts cannot thin out.
     Fixed,
-    /// l_i = η √(V_i/h_i) with η = l/Δx (Vacondio et al. 2013), so a thinning front spreads
-    /// its particles' supports and its height can fall towards 0. Supports stay within
-    /// [l/2, `max_ratio` · l]: the cap bounds the neighbour search and sets the floor
-    /// height of a lone particle to V / (max_ratio Δx)².
+    /// l_i = l (d_i/h_i)^{1/D} with d_i the particle's reference depth (Vacondio et al.
+    /// 2013: l = η √(V/h) for a lattice particle of V = d Δx², η = l/Δx), so a thinning front
+    /// spreads its particles' supports and its height can fall towards 0. Supports stay
+    /// within [l/2, `max_ratio` · l]: the cap bounds the neighbour search and sets the floor
+    /// height of a lone particle to d / max_ratio² (in 2D).
     Adaptive {
         /// Largest support over the base support l.
         max_ratio: f64,
@@ -501,16 +502,29 @@ impl Stepper {
     }
 
     /// The energies of the current state ([`pressure::energy`]); heights must be current.
+    /// Only the balanced form measures its internal energy against the rest level; the
+    /// others against a still datum (the physical potential energy).
     pub fn energy(&self, p: &Particles, domain: Domain) -> pressure::Energy {
+        let none = RestLevel::none();
         let around = pressure::Around {
             g: self.model.g,
             terrain: domain.terrain,
-            rest: domain.rest,
+            rest: self.energy_rest(domain.rest, &none),
             views: self.terms.walls.then_some(&self.views),
             walls: domain.walls.filter(|_| self.terms.walls),
             repulsion: self.repulsion(),
         };
         pressure::energy(&self.grid, &around, p)
+    }
+
+    /// The rest level the energy is measured against: the scene's with the balanced form,
+    /// none with the others.
+    pub fn energy_rest<'a>(&self, rest: &'a RestLevel, none: &'a RestLevel) -> &'a RestLevel {
+        if self.model.corrections.balanced() {
+            rest
+        } else {
+            none
+        }
     }
 
     /// E5 (and the bore sensor), then particle shifting, each when the scene asks for it.

@@ -21,8 +21,8 @@
 //! with h − H rather than with the whole pressure.
 //!
 //! The short-range repulsion of prebalanced.md's pitfall 1 is part of the same energy:
-//! E_rep = Σ_pairs k g d̄ V̄ (1 − r/r_c)³ for r < r_c (d̄, V̄ the pair's mean generation depth
-//! and volume), and E_wall = Σ_i k g d_i V_i (1 − d_i^wall/r_w)³ within r_w of a wall. Both
+//! E_rep = Σ_pairs k g d̄ V̄ (1 − r/r_c)³ for r < r_c (V̄ the harmonic mean of the pair's
+//! volumes, d̄ = V̄/Δx² the matching depth), and E_wall = Σ_i k g d_i V_i (1 − d_i^wall/r_w)³ within r_w of a wall. Both
 //! are zero on the particles' starting lattice (nearest neighbours 1.07 Δx apart, walls
 //! 0.4 Δx away), so they act only where a flow presses particles together or into a wall.
 //!
@@ -72,7 +72,9 @@ impl Repulsion {
             return (0.0, 0.0);
         }
         let q = 1.0 - r / self.pair_range;
-        let vbar = 0.5 * (vi + vj);
+        // Harmonic means: a film particle pressed by a deep one feels an acceleration bounded
+        // by its own depth (an arithmetic mean shot 1e-6 m films ahead at 47 m/s).
+        let vbar = 2.0 * vi * vj / (vi + vj);
         let c = self.strength * g * (vbar / self.cell) * vbar;
         (c * q * q * q, 3.0 * c * q * q / self.pair_range)
     }
@@ -247,6 +249,28 @@ impl Energy {
     pub fn total(&self) -> f64 {
         self.kinetic + self.internal
     }
+}
+
+/// The energy particle `i` carries through an opening: its own ½ V |u|² + V e(h, x), plus
+/// the work V P/h its pressure P = h² ∂e/∂h = (g/2)(h² − H²) does as it crosses (the flux
+/// of energy through a section is u h (½u² + e + P/h) per unit width; the repulsion it shares
+/// is left out).
+pub fn particle_energy(
+    g: f64,
+    terrain: &Terrain,
+    rest: &RestLevel,
+    p: &Particles,
+    i: usize,
+) -> f64 {
+    let (x, y, v, h) = (p.x[i], p.y[i], p.vol[i], p.h[i]);
+    let b = terrain.elevation(x, y);
+    let (eta0, big_h) = match rest.level_at(x, y) {
+        Some(level) => (level, (level - b).max(0.0)),
+        None => (0.0, 0.0),
+    };
+    0.5 * v * (p.u[i] * p.u[i] + p.v[i] * p.v[i])
+        + v * g * (0.5 * h + b - eta0 + 0.5 * big_h * big_h / h)
+        + v * 0.5 * g * (h - big_h * big_h / h)
 }
 
 /// The energies of the particles' state. `p.h` must be current.

@@ -84,18 +84,19 @@ pub fn ritter(mode: &Mode, dx: f64, dims: u8, row: &mut Row) -> Result<()> {
     Ok(())
 }
 
-/// Stoker: 10 m onto 5 m with the dam at 1000 m, compared over [0, 2000] m at t = 50 s. The
+/// Stoker: 10 m onto `hr` m (5 m: design.md §7) with the dam at 1000 m, compared over
+/// [0, 2000] m at t = 50 s. The
 /// water extends to −1000 m and 3000 m so that the waves from its free ends (at √(g h)) stay
 /// outside the compared window until t = 50 s. The bore is where the depth crosses the mean of
 /// the middle and downstream depths.
-pub fn stoker(mode: &Mode, dx: f64, row: &mut Row) -> Result<()> {
+pub fn stoker(mode: &Mode, dx: f64, hr: f64, row: &mut Row) -> Result<()> {
     let scene = parse(&format!(
-        "[terrain]\nkind = \"flat\"\n[model]\ndimensions = 1\ndx = {dx}\n[time]\nend = 50.0\n[[fluid]]\nrectangle = {{ min = [-1000.0, 0.0], max = [1000.0, 1.0] }}\ndepth = 10.0\n[[fluid]]\nrectangle = {{ min = [1000.0, 0.0], max = [3000.0, 1.0] }}\ndepth = 5.0\n"
+        "[terrain]\nkind = \"flat\"\n[model]\ndimensions = 1\ndx = {dx}\n[time]\nend = 50.0\n[[fluid]]\nrectangle = {{ min = [-1000.0, 0.0], max = [1000.0, 1.0] }}\ndepth = 10.0\n[[fluid]]\nrectangle = {{ min = [1000.0, 0.0], max = [3000.0, 1.0] }}\ndepth = {hr}\n"
     ));
     let mut sim = Simulation::from_scene(&with_mode(scene, mode))?;
     let t = 50.0;
     advance(&mut sim, t, row)?;
-    let s = Stoker::new(10.0, 5.0, 1000.0, G);
+    let s = Stoker::new(10.0, hr, 1000.0, G);
     let n = 1000;
     line_errors(
         &sim,

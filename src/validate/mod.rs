@@ -12,80 +12,74 @@ pub mod report;
 use crate::scene::{ModelSpec, Scene};
 use crate::sim::Simulation;
 use crate::step::WallModel;
-use crate::step::correction::{Corrections, GradientModel, HeightModel, PressureForm};
+use crate::step::correction::Corrections;
 use serde::Serialize;
 use std::time::Instant;
 
 pub use report::{Order, orders, write_all};
 
-/// A model mode: the corrected-kernel choices and the wall variant.
+/// A model mode: the corrected-kernel choices, the wall variant and the bore viscosity.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Mode {
     /// Short name used in the CSV and the plots.
     pub name: &'static str,
     /// Height model, kernel gradient and pressure form.
     pub corrections: Corrections,
-    /// How walls enter the sums (only cases with walls tell the variants apart).
-    pub walls: WallModel,
-    /// The bore viscosity (`[model] bore_viscosity`; 0 = off).
-    pub bore_viscosity: f64,
+    /// How walls enter the sums (only cases with walls tell the variants apart); `None` for
+    /// the default of the pressure form.
+    pub walls: Option<WallModel>,
+    /// The bore viscosity (`[model] bore_viscosity`); `None` for the default of the form.
+    pub bore_viscosity: Option<f64>,
 }
 
-/// The correction modes every case runs with (mirror walls).
+/// The correction modes every case runs with: the default (the balanced form, its walls and
+/// bore viscosity), the same without bore viscosity, the corrected difference form that was
+/// the default before it (mirror walls), with and without bore viscosity, and the other
+/// corrections of the paper.
 pub fn modes() -> Vec<Mode> {
-    let c = |height, gradient, pressure| Corrections {
-        height,
-        gradient,
-        pressure,
-    };
-    let mirror = |name, corrections| Mode {
+    let mode = |name, corrections, walls, bore| Mode {
         name,
         corrections,
-        walls: WallModel::Mirror,
-        bore_viscosity: 0.0,
+        walls,
+        bore_viscosity: bore,
     };
+    let by = |n: &str| {
+        Corrections::NAMED
+            .iter()
+            .find(|(k, _)| *k == n)
+            .expect("a named mode")
+            .1
+    };
+    let mirror = Some(WallModel::Mirror);
     vec![
-        mirror("default", Corrections::default()),
-        mirror("lee_han", Corrections::LEE_HAN),
-        mirror(
-            "corrected_e4",
-            c(
-                HeightModel::Sum,
-                GradientModel::Corrected,
-                PressureForm::NonDifference,
-            ),
+        mode("default", Corrections::BALANCED, None, None),
+        mode("default_no_bore", Corrections::BALANCED, None, Some(0.0)),
+        mode("difference", Corrections::DIFFERENCE, mirror, Some(0.0)),
+        mode(
+            "difference_bore",
+            Corrections::DIFFERENCE,
+            mirror,
+            Some(0.5),
         ),
-        mirror(
-            "shepard",
-            c(
-                HeightModel::Shepard,
-                GradientModel::Corrected,
-                PressureForm::Difference,
-            ),
-        ),
-        Mode {
-            bore_viscosity: 0.5,
-            ..mirror("default_bore", Corrections::default())
-        },
-        Mode {
-            bore_viscosity: 0.5,
-            ..mirror("lee_han_bore", Corrections::LEE_HAN)
-        },
+        mode("lee_han", Corrections::LEE_HAN, mirror, Some(0.0)),
+        mode("corrected_e4", by("corrected_e4"), mirror, Some(0.0)),
+        mode("shepard", by("shepard_difference"), mirror, Some(0.0)),
     ]
 }
 
-/// The wall variants the cases with walls also run with (default corrections).
+/// The wall variants the cases with walls also run with: the balanced form with mirror and
+/// penalty walls (its default is the variational `tables`).
 pub fn wall_variants() -> Vec<Mode> {
     [
-        ("tables", WallModel::Tables),
-        ("penalty", WallModel::Penalty),
+        ("default_mirror", WallModel::Mirror),
+        ("default_penalty", WallModel::Penalty),
     ]
     .into_iter()
     .map(|(name, walls)| Mode {
         name,
-        corrections: Corrections::default(),
-        walls,
-        bore_viscosity: 0.0,
+        corrections: Corrections::BALANCED,
+        walls: Some(walls),
+        bore_viscosity: None,
     })
     .collect()
 }
@@ -100,6 +94,10 @@ pub enum Case {
     Ritter2d,
     /// Stoker's wet-bed dam break, 10 m onto 5 m, t = 50 s (1D).
     Stoker,
+    /// The same at a depth ratio of 5:1 (10 m onto 2 m).
+    Stoker5,
+    /// The same at a depth ratio of 20:1 (10 m onto 0.5 m).
+    Stoker20,
     /// Thacker's planar oscillation in a paraboloid, one period (2D, moving shoreline).
     Thacker,
     /// Lake at rest over an immersed hump (1D, periodic).
@@ -114,10 +112,12 @@ pub enum Case {
 
 impl Case {
     /// Every case, in report order.
-    pub const ALL: [Case; 8] = [
+    pub const ALL: [Case; 10] = [
         Case::Ritter1d,
         Case::Ritter2d,
         Case::Stoker,
+        Case::Stoker5,
+        Case::Stoker20,
         Case::Thacker,
         Case::LakeHump,
         Case::LakeStep,
@@ -131,6 +131,8 @@ impl Case {
             Case::Ritter1d => "ritter_1d",
             Case::Ritter2d => "ritter_2d",
             Case::Stoker => "stoker",
+            Case::Stoker5 => "stoker_5",
+            Case::Stoker20 => "stoker_20",
             Case::Thacker => "thacker",
             Case::LakeHump => "lake_hump",
             Case::LakeStep => "lake_step",
@@ -149,7 +151,9 @@ impl Case {
         let (full, fast): (&[f64], &[f64]) = match self {
             Case::Ritter1d => (&[0.05, 0.025, 0.0125, 0.00625], &[0.05, 0.025]),
             Case::Ritter2d => (&[0.05, 0.025, 0.0125], &[0.05]),
-            Case::Stoker => (&[10.0, 5.0, 2.5, 1.25], &[10.0, 5.0]),
+            Case::Stoker | Case::Stoker5 | Case::Stoker20 => {
+                (&[10.0, 5.0, 2.5, 1.25], &[10.0, 5.0])
+            }
             Case::Thacker => (&[150.0, 100.0, 50.0], &[150.0]),
             Case::LakeHump | Case::LakeStep => (&[0.2, 0.1, 0.05], &[0.2, 0.1]),
             Case::LakeBumpyWalls => (&[0.1, 0.05, 0.025], &[0.1]),
@@ -162,7 +166,7 @@ impl Case {
     pub fn front_meaning(self) -> &'static str {
         match self {
             Case::Ritter1d | Case::Ritter2d => "1 %-depth front − Ritter's (m)",
-            Case::Stoker => "bore position − Stoker's (m)",
+            Case::Stoker | Case::Stoker5 | Case::Stoker20 => "bore position − Stoker's (m)",
             Case::Thacker => "shoreline radius − R (m)",
             Case::LakeHump | Case::LakeStep | Case::LakeBumpyWalls => "max |u| / √(g h)",
             Case::Cylindrical => {
@@ -175,7 +179,9 @@ impl Case {
     pub fn error_meaning(self) -> &'static str {
         match self {
             Case::Ritter1d | Case::Ritter2d => "|h − h_Ritter| / h₀ on the fan",
-            Case::Stoker => "|h − h_Stoker| / h_l over [0, 2000] m",
+            Case::Stoker | Case::Stoker5 | Case::Stoker20 => {
+                "|h − h_Stoker| / h_l over [0, 2000] m"
+            }
             Case::Thacker => "|h − h_Thacker| / z₀ at the particles",
             Case::LakeHump | Case::LakeStep | Case::LakeBumpyWalls => "|η − η₀| / η₀",
             Case::Cylindrical => "|h − azimuthal mean| / h₀ (axisymmetry)",
@@ -260,7 +266,7 @@ pub fn suite(quick: bool) -> Vec<Job> {
     for case in Case::ALL {
         let mut ms = modes();
         if quick {
-            ms.retain(|m| ["default", "lee_han", "default_bore"].contains(&m.name));
+            ms.retain(|m| ["default", "lee_han", "difference"].contains(&m.name));
         } else if case.has_walls() {
             ms.extend(wall_variants());
         }
@@ -281,7 +287,9 @@ pub fn run(job: &Job) -> Row {
     let result = match job.case {
         Case::Ritter1d => cases::ritter(&job.mode, job.dx, 1, &mut row),
         Case::Ritter2d => cases::ritter(&job.mode, job.dx, 2, &mut row),
-        Case::Stoker => cases::stoker(&job.mode, job.dx, &mut row),
+        Case::Stoker => cases::stoker(&job.mode, job.dx, 5.0, &mut row),
+        Case::Stoker5 => cases::stoker(&job.mode, job.dx, 2.0, &mut row),
+        Case::Stoker20 => cases::stoker(&job.mode, job.dx, 0.5, &mut row),
         Case::Thacker => cases::thacker(&job.mode, job.dx, &mut row),
         Case::LakeHump => cases::lake_1d(&job.mode, job.dx, cases::Bed::Hump, &mut row),
         Case::LakeStep => cases::lake_1d(&job.mode, job.dx, cases::Bed::Step, &mut row),
@@ -310,7 +318,7 @@ impl Mode {
     /// Sets this mode's choices in a model spec.
     fn apply(&self, spec: &mut ModelSpec) {
         spec.corrections = self.corrections;
-        spec.walls = Some(self.walls);
+        spec.walls = self.walls;
         spec.bore_viscosity = self.bore_viscosity;
     }
 }

@@ -286,8 +286,14 @@ impl Openings {
 
     /// Removes the particles that crossed an outlet or left the terrain in the last drift,
     /// from `before` (the positions before it) to where the drift, the shift and the wall
-    /// correction put them, counting their volume; returns how many went.
-    pub fn remove_leaving(&mut self, p: &mut Particles, before: &[[f64; 2]]) -> usize {
+    /// correction put them, counting their volume; returns how many went. `leaving` sees each
+    /// leaving particle before it goes (for the energy it carries away).
+    pub fn remove_leaving(
+        &mut self,
+        p: &mut Particles,
+        before: &[[f64; 2]],
+        leaving: &mut dyn FnMut(&Particles, usize),
+    ) -> usize {
         if self.outlets.is_empty() && self.terrain_extent.is_none() {
             return 0;
         }
@@ -302,6 +308,7 @@ impl Openings {
                 *keep = false;
                 self.state.volume_off_terrain += p.vol[i];
                 self.state.particles_off_terrain += 1;
+                leaving(p, i);
                 gone += 1;
                 continue;
             }
@@ -315,6 +322,7 @@ impl Openings {
                 *keep = false;
                 self.state.volume_out += p.vol[i];
                 self.state.particles_out += 1;
+                leaving(p, i);
                 gone += 1;
             }
         }
@@ -499,7 +507,7 @@ mod tests {
         // velocity does not tell).
         let before = [[0.98, 0.0], [0.4, 0.0], [5.5, 0.0], [0.95, 2.0]];
         p.u[0] = 0.0;
-        assert_eq!(o.remove_leaving(&mut p, &before), 2);
+        assert_eq!(o.remove_leaving(&mut p, &before, &mut |_, _| {}), 2);
         assert_eq!(p.id, vec![1, 3]);
         assert_eq!(o.state.volume_out, 1.0);
         assert_eq!(o.state.volume_off_terrain, 4.0);

@@ -143,8 +143,19 @@ pub fn build(
             continue;
         };
         let level = levels[k];
+        let stacked = bodies
+            .iter()
+            .enumerate()
+            .position(|(j, b)| j != k && overlap(body, b, dx));
         let (at_rest, reason) = match (body.rest, level) {
             (Some(false), _) => (false, "`rest = false` in the scene".to_string()),
+            (None, Some(_)) if stacked.is_some() => (
+                false,
+                format!(
+                    "its region overlaps body {}'s, so their water stacks above its level",
+                    stacked.map_or(0, |j| j + 1)
+                ),
+            ),
             (_, None) => (
                 false,
                 "its surface is not level (a uniform depth over a sloping bed)".to_string(),
@@ -270,6 +281,32 @@ fn open_edge(
     None
 }
 
+/// True when the regions of `a` and `b` overlap by more than a spacing (their boxes, and for
+/// polygons a point inside both): their water stacks. Bodies that only share an edge do not.
+fn overlap(a: &FluidSpec, b: &FluidSpec, dx: f64) -> bool {
+    let (Some((a0, a1)), Some((b0, b1))) = (fluid::bounds(a), fluid::bounds(b)) else {
+        return false;
+    };
+    let lo = [a0[0].max(b0[0]), a0[1].max(b0[1])];
+    let hi = [a1[0].min(b1[0]), a1[1].min(b1[1])];
+    if hi[0] - lo[0] <= dx || hi[1] - lo[1] <= dx.min(0.5 * (a1[1] - a0[1])) {
+        return false;
+    }
+    if a.polygon.is_none() && b.polygon.is_none() {
+        return true;
+    }
+    // Sample the boxes' intersection on a grid of spacings.
+    let n = 16;
+    (0..n * n).any(|k| {
+        let q = [
+            lo[0] + (hi[0] - lo[0]) * ((k % n) as f64 + 0.5) / n as f64,
+            lo[1] + (hi[1] - lo[1]) * ((k / n) as f64 + 0.5) / n as f64,
+        ];
+        let inside = |f: &FluidSpec| f.polygon.as_ref().is_none_or(|p| fluid::inside(p, q));
+        inside(a) && inside(b)
+    })
+}
+
 /// True when `q` lies in body `b`'s region, grown by half a spacing so that two bodies that
 /// share an edge contain each other's outline.
 fn body_contains(b: &FluidSpec, q: [f64; 2], dx: f64) -> bool {
@@ -362,6 +399,22 @@ mod tests {
         );
         assert!(report.iter().all(|r| !r.at_rest), "{report:?}");
         assert!(rest.is_none());
+    }
+
+    #[test]
+    fn bodies_stacked_on_one_region_are_not_at_rest() {
+        let flat = Terrain::Flat(0.0);
+        let a = body([0.0, 0.0], [1.0, 0.5], None, Some(0.5));
+        let (_, report) = build(
+            &[a.clone(), a],
+            None,
+            &flat,
+            None,
+            0.025,
+            2,
+            [None, Some([0.0, 0.5])],
+        );
+        assert!(report.iter().all(|r| !r.at_rest), "{report:?}");
     }
 
     #[test]

@@ -81,11 +81,11 @@ pub fn ritter_front_at(sim: &Simulation, y: f64, frac: f64) -> (f64, f64) {
 /// periodic in y, filled to η₀ = 0.15 m: the shorelines (|x| ≈ 1.5 m) lie on the planes.
 /// (Without walls, a single plane cannot hold a lake.)
 pub fn valley() -> (Terrain, f64, [f64; 4]) {
-    let (nx, cell) = (81, 0.05);
-    let z: Vec<f64> = (0..nx * 3)
+    let (nx, ny, cell) = (81, 25, 0.05);
+    let z: Vec<f64> = (0..nx * ny)
         .map(|k| 0.1 * (-2.0 + cell * (k % nx) as f64).hypot(0.1))
         .collect();
-    let hm = Heightmap::new(nx, 3, [-2.0 - 0.5 * cell, -0.5], cell, z);
+    let hm = Heightmap::new(nx, ny, [-2.0 - 0.5 * cell, -0.1], cell, z);
     (Terrain::Grid(hm), 0.15, [-1.6, 0.0, 1.6, 1.0])
 }
 
