@@ -74,6 +74,18 @@ pub struct Snapshot {
     pub energy: EnergyBudget,
     /// The wave speed still water must stay below (m/s), if the scene starts at rest.
     pub still_speed: Option<f64>,
+    /// What generation to a level did, and the bodies' volumes.
+    pub setup: SetupReport,
+}
+
+/// What building the world did that a report needs later: generation to a level and the
+/// volumes of the bodies filled to one.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, serde::Deserialize)]
+pub struct SetupReport {
+    /// Generation to a level.
+    pub fill: FillReport,
+    /// Per body filled to a level.
+    pub body_volumes: Vec<BodyVolume>,
 }
 
 /// The energy a run started with and what its open boundaries added and took away: the
@@ -83,6 +95,8 @@ pub struct Snapshot {
 pub struct EnergyBudget {
     /// Kinetic plus internal energy at the start.
     pub start: f64,
+    /// The energies at the start, by kind.
+    pub initial: crate::step::pressure::Energy,
     /// What inlets and sources released: the new particles' kinetic and internal energy.
     pub inflow: f64,
     /// What outlets and the DEM's edge took: the leaving particles' energy.
@@ -171,7 +185,7 @@ pub struct Simulation {
 }
 
 /// The water a body filled to a level holds, as particles and as its region's integral.
-#[derive(Debug, Clone, Serialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, serde::Deserialize, PartialEq)]
 pub struct BodyVolume {
     /// The body's number in the scene (1-based).
     pub body: usize,
@@ -552,6 +566,10 @@ impl Simulation {
             stage_times: self.stepper.times.clone(),
             energy: self.energy,
             still_speed: self.still_speed,
+            setup: SetupReport {
+                fill: self.fill,
+                body_volumes: self.body_volumes.clone(),
+            },
         }
     }
 
@@ -570,6 +588,7 @@ impl Simulation {
         let scale: f64 = (0..p.len()).map(|i| 0.5 * g * p.vol[i] * p.h[i]).sum();
         self.energy = EnergyBudget {
             start: e.total(),
+            initial: e,
             inflow: 0.0,
             outflow: 0.0,
             scale,
@@ -634,6 +653,7 @@ impl Simulation {
             stage_times,
             energy,
             still_speed,
+            setup,
         } = state;
         let st = &openings_state;
         let (ni, ns) = (openings.inlets.len(), openings.sources.len());
@@ -686,8 +706,8 @@ impl Simulation {
             openings,
             rest,
             rest_bodies,
-            fill: FillReport::default(),
-            body_volumes: Vec::new(),
+            fill: setup.fill,
+            body_volumes: setup.body_volumes,
             energy,
             still_speed,
         })
@@ -1082,10 +1102,6 @@ impl Simulation {
         self.walls.as_ref()
     }
 
-    /// The kernel integrals behind walls (Γ, Λ, per segment), when the scene has walls.
-    pub fn wall_tables(&self) -> Option<&crate::step::boundary::WallTables> {
-        self.stepper.wall_tables()
-    }
 
     /// Particle-steps in which non-penetration moved a particle back from a wall.
     pub fn wall_corrections(&self) -> u64 {

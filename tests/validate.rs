@@ -1,7 +1,7 @@
-//! The validation suite's quick subset (`shallows validate --quick`, issue 6): every case in
-//! the default mode, Lee & Han and the default with bore viscosity, at the cheap
-//! resolutions, each error asserted against its analytic reference with the bound it meets
-//! here and the reason for that bound.
+//! The validation suite's quick subset (`shallows validate --quick`): every case in the
+//! default mode (the balanced form), the corrected difference form and Lee & Han, at the
+//! cheap resolutions, each error asserted against its analytic reference with the bound it
+//! meets here and the reason for that bound.
 use shallows::validate::{self, Case, Row};
 
 fn row<'a>(rows: &'a [Row], case: Case, mode: &str, dx: f64) -> &'a Row {
@@ -40,9 +40,9 @@ fn quick_validation_meets_its_bounds() {
         assert!(r.particles > 0 && r.steps > 0 && r.particle_steps_per_s > 0.0);
     }
 
-    // Ritter (analytic fan): the mean error falls with Δx. Measured 1.67 % → 1.02 % (default)
-    // and 0.93 % → 0.51 % (Lee & Han) from Δx = 0.05 to 0.025 m; an order of at least 0.5 is
-    // asserted (measured 0.71 and 0.87), and the error within 2 % at 0.05 m.
+    // Ritter (analytic fan): the mean error falls with Δx. Measured 0.87 % → 0.46 % (default)
+    // and 0.91 % → 0.49 % (Lee & Han) from Δx = 0.05 to 0.025 m; an order of at least 0.5 is
+    // asserted (measured 0.93), and the error within 2 % at 0.05 m.
     for mode in ["default", "lee_han"] {
         let (a, b) = (
             row(&rows, Case::Ritter1d, mode, 0.05),
@@ -51,14 +51,15 @@ fn quick_validation_meets_its_bounds() {
         assert!(a.l1 < 0.02, "{mode} {}", a.l1);
         assert!((a.l1 / b.l1).log2() > 0.5, "{mode} {} {}", a.l1, b.l1);
     }
-    // The 1 %-depth front: Lee & Han's within one support (2.6 Δx) of Ritter's. The
-    // difference form's lags, because its thin edge has to drain before it feels a slope
-    // (−0.35 m at Δx = 0.05 m, −0.20 m at 0.025 m): the lag must shrink with Δx.
-    let lh = row(&rows, Case::Ritter1d, "lee_han", 0.025);
-    assert!(lh.front.abs() < 2.6 * 0.025, "{}", lh.front);
+    // The 1 %-depth front: the default's (a variational form, which pushes a free edge out)
+    // within one support (2.6 Δx) of Ritter's. The difference form's lags, because its thin
+    // edge has to drain before it feels a slope (−0.35 m at Δx = 0.05 m, −0.20 m at 0.025 m):
+    // the lag must shrink with Δx.
+    let d = row(&rows, Case::Ritter1d, "default", 0.025);
+    assert!(d.front.abs() < 2.6 * 0.025, "{}", d.front);
     let (a, b) = (
-        row(&rows, Case::Ritter1d, "default", 0.05),
-        row(&rows, Case::Ritter1d, "default", 0.025),
+        row(&rows, Case::Ritter1d, "difference", 0.05),
+        row(&rows, Case::Ritter1d, "difference", 0.025),
     );
     assert!(
         b.front.abs() < 0.7 * a.front.abs(),
@@ -66,49 +67,66 @@ fn quick_validation_meets_its_bounds() {
         a.front,
         b.front
     );
+    // Ritter in 2D at Δx = 0.05 m: the goal of 1.0 % (measured 0.84 %; PySPH 1.4 %).
+    let d = row(&rows, Case::Ritter2d, "default", 0.05);
+    assert!(d.l1 < 0.010, "{}", d.l1);
 
-    // Stoker (analytic middle state and bore): the bore viscosity halves the default mode's
-    // error, the post-bore oscillations it removes (measured 1.53 % → 0.62 % at Δx = 5 m;
-    // Lee & Han alone 0.76 %), and the bore sits within 2 supports of Stoker's.
-    let plain = row(&rows, Case::Stoker, "default", 5.0);
-    let bore = row(&rows, Case::Stoker, "default_bore", 5.0);
-    assert!(bore.l1 < 0.5 * plain.l1, "{} {}", bore.l1, plain.l1);
-    assert!(bore.l1 < 0.008, "{}", bore.l1);
-    assert!(bore.front.abs() < 2.0 * 2.6 * 5.0, "{}", bore.front);
+    // Stoker (analytic middle state and bore) at depth ratios 2:1, 5:1 and 20:1: the default's
+    // bore viscosity removes the post-bore oscillations (measured 0.36 %, 0.38 %, 0.41 % at
+    // Δx = 5 m, against 1.6 %, 6.9 %, 2.8 % for the difference form without it), the error
+    // falls from Δx = 10 m to 5 m, and the bore sits within 2 supports of Stoker's.
+    for case in [Case::Stoker, Case::Stoker5, Case::Stoker20] {
+        let (coarse, d) = (
+            row(&rows, case, "default", 10.0),
+            row(&rows, case, "default", 5.0),
+        );
+        let diff = row(&rows, case, "difference", 5.0);
+        assert!(d.l1 < 0.006 && d.l1 < coarse.l1, "{} {} {}", case.name(), d.l1, coarse.l1);
+        assert!(d.l1 < 0.5 * diff.l1, "{} {} {}", case.name(), d.l1, diff.l1);
+        assert!(d.front.abs() < 2.0 * 2.6 * 5.0, "{} {}", case.name(), d.front);
+    }
 
-    // Thacker (analytic rigid oscillation): the corrected difference form is exact for the
-    // planar surface, so after one period the default mode's centroid is within the goal of
-    // 2 % of ζ by far (measured 1.9e-4) and its velocity in phase (1.9e-4 rad); Lee & Han,
-    // whose bed term and E4 are not exact for it, is worse (depth error 3.7e-3 vs 7.9e-5).
+    // Thacker (analytic rigid oscillation, a moving shoreline with run-up and drawdown): no
+    // rest level, so the default is the plain variational form; after one period its centroid
+    // is within the goal of 2 % of ζ by far (measured 4.7e-5) and its velocity in phase. The
+    // corrected difference form is exact for the planar surface and has the smaller depth
+    // error (7.8e-5 against 7.4e-4).
     let d = row(&rows, Case::Thacker, "default", 150.0);
-    let lh = row(&rows, Case::Thacker, "lee_han", 150.0);
+    let diff = row(&rows, Case::Thacker, "difference", 150.0);
     assert!(
         d.centroid < 0.02 && d.phase < 0.02,
         "{} {}",
         d.centroid,
         d.phase
     );
-    assert!(d.l1 < 1e-3 && lh.l1 > 10.0 * d.l1, "{} {}", d.l1, lh.l1);
+    assert!(d.l1 < 2e-3 && diff.l1 < d.l1, "{} {}", d.l1, diff.l1);
 
-    // Lake at rest over the hump (η₀ exact): within the goal 1e-4 η₀ (measured 3.0e-6 at
-    // Δx = 0.1 m); Lee & Han is not well balanced (1.5e-2).
-    let d = row(&rows, Case::LakeHump, "default", 0.1);
-    let lh = row(&rows, Case::LakeHump, "lee_han", 0.1);
-    assert!(d.linf < 1e-4, "{}", d.linf);
-    assert!(lh.linf > 100.0 * d.linf, "{} {}", lh.linf, d.linf);
+    // Lakes at rest over the hump and over vertical steps (η₀ exact): the balanced form holds
+    // them to round-off (goal 1e-8; measured 1.3e-13 and 3.3e-15 at Δx = 0.2 m); Lee & Han is
+    // not well balanced (4.8e-2, 0.58).
+    for case in [Case::LakeHump, Case::LakeStep] {
+        for dx in [0.2, 0.1] {
+            let d = row(&rows, case, "default", dx);
+            let lh = row(&rows, case, "lee_han", dx);
+            assert!(d.linf < 1e-8 && d.front < 1e-8, "{} {} {}", case.name(), d.linf, d.front);
+            assert!(lh.linf > 1e-3, "{} {}", case.name(), lh.linf);
+        }
+    }
 
-    // Inside walls over bumps, for 5 s: the default mode stays within 1e-2 η₀ (measured
-    // 4.3e-3; the goal 1e-4 is not met, README "Validation"); Lee & Han does not hold it
-    // (3.3 η₀).
+    // Inside walls cut at 17° over bumps, for 5 s: the balanced form holds it to round-off
+    // (goal 1e-8); the difference form with shifting does not (2.4e-4), Lee & Han less (8.3e-3).
     let d = row(&rows, Case::LakeBumpyWalls, "default", 0.1);
     let lh = row(&rows, Case::LakeBumpyWalls, "lee_han", 0.1);
-    assert!(d.linf < 1e-2, "{}", d.linf);
-    assert!(lh.linf > 10.0 * d.linf, "{} {}", lh.linf, d.linf);
+    assert!(d.linf < 1e-8 && d.front < 1e-8, "{} {}", d.linf, d.front);
+    assert!(lh.linf > 1e-3, "{}", lh.linf);
 
     // The cylindrical dam break: round before the wall to 2 % (issue 4's bound; measured
-    // 0.92 % at Δx = 0.02 m).
+    // 0.99 % at Δx = 0.02 m), and closer to axisymmetric after the reflection than the
+    // difference form (L1 1.7e-3 against 1.7e-2).
     let d = row(&rows, Case::Cylindrical, "default", 0.02);
+    let diff = row(&rows, Case::Cylindrical, "difference", 0.02);
     assert!(d.front < 0.02, "{}", d.front);
+    assert!(d.l1 < diff.l1, "{} {}", d.l1, diff.l1);
 
     // The outputs: CSV with a line a run, the report, and the plots at their sizes.
     let dir = std::env::temp_dir().join(format!("shallows-validate-{}", std::process::id()));

@@ -116,6 +116,87 @@ impl Progress for Bar {
         self.0.set_position((1000.0 * time / end) as u64);
         self.0.set_message(format!("t = {time:.4} s"));
     }
+
+    fn setup(&mut self, fraction: f64) {
+        self.0.set_position((1000.0 * fraction) as u64);
+        self.0.set_message("generating to the level");
+    }
+}
+
+/// A progress bar for building a world, shown only once it has taken more than 2 s (most
+/// scenes build in a fraction of that).
+struct SetupBar {
+    bar: ProgressBar,
+    start: std::time::Instant,
+    shown: bool,
+    quiet: bool,
+}
+
+impl SetupBar {
+    fn new(quiet: bool) -> SetupBar {
+        let bar = ProgressBar::hidden();
+        bar.set_length(1000);
+        bar.set_style(
+            ProgressStyle::with_template("{bar:40} {percent:>3}% generating to the level [{elapsed}]")
+                .expect("valid template"),
+        );
+        SetupBar {
+            bar,
+            start: std::time::Instant::now(),
+            shown: false,
+            quiet,
+        }
+    }
+
+    fn update(&mut self, fraction: f64) {
+        if !self.shown && !self.quiet && self.start.elapsed().as_secs_f64() > 2.0 {
+            self.bar
+                .set_draw_target(indicatif::ProgressDrawTarget::stderr());
+            self.shown = true;
+        }
+        self.bar.set_position((1000.0 * fraction) as u64);
+    }
+}
+
+/// What building a scene's world found: the pressure form, the rest state, generation to a
+/// level and the bodies' volumes, for `check` and `run`.
+fn describe_setup(sim: &shallows::Simulation) {
+    let pr = run::PressureReport::of(sim);
+    println!("  pressure form {} with {} walls: {}", pr.form, pr.walls, pr.note);
+    for b in &pr.bodies {
+        println!(
+            "  body {}: {} ({})",
+            b.body,
+            if b.at_rest { "at rest" } else { "not at rest" },
+            b.reason
+        );
+    }
+    let f = sim.fill_report();
+    if f.targets > 0 {
+        println!(
+            "  generation to a level: heights within {:.1e} of their targets (goal 1e-10), {} solves, {} iterations{}",
+            f.mismatch,
+            f.solves,
+            f.krylov,
+            if f.removed > 0 {
+                format!(
+                    "; {} particles removed whose depth the kernel cannot reproduce with a positive volume (a bed rougher than the spacing, the shallowest shore)",
+                    f.removed
+                )
+            } else {
+                String::new()
+            }
+        );
+    }
+    for v in sim.body_volumes() {
+        println!(
+            "  body {} holds {:.6e} m³, its region {:.6e} m³ ({:+.2} %)",
+            v.body,
+            v.particles,
+            v.region,
+            100.0 * (v.particles / v.region - 1.0)
+        );
+    }
 }
 
 fn progress_bar(quiet: bool) -> Bar {
@@ -160,11 +241,28 @@ fn report(s: &Scene, summary: &run::Summary, out: &std::path::Path) {
             summary.dt.map_or(f64::NAN, |d| d.min)
         );
     }
-    if summary.generation_mismatch > 1e-4 {
+    if summary.generation_mismatch > 1e-10 {
         eprintln!(
-            "warning: {scene}: generation to a level left heights off their targets by up to {:.1e} (goal 1e-4). That is expected at a free edge (a body that ends in the open, as at a dam: its edge cannot be flat); for still water, close the body with walls, refine dx where walls or steep terrain cut it, and set [model] shifting = 0.02 in a walled flat-bed scene",
+            "warning: {scene}: generation to a level left heights off their targets by up to {:.1e} (goal 1e-10), so still water does not start exactly at rest; a support clamped at its bounds or a particle without neighbours does that: refine dx",
             summary.generation_mismatch
         );
+    }
+    if summary.fill.removed > 0 {
+        eprintln!(
+            "warning: {scene}: generation to a level removed {} particles whose depth the kernel cannot reproduce with a positive volume (a bed rougher than the spacing, or the shallowest shore); refine dx to keep them",
+            summary.fill.removed
+        );
+    }
+    for v in &summary.body_volumes {
+        if (v.particles / v.region - 1.0).abs() > 0.01 {
+            eprintln!(
+                "warning: {scene}: body {} holds {:.4e} m³ of water where its region holds {:.4e} m³ ({:+.2} %); refine dx",
+                v.body,
+                v.particles,
+                v.region,
+                100.0 * (v.particles / v.region - 1.0)
+            );
+        }
     }
 }
 
@@ -386,7 +484,9 @@ fn main() -> ExitCode {
         })(),
         Command::Check { scene } => (|| {
             let s = Scene::load(&scene)?;
-            let sim = shallows::Simulation::from_scene(&s)?;
+            let mut bar = SetupBar::new(false);
+            let sim = shallows::Simulation::from_scene_with(&s, &mut |f| bar.update(f))?;
+            bar.bar.finish_and_clear();
             println!(
                 "{}: ok, {} particles, support {:.4} m, generation mismatch {:.1e}, steepest wet slope {:.2}",
                 scene.display(),
@@ -403,6 +503,7 @@ fn main() -> ExitCode {
                     s.outflow.len()
                 );
             }
+            describe_setup(&sim);
             Ok(())
         })(),
         Command::Render { dir } => (|| {

@@ -17,7 +17,7 @@
 //! reproduce the uninterrupted one to the last bit.
 
 use crate::error::{Error, Result};
-use crate::sim::{EnergyBudget, Snapshot};
+use crate::sim::{EnergyBudget, SetupReport, Snapshot};
 use crate::step::StageTimes;
 use crate::world::openings::OpeningsState;
 use crate::world::particles::Particles;
@@ -78,10 +78,13 @@ struct Header {
     wall_corrections: u64,
     singular_fallbacks: u64,
     stage_times: StageTimes,
-    /// The energy balance: start, inflow, outflow, scale, largest growth.
-    energy: [u64; 5],
+    /// The energy balance: start, inflow, outflow, scale, largest growth, and the initial
+    /// kinetic, potential, internal and repulsion energies.
+    energy: [u64; 9],
     /// The speed still water must stay below, if the scene started at rest.
     still_speed: Option<u64>,
+    /// Generation's report (diagnostics, not state).
+    setup: SetupReport,
 }
 
 /// [`OpeningsState`] with its floats as bits: the inlet clocks decide when the next row
@@ -173,9 +176,14 @@ pub fn write(path: &Path, ck: &Checkpoint) -> Result<()> {
             s.energy.outflow,
             s.energy.scale,
             s.energy.largest_growth,
+            s.energy.initial.kinetic,
+            s.energy.initial.potential,
+            s.energy.initial.internal,
+            s.energy.initial.repulsion,
         ]
         .map(f64::to_bits),
         still_speed: s.still_speed.map(f64::to_bits),
+        setup: s.setup.clone(),
     };
     let json = serde_json::to_vec(&header).expect("the header serialises");
     let mut bytes = Vec::with_capacity(32 + json.len() + n * ((Particles::COLUMNS + 2) * 8 + 4));
@@ -311,9 +319,16 @@ pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Checkpoint> {
             singular_fallbacks: h.singular_fallbacks,
             stage_times: h.stage_times,
             energy: {
-                let [start, inflow, outflow, scale, largest_growth] = h.energy.map(f64::from_bits);
+                let [start, inflow, outflow, scale, largest_growth, k, p, i, r] =
+                    h.energy.map(f64::from_bits);
                 EnergyBudget {
                     start,
+                    initial: crate::step::pressure::Energy {
+                        kinetic: k,
+                        potential: p,
+                        internal: i,
+                        repulsion: r,
+                    },
                     inflow,
                     outflow,
                     scale,
@@ -321,6 +336,7 @@ pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Checkpoint> {
                 }
             },
             still_speed: h.still_speed.map(f64::from_bits),
+            setup: h.setup,
         },
     })
 }
@@ -377,12 +393,19 @@ mod tests {
                 stage_times: StageTimes::default(),
                 energy: EnergyBudget {
                     start: 1.0 / 3.0,
+                    initial: crate::step::pressure::Energy {
+                        kinetic: 0.25,
+                        potential: 1.0 / 7.0,
+                        internal: 0.1,
+                        repulsion: 1e-9,
+                    },
                     inflow: 0.1,
                     outflow: 0.2,
                     scale: 7.0,
                     largest_growth: -1e-9,
                 },
                 still_speed: Some(3.0f64.sqrt()),
+                setup: Default::default(),
             },
         }
     }

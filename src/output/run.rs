@@ -71,16 +71,97 @@ pub struct Summary {
     /// Steps where the scene's fixed `[time] dt` was above the stability limit and was
     /// clamped to it (0 without a fixed dt).
     pub dt_clamped_steps: u64,
+    /// The pressure form, the wall model and the rest state the balanced form measures
+    /// against: which bodies start at rest, and why.
+    pub pressure: PressureReport,
+    /// What generation to a level did (F1): its mismatch (goal 1e-10), solves, iterations,
+    /// and the particles removed because their depth needed a volume ≤ 0.
+    pub fill: crate::step::fill::FillReport,
+    /// Per body filled to a level: the volume its particles hold against the water its
+    /// region holds, ∫ (level − b)₊ dA inside the walls (m³).
+    pub body_volumes: Vec<crate::sim::BodyVolume>,
+    /// Energies at the start and the end (m⁵/s²: energy per unit density), see `energy.csv`.
+    pub energy_start: crate::step::pressure::Energy,
+    /// Energies at the end.
+    pub energy_end: crate::step::pressure::Energy,
+    /// The energy balance: the start, what inlets and sources brought, what outlets took,
+    /// and the largest growth beyond it (a fraction of ½ Σ V g h).
+    pub energy_budget: crate::sim::EnergyBudget,
     /// Worker threads.
     pub threads: usize,
     /// Files written, relative to the output folder.
     pub files: Vec<String>,
 }
 
+/// Which pressure form and walls a run used, and where the balanced form had a rest level.
+#[derive(Debug, Clone, Serialize)]
+pub struct PressureReport {
+    /// `"balanced"`, `"difference"` or `"non_difference"`.
+    pub form: String,
+    /// `"tables"`, `"mirror"` or `"penalty"`.
+    pub walls: String,
+    /// The scene-wide rest level (m), if it gives one.
+    pub rest_level: Option<f64>,
+    /// Per body: whether it starts at rest, at which level, and why.
+    pub bodies: Vec<crate::world::rest::RestBody>,
+    /// In words: where the form is measured against a rest level and where it is the plain
+    /// variational form.
+    pub note: String,
+}
+
+impl PressureReport {
+    /// The report of `sim`.
+    pub fn of(sim: &Simulation) -> PressureReport {
+        let m = sim.model();
+        let form = serde_json::to_value(m.corrections.pressure)
+            .ok()
+            .and_then(|v| v.as_str().map(str::to_string))
+            .unwrap_or_default();
+        let walls = serde_json::to_value(m.wall_model)
+            .ok()
+            .and_then(|v| v.as_str().map(str::to_string))
+            .unwrap_or_default();
+        let (rest_level, _) = sim.rest().describe();
+        let bodies = sim.rest_bodies().to_vec();
+        let at_rest: Vec<String> = bodies
+            .iter()
+            .filter(|b| b.at_rest)
+            .map(|b| format!("{} (η₀ = {} m)", b.body, b.level.unwrap_or(f64::NAN)))
+            .collect();
+        let note = if !m.corrections.balanced() {
+            "not the balanced form: no rest level is used".to_string()
+        } else if at_rest.is_empty() && rest_level.is_none() {
+            "no body starts at rest and the scene gives no rest_level: the plain variational form everywhere".to_string()
+        } else {
+            let mut parts = Vec::new();
+            if !at_rest.is_empty() {
+                parts.push(format!("balanced against the level of bodies {} over their regions", at_rest.join(", ")));
+            }
+            if let Some(l) = rest_level {
+                parts.push(format!("against the scene's rest_level {l} m elsewhere"));
+            } else {
+                parts.push("the plain variational form elsewhere".into());
+            }
+            parts.join("; ")
+        };
+        PressureReport {
+            form,
+            walls,
+            rest_level,
+            bodies,
+            note,
+        }
+    }
+}
+
 /// Receives progress as the run advances (simulated time, end time).
 pub trait Progress {
     /// Called after every step.
     fn update(&mut self, time: f64, end: f64);
+
+    /// Called as building the world (generation to a level) advances, with the fraction
+    /// done; it does nothing unless a progress display wants it.
+    fn setup(&mut self, _fraction: f64) {}
 }
 
 impl Progress for () {
@@ -110,7 +191,7 @@ pub fn run_with(
     progress: &mut dyn Progress,
 ) -> Result<Summary> {
     let wall = Instant::now();
-    let sim = Simulation::from_scene(scene)?;
+    let sim = Simulation::from_scene_with(scene, &mut |f| progress.setup(f))?;
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
     let job = Job {
         render: render_frame(scene, &sim),
@@ -251,7 +332,10 @@ fn drive(
             break;
         }
         let t0 = Instant::now();
-        let written = write_frame(scene, &sim, out, k, region, depth_scale);
+        let written = write_frame(scene, &sim, out, k, region, depth_scale).and_then(|mut f| {
+            f.extend(write_energy_row(out, k, &sim)?);
+            Ok(f)
+        });
         match written {
             Ok(mut f) => files.append(&mut f),
             Err(e) => {
@@ -335,6 +419,12 @@ fn drive(
         generation_mismatch: sim.generation_mismatch(),
         steepest_wet_slope,
         dt_clamped_steps: sim.clamped_steps(),
+        pressure: PressureReport::of(&sim),
+        fill: *sim.fill_report(),
+        body_volumes: sim.body_volumes().to_vec(),
+        energy_start: sim.energy_budget().initial,
+        energy_end: sim.energy(),
+        energy_budget: *sim.energy_budget(),
         threads: rayon::current_num_threads(),
         files,
     };
@@ -344,6 +434,50 @@ fn drive(
         Some(e) => Err(e),
         None => Ok(summary),
     }
+}
+
+/// The header of `energy.csv`.
+const ENERGY_HEADER: &str = "frame,t,kinetic,potential,internal,total,inflow,outflow,allowed,growth";
+
+/// Writes frame `k`'s energies into `energy.csv`: the rows of earlier frames kept, any of this
+/// frame and later (left by a killed run that is being resumed) replaced. Returns the file's
+/// name the first time it is written.
+fn write_energy_row(out: &Path, k: u32, sim: &Simulation) -> Result<Vec<String>> {
+    let path = out.join("energy.csv");
+    let mut text = String::from(ENERGY_HEADER);
+    text.push('\n');
+    if let Ok(old) = std::fs::read_to_string(&path) {
+        for line in old.lines().skip(1) {
+            match line.split(',').next().and_then(|f| f.parse::<u32>().ok()) {
+                Some(f) if f < k => {
+                    text.push_str(line);
+                    text.push('\n');
+                }
+                _ => {}
+            }
+        }
+    }
+    let e = sim.energy();
+    let b = sim.energy_budget();
+    let growth = (e.total() - b.allowed()) / b.scale.max(f64::MIN_POSITIVE);
+    text.push_str(&format!(
+        "{k},{},{},{},{},{},{},{},{},{}\n",
+        sim.time(),
+        e.kinetic,
+        e.potential,
+        e.internal,
+        e.total(),
+        b.inflow,
+        b.outflow,
+        b.allowed(),
+        growth
+    ));
+    write_atomic(&path, text.as_bytes())?;
+    Ok(if k == 0 {
+        vec!["energy.csv".into()]
+    } else {
+        Vec::new()
+    })
 }
 
 fn absolute(path: &Path) -> PathBuf {

@@ -51,7 +51,7 @@ pub fn reconstruct(sim: &Simulation, region: [f64; 4], cells: usize) -> Surface 
         .map(|j| terrain.elevation(p.x[j], p.y[j]) + p.h[j])
         .collect();
     let walls = sim.walls();
-    let tables = sim.wall_tables();
+    let mass = crate::step::wall_mass::WallMass::new(&kernel);
     let l0 = kernel.support();
     let centre = |k: usize| {
         [
@@ -82,15 +82,10 @@ pub fn reconstruct(sim: &Simulation, region: [f64; 4], cells: usize) -> Surface 
             if s <= 0.0 {
                 return;
             }
-            let mut gamma = 0.0;
-            if let (Some(w), Some(t)) = (walls, tables) {
-                w.for_each_segment_near(x, l0, |_, _, d_line, seg| {
-                    if d_line >= 0.0 {
-                        gamma += t.segment(x, l0, seg, d_line).0;
-                    }
-                });
-            }
-            let coverage = s + gamma.min(0.9);
+            let gamma = walls.map_or(0.0, |w| {
+                crate::step::boundary::gamma_at(&mass, w, x, l0).value
+            });
+            let coverage = s + gamma;
             let fade = ((coverage - DRY) / (WET - DRY)).clamp(0.0, 1.0);
             let level = se / s;
             let depth = (level - *b).max(0.0) * fade;

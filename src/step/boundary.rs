@@ -2,154 +2,23 @@
 //! - a [`WallView`]: the segments within its support, which hide the neighbours behind them
 //!   from every SPH sum, and, in the mirror model, the mirror images of its neighbourhood
 //!   behind the walls (Vacondio-style, generated on the fly from parry's nearest points);
-//! - in the `tables` model, B1, height compensation h_i ← h_i / (1 − Γ_i), and B2,
-//!   a_i += g h_i Σ Λ n for the non-difference pressure form, both from per-segment integrals
-//!   ([`WallTables::segment`]): the region behind a wall is treated as fluid at the particle's
-//!   own height. The difference form needs no B2: it is zero for a flat surface whatever the
-//!   neighbourhood;
+//! - in the `tables` model, B1, the height renormalised by the kernel mass behind the walls,
+//!   h_i = S_i / (1 − Γ_i), with Γ_i and its exact derivatives from
+//!   [`crate::step::wall_mass`]; the balanced form's wall force is the gradient of the energy
+//!   through that height, and the non-difference form's B2 is −g h_i ∇Γ_i (the paper's
+//!   g h_i Λ_i n along a straight wall). The region behind a wall is treated as fluid at the
+//!   particle's own height. The difference form needs no B2: it is zero for a flat surface
+//!   whatever the neighbourhood;
 //! - in the `penalty` model, a distance push ([`penalty`]);
 //! - in every model, non-penetration: a particle whose step crossed a wall is stopped short of
 //!   it along its own path (so it cannot be pushed through a second wall at an acute corner),
 //!   one closer than d_min is pushed out to d_min, and either loses its velocity into the wall
 //!   (free slip).
-//!
-//! The straight-wall Γ(d), Λ(d) and the radial integral the per-segment Γ needs are tabulated
-//! once, in units of the support l, so one table serves every particle's own support.
 
-use crate::kernel::Kernel;
 use crate::step::wall_mass::{Gamma, MAX_SEGMENTS, WallMass};
 use crate::world::particles::Particles;
 use crate::world::walls::Walls;
 use rayon::prelude::*;
-
-const TABLE: usize = 256;
-
-/// Γ(d) and l·Λ(d) for a straight wall, at d/l = k/(TABLE − 1), and the radial integral
-/// G(q) = ∫_q^1 W(u) u du of the kernel at support 1, for the per-segment integrals.
-#[derive(Debug, Clone)]
-pub struct WallTables {
-    gamma: Vec<f64>,
-    lambda: Vec<f64>,
-    radial: Vec<f64>,
-    unit: Kernel,
-}
-
-/// ∫_q^1 f at the table points q = k/(TABLE − 1), by the midpoint rule on 16 sub-intervals
-/// between neighbouring points.
-fn tail_integral(f: impl Fn(f64) -> f64) -> Vec<f64> {
-    let mut t = vec![0.0; TABLE];
-    for i in (0..TABLE - 1).rev() {
-        let (a, b) = (
-            i as f64 / (TABLE - 1) as f64,
-            (i + 1) as f64 / (TABLE - 1) as f64,
-        );
-        let m = 16;
-        let h = (b - a) / m as f64;
-        t[i] = t[i + 1] + (0..m).map(|j| f(a + (j as f64 + 0.5) * h)).sum::<f64>() * h;
-    }
-    t
-}
-
-/// Six-point Gauss–Legendre nodes and weights on [−1, 1]: exact for polynomials of degree
-/// 11, so the piecewise-polynomial kernels integrate to ~1e-6 along a segment.
-const GAUSS: [(f64, f64); 6] = [
-    (-0.932_469_514_203_152, 0.171_324_492_379_170),
-    (-0.661_209_386_466_265, 0.360_761_573_048_139),
-    (-0.238_619_186_083_197, 0.467_913_934_572_691),
-    (0.238_619_186_083_197, 0.467_913_934_572_691),
-    (0.661_209_386_466_265, 0.360_761_573_048_139),
-    (0.932_469_514_203_152, 0.171_324_492_379_170),
-];
-
-impl WallTables {
-    /// Integrates the kernel once: l·Λ(q) = 2 ∫₀^√(1−q²) W(√(q² + s²)) ds and
-    /// Γ(q) = ∫_q^1 l·Λ(x) dx, with the kernel scaled to support 1.
-    pub fn new(kernel: &Kernel) -> Self {
-        let k = kernel.with_support(1.0);
-        let lam = |q: f64| {
-            let smax = (1.0 - q * q).max(0.0).sqrt();
-            let n = 400;
-            let ds = smax / n as f64;
-            2.0 * (0..n)
-                .map(|i| k.w((q * q + ((i as f64 + 0.5) * ds).powi(2)).sqrt()))
-                .sum::<f64>()
-                * ds
-        };
-        let lambda: Vec<f64> = (0..TABLE)
-            .map(|i| lam(i as f64 / (TABLE - 1) as f64))
-            .collect();
-        let gamma = tail_integral(lam);
-        let radial = tail_integral(|u| k.w(u) * u);
-        WallTables {
-            gamma,
-            lambda,
-            radial,
-            unit: k,
-        }
-    }
-
-    /// The wall terms of one segment [a, b] seen from `p` with support `l`: the kernel mass
-    /// in its shadow (the part of the support behind it as seen from p),
-    /// Γ = ∫ G(d / (l cos φ)) dφ over the angles φ it spans from the foot of the
-    /// perpendicular, and Λ = ∫ W(|p − y|) dS along it (1/m). `n` is the segment's unit
-    /// normal on p's side and `d` p's distance from its line, both already known.
-    /// Gauss–Legendre over the part of the segment inside the support.
-    pub fn segment(&self, p: [f64; 2], l: f64, [a, b]: [[f64; 2]; 2], d: f64) -> (f64, f64) {
-        let (ex, ey) = (b[0] - a[0], b[1] - a[1]);
-        let (fx, fy) = (a[0] - p[0], a[1] - p[1]);
-        let len2 = ex * ex + ey * ey;
-        let bq = fx * ex + fy * ey;
-        let disc = bq * bq - len2 * (fx * fx + fy * fy - l * l);
-        if disc <= 0.0 || len2 == 0.0 {
-            return (0.0, 0.0);
-        }
-        let root = disc.sqrt();
-        let t0 = ((-bq - root) / len2).max(0.0);
-        let t1 = ((-bq + root) / len2).min(1.0);
-        if t1 <= t0 {
-            return (0.0, 0.0);
-        }
-        let len = len2.sqrt();
-        // Arc length from the foot of the perpendicular, at the clipped ends.
-        let (s0, s1) = ((bq / len) + t0 * len, (bq / len) + t1 * len);
-        let (half, mid) = (0.5 * (s1 - s0), 0.5 * (s1 + s0));
-        let lambda: f64 = GAUSS
-            .iter()
-            .map(|&(x, w)| {
-                let s = mid + half * x;
-                w * self.unit.w((d * d + s * s).sqrt() / l)
-            })
-            .sum::<f64>()
-            * half
-            / (l * l);
-        let d = d.max(0.0);
-        let (p0, p1) = (s0.atan2(d), s1.atan2(d));
-        let (half, mid) = (0.5 * (p1 - p0), 0.5 * (p1 + p0));
-        let gamma: f64 = GAUSS
-            .iter()
-            .map(|&(x, w)| w * Self::lookup(&self.radial, d / (l * (mid + half * x).cos())))
-            .sum::<f64>()
-            * half;
-        (gamma, lambda)
-    }
-
-    fn lookup(t: &[f64], q: f64) -> f64 {
-        let x = q.clamp(0.0, 1.0) * (TABLE - 1) as f64;
-        let i = (x as usize).min(TABLE - 2);
-        let f = x - i as f64;
-        t[i] * (1.0 - f) + t[i + 1] * f
-    }
-
-    /// Kernel mass behind a straight wall at distance `d` for support `l`.
-    pub fn gamma(&self, d: f64, l: f64) -> f64 {
-        Self::lookup(&self.gamma, d / l)
-    }
-
-    /// Λ(d) = ∫ W dS along a straight wall at distance `d` for support `l` (1/m).
-    pub fn lambda(&self, d: f64, l: f64) -> f64 {
-        Self::lookup(&self.lambda, d / l) / l
-    }
-}
 
 /// Stops particles at walls (see the module docs); `old` holds the positions before the
 /// drift. Returns the number of particles corrected.
@@ -379,6 +248,15 @@ pub struct WallView {
 /// wall is resolved more finely than a fraction of l (the 10⁴-segment curve), and there the
 /// far ones hide nothing the near ones do not.
 pub const OCCLUDERS: usize = 8;
+
+impl Mirror {
+    /// A vector (a velocity) reflected as the ghosts are: the source's, mirrored across the
+    /// wall(s).
+    #[inline]
+    pub fn reflect(&self, u: f64, v: f64) -> (f64, f64) {
+        (self.l[0] * u + self.l[1] * v, self.l[2] * u + self.l[3] * v)
+    }
+}
 
 impl WallView {
     /// True when a wall segment lies within the particle's support. Passes look a particle's
@@ -672,105 +550,3 @@ pub fn for_each_ghost(
     });
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::kernel::KernelKind;
-
-    /// At a corner the two segments' shadows tile the region outside the fluid's quadrant
-    /// exactly (every ray from p leaves the quadrant through one wall), so per-segment Γ is the
-    /// kernel mass outside it: checked against a brute-force sum on a 1000² grid.
-    #[test]
-    fn per_segment_gamma_is_exact_at_a_right_angle_corner() {
-        let t = WallTables::new(&Kernel::new(KernelKind::Wendland, 0.5));
-        let k = Kernel::new(KernelKind::Wendland, 0.5);
-        let l = k.support();
-        for p in [[0.2, 0.35], [0.05, 0.6], [0.4, 0.4]] {
-            let bottom = [[0.0, 0.0], [3.0, 0.0]];
-            let left = [[0.0, 3.0], [0.0, 0.0]];
-            let g = t.segment(p, l, bottom, p[1]).0 + t.segment(p, l, left, p[0]).0;
-            let n = 1000;
-            let h = 2.0 * l / n as f64;
-            let mut inside = 0.0;
-            for i in 0..n {
-                for j in 0..n {
-                    let (x, y) = (
-                        p[0] - l + (i as f64 + 0.5) * h,
-                        p[1] - l + (j as f64 + 0.5) * h,
-                    );
-                    if x > 0.0 && y > 0.0 {
-                        inside += k.w((x - p[0]).hypot(y - p[1])) * h * h;
-                    }
-                }
-            }
-            assert!(
-                (g - (1.0 - inside)).abs() < 1e-3,
-                "{p:?}: {g} vs {}",
-                1.0 - inside
-            );
-        }
-    }
-
-    /// A long straight wall cut into segments of any length gives the straight-wall values.
-    #[test]
-    fn per_segment_integrals_reproduce_the_straight_wall_tables() {
-        let t = WallTables::new(&Kernel::new(KernelKind::Wendland, 0.5));
-        let l = 1.0;
-        for q in [0.0, 0.1, 0.3, 0.5, 0.8, 0.95] {
-            let p = [0.3, q];
-            // Wall y = 0 from x = −3 to 3, in 7 uneven pieces.
-            let xs = [-3.0, -1.7, -0.4, 0.05, 0.31, 0.9, 2.2, 3.0];
-            let (mut g, mut lam) = (0.0, 0.0);
-            for w in xs.windows(2) {
-                let (gg, ll) = t.segment(p, l, [[w[0], 0.0], [w[1], 0.0]], q);
-                g += gg;
-                lam += ll;
-            }
-            assert!(
-                (g - t.gamma(q, l)).abs() < 2e-4,
-                "Γ at {q}: {g} vs {}",
-                t.gamma(q, l)
-            );
-            assert!(
-                (lam - t.lambda(q, l)).abs() < 2e-3 * t.lambda(0.0, l),
-                "Λ at {q}: {lam} vs {}",
-                t.lambda(q, l)
-            );
-        }
-    }
-
-    /// design.md §4's checked values, support 2h: Λh and Γ at d/h = 0, 0.5, 1, 1.5.
-    #[test]
-    fn straight_wall_tables_match_design_values() {
-        let cases = [
-            (
-                KernelKind::CubicSpline,
-                [0.68209, 0.48393, 0.15862, 0.01635],
-                [0.5, 0.19420, 0.03744, 0.00186],
-            ),
-            (
-                KernelKind::Wendland,
-                [0.74272, 0.48373, 0.13633, 0.00907],
-                [0.5, 0.17650, 0.02851, 0.00087],
-            ),
-        ];
-        for (kind, lam_h, gam) in cases {
-            let h = 0.37;
-            let t = WallTables::new(&Kernel::new(kind, h));
-            for (k, dh) in [0.0, 0.5, 1.0, 1.5].iter().enumerate() {
-                let d = dh * h;
-                let l = 2.0 * h;
-                assert!(
-                    (t.lambda(d, l) * h - lam_h[k]).abs() < 2e-4,
-                    "{kind:?} Λh at d/h={dh}: {}",
-                    t.lambda(d, l) * h
-                );
-                assert!(
-                    (t.gamma(d, l) - gam[k]).abs() < 2e-4,
-                    "{kind:?} Γ at d/h={dh}: {}",
-                    t.gamma(d, l)
-                );
-            }
-        }
-    }
-}

@@ -222,7 +222,7 @@ pub fn gradient(
             let view = views.and_then(|v| v.get(i));
             let mut m = [0.0f64; 4];
             let (mut gx, mut gy, mut d) = (0.0, 0.0, 0.0);
-            let mut pair = |j: usize, dx: f64, dy: f64, r2: f64| {
+            let mut pair = |j: usize, dx: f64, dy: f64, r2: f64, (uj, vj): (f64, f64)| {
                 // ∇W_ij = W'/r (p_i − p_j) = W'/r (dx, dy).
                 let f = k.dw_over_r(r2.sqrt());
                 let (wx, wy) = (f * dx, f * dy);
@@ -243,22 +243,23 @@ pub fn gradient(
                 gy += s * wy;
                 if want_div {
                     // ∇·u_i = Σ A_j (u_j − u_i)·∇W_ij.
-                    d += a * ((u[j] - u[i]) * wx + (v[j] - v[i]) * wy);
+                    d += a * ((uj - u[i]) * wx + (vj - v[i]) * wy);
                 }
             };
             grid.for_each_run(xi, yi, l[i], |lo, hi| {
                 grid.scan(xi, yi, x, y, lo, hi, l[i] * l[i], |j, dx, dy, r2| {
                     if j != i && view.is_none_or(|v| v.sees([xi, yi], [xi - dx, yi - dy])) {
-                        pair(j, dx, dy, r2);
+                        pair(j, dx, dy, r2, (u[j], v[j]));
                     }
                 });
             });
-            if let Some(v) = view {
-                // Ghosts carry their source's volume, height and surface elevation.
-                for mi in v.images() {
-                    for_each_ghost(grid, v, mi, [xi, yi], l[i], (x, y), |j, dx, dy, r2| {
+            if let Some(vw) = view {
+                // Ghosts carry their source's volume, height and surface elevation, and its
+                // velocity reflected across the wall.
+                for mi in vw.images() {
+                    for_each_ghost(grid, vw, mi, [xi, yi], l[i], (x, y), |j, dx, dy, r2| {
                         if r2 > 0.0 {
-                            pair(j, dx, dy, r2);
+                            pair(j, dx, dy, r2, mi.reflect(u[j], v[j]));
                         }
                     });
                 }

@@ -34,7 +34,7 @@ const RESTART: usize = 40;
 const MAX_KRYLOV: usize = 3000;
 
 /// What a fill did.
-#[derive(Debug, Clone, Copy, Default, Serialize, PartialEq)]
+#[derive(Debug, Clone, Copy, Default, Serialize, serde::Deserialize, PartialEq)]
 pub struct FillReport {
     /// Largest |h_i / t_i − 1| left over the particles with a target.
     pub mismatch: f64,

@@ -2,7 +2,7 @@
 //! (E4b) and viscosity (E5). Only the terms the scene needs are evaluated.
 
 use crate::kernel::Kernel;
-use crate::step::boundary::WallViews;
+use crate::step::boundary::{WallViews, for_each_ghost};
 use crate::step::neighbours::CellGrid;
 use crate::world::particles::Particles;
 use crate::world::terrain::Terrain;
@@ -35,7 +35,9 @@ pub fn pressure_and_slope(
 /// l_i / √(g h_i)), the compression rate over the rate a wave crosses the support. It is
 /// about 0.3 in a bore a support wide and 0 in still water and in expansions, so bores get
 /// the damping they need while still water and rarefactions get none. ∇·u_i is the
-/// difference-form SPH divergence Σ_j A_j (u_j − u_i)·∇W_ij over the neighbours i sees.
+/// difference-form SPH divergence Σ_j A_j (u_j − u_i)·∇W_ij over the neighbours i sees and
+/// the mirror ghosts, whose velocity is their source's reflected across the wall (a ghost of
+/// water moving into a wall moves out of it: the wall compresses).
 pub fn bore_sensor(
     grid: &CellGrid,
     kernel: &Kernel,
@@ -58,6 +60,16 @@ pub fn bore_sensor(
                 }
             });
         });
+        if let Some(w) = view {
+            for m in w.images() {
+                let at = [x[i], y[i]];
+                for_each_ghost(grid, w, m, at, l[i], (x, y), |j, dx, dy, r2| {
+                    let (ug, vg) = m.reflect(u[j], v[j]);
+                    let dw = k.dw_over_r(r2.sqrt());
+                    div += vol[j] / h[j] * dw * ((ug - u[i]) * dx + (vg - v[i]) * dy);
+                });
+            }
+        }
         let c = (g * h[i]).sqrt().max(1e-12);
         *s = (-div * l[i] / c).clamp(0.0, 1.0);
     });

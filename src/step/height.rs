@@ -170,7 +170,8 @@ pub fn support_sums(
 
 /// Pressure gradient with adaptive supports, from the variational form
 /// ∇h_i = ½ Σ_j V_j [∇W(r_ij, l_i)/Ω_i + ∇W(r_ij, l_j)/Ω_j], which reduces to E4's
-/// Σ_j V_j ∇W_ij when every l_j = l and Ω = 1 and conserves momentum exactly.
+/// Σ_j V_j ∇W_ij when every l_j = l and Ω = 1 and conserves momentum exactly. Mirror ghosts
+/// join the sum as they join the height's.
 pub fn gradient_adaptive(
     grid: &CellGrid,
     kernel: &Kernel,
@@ -204,6 +205,22 @@ pub fn gradient_adaptive(
                 gy += f * dy;
             }
         });
+        if let Some(v) = view {
+            for mi in v.images() {
+                for_each_ghost(grid, v, mi, [xi, yi], l[i], (x, y), |j, dx, dy, r2| {
+                    if r2 == 0.0 {
+                        return;
+                    }
+                    let r = r2.sqrt();
+                    let kj = kernel.with_support(l[j]);
+                    let f = 0.5
+                        * vol[j]
+                        * (ki.w_and_dw_over_r(r).1 * inv_om_i + kj.w_and_dw_over_r(r).1 / om[j]);
+                    gx += f * dx;
+                    gy += f * dy;
+                });
+            }
+        }
         *g = [gx, gy];
     });
 }

@@ -21,7 +21,6 @@ use crate::world::particles::Particles;
 use crate::world::rest::RestLevel;
 use crate::world::terrain::Terrain;
 use crate::world::walls::Walls;
-use boundary::WallTables;
 use correction::{Corrections, HeightModel, PressureForm};
 use neighbours::CellGrid;
 use rayon::prelude::*;
@@ -185,9 +184,6 @@ pub struct Stepper {
     grad_h: Vec<[f64; 2]>,
     /// Bed elevation at each particle, for the difference form on η.
     bed: Vec<f64>,
-    /// Straight-wall integrals Γ, Λ (when the scene has walls), for the surface
-    /// reconstruction.
-    tables: Option<WallTables>,
     /// The kernel mass behind walls, for the `tables` wall model.
     wall_mass: Option<WallMass>,
     /// Balanced form: per particle, the rest depth H_i and c_i = ψ_i/(Ω_i γ_i).
@@ -225,7 +221,6 @@ impl Stepper {
             walls: has_walls,
         };
         let grid = CellGrid::new(model.kernel.support(), model.period);
-        let tables = has_walls.then(|| WallTables::new(&model.kernel));
         let wall_mass = (has_walls && model.wall_model == WallModel::Tables)
             .then(|| WallMass::new(&model.kernel));
         Stepper {
@@ -234,7 +229,6 @@ impl Stepper {
             grid,
             grad_h: Vec::new(),
             bed: Vec::new(),
-            tables,
             wall_mass,
             href: Vec::new(),
             coef: Vec::new(),
@@ -258,10 +252,6 @@ impl Stepper {
         &self.terms
     }
 
-    /// The kernel integrals behind straight and per-segment walls, when the scene has walls.
-    pub fn wall_tables(&self) -> Option<&WallTables> {
-        self.tables.as_ref()
-    }
 
     /// Bytes held by the stepper: the neighbour grid and the per-particle scratch buffers.
     pub fn heap_bytes(&self) -> usize {

@@ -236,8 +236,9 @@ pub fn lake_1d(mode: &Mode, dx: f64, bed: Bed, row: &mut Row) -> Result<()> {
 }
 
 /// Still water inside the 3 m × 1.6 m box of the wall tests rotated by 17°, over a bed of
-/// bumps ±4 cm (b = 0.02 (sin 2πx/1.1 + cos 2πy/0.7)), filled to η₀ = 0.4 m and run for 5 s
-/// with particle shifting D = 0.02 (walled scenes need it; README, "Particle shifting").
+/// bumps ±4 cm (b = 0.02 (sin 2πx/1.1 + cos 2πy/0.7)), filled to η₀ = 0.4 m and run for 5 s;
+/// the forms other than the balanced one with particle shifting D = 0.02, which they need
+/// beside walls (README, "Particle shifting").
 pub fn lake_bumpy_walls(mode: &Mode, dx: f64, row: &mut Row) -> Result<()> {
     let cell = 0.025;
     let (nx, ny) = (200, 140);
@@ -257,7 +258,8 @@ pub fn lake_bumpy_walls(mode: &Mode, dx: f64, row: &mut Row) -> Result<()> {
         z,
     ));
     let scene = parse(&format!(
-        "[terrain]\nkind = \"flat\"\n[model]\ndx = {dx}\nshifting = 0.02\n[time]\nend = 5.0\n[[wall]]\nloop = [[0.30, -0.40], [3.17, 0.47], [2.70, 2.00], [-0.17, 1.13]]\n[[fluid]]\nrectangle = {{ min = [-1, -1], max = [4, 2.4] }}\nlevel = 0.4\n"
+        "[terrain]\nkind = \"flat\"\n[model]\ndx = {dx}\nshifting = {}\n[time]\nend = 5.0\n[[wall]]\nloop = [[0.30, -0.40], [3.17, 0.47], [2.70, 2.00], [-0.17, 1.13]]\n[[fluid]]\nrectangle = {{ min = [-1, -1], max = [4, 2.4] }}\nlevel = 0.4\n",
+        if mode.corrections.balanced() { 0.0 } else { 0.02 }
     ));
     let mut sim = Simulation::from_scene_over(&with_mode(scene, mode), terrain)?;
     advance(&mut sim, 5.0, row)?;
