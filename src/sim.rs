@@ -224,8 +224,13 @@ fn scene_walls(scene: &Scene, terrain: &Terrain) -> Result<Option<Walls>> {
     if scene.wall.is_empty() && from_terrain.is_empty() {
         return Ok(None);
     }
-    Walls::from_specs_and(&scene.wall, from_terrain, &scene.base_dir, &scene.path).map(Some)
+    Walls::from_specs_and(&scene.wall, from_terrain, &scene.base_dir, &scene.path)
+        .map(|w| Some(w.simplified(WALL_DETAIL * scene.model.dx)))
 }
+
+/// Walls are simplified to this many particle spacings (Douglas–Peucker): finer detail
+/// changes no kernel sum by more than its share of the support.
+pub const WALL_DETAIL: f64 = 0.05;
 
 /// The scene's openings, with the DEM's edge as an outlet when the bed is a heightmap.
 fn scene_openings(scene: &Scene, terrain: &Terrain) -> Openings {
@@ -1101,7 +1106,6 @@ impl Simulation {
     pub fn walls(&self) -> Option<&Walls> {
         self.walls.as_ref()
     }
-
 
     /// Particle-steps in which non-penetration moved a particle back from a wall.
     pub fn wall_corrections(&self) -> u64 {

@@ -81,9 +81,20 @@ fn quick_validation_meets_its_bounds() {
             row(&rows, case, "default", 5.0),
         );
         let diff = row(&rows, case, "difference", 5.0);
-        assert!(d.l1 < 0.006 && d.l1 < coarse.l1, "{} {} {}", case.name(), d.l1, coarse.l1);
+        assert!(
+            d.l1 < 0.006 && d.l1 < coarse.l1,
+            "{} {} {}",
+            case.name(),
+            d.l1,
+            coarse.l1
+        );
         assert!(d.l1 < 0.5 * diff.l1, "{} {} {}", case.name(), d.l1, diff.l1);
-        assert!(d.front.abs() < 2.0 * 2.6 * 5.0, "{} {}", case.name(), d.front);
+        assert!(
+            d.front.abs() < 2.0 * 2.6 * 5.0,
+            "{} {}",
+            case.name(),
+            d.front
+        );
     }
 
     // Thacker (analytic rigid oscillation, a moving shoreline with run-up and drawdown): no
@@ -108,7 +119,13 @@ fn quick_validation_meets_its_bounds() {
         for dx in [0.2, 0.1] {
             let d = row(&rows, case, "default", dx);
             let lh = row(&rows, case, "lee_han", dx);
-            assert!(d.linf < 1e-8 && d.front < 1e-8, "{} {} {}", case.name(), d.linf, d.front);
+            assert!(
+                d.linf < 1e-8 && d.front < 1e-8,
+                "{} {} {}",
+                case.name(),
+                d.linf,
+                d.front
+            );
             assert!(lh.linf > 1e-3, "{} {}", case.name(), lh.linf);
         }
     }

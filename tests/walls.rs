@@ -152,7 +152,13 @@ fn hostile_basin_leaks_nothing_over_ten_thousand_steps() {
     ));
     let mut sim = Simulation::from_scene(&s).unwrap();
     let w = sim.walls().unwrap();
-    assert!(w.segments() > 10_000);
+    // The scene's curve has 10⁴ segments; Douglas–Peucker to Δx/20 keeps what the kernel sees.
+    assert!(s.wall[0].loop_.as_ref().unwrap().len() > 10_000);
+    println!(
+        "hostile basin: {} wall segments after simplification",
+        w.segments()
+    );
+    assert!(w.segments() < 1_000);
     let v0 = sim.particles().total_volume();
     let n0 = sim.particles().len();
     let chain = ([2.6, 0.6], [2.6, 2.2]);

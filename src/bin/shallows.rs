@@ -137,8 +137,10 @@ impl SetupBar {
         let bar = ProgressBar::hidden();
         bar.set_length(1000);
         bar.set_style(
-            ProgressStyle::with_template("{bar:40} {percent:>3}% generating to the level [{elapsed}]")
-                .expect("valid template"),
+            ProgressStyle::with_template(
+                "{bar:40} {percent:>3}% generating to the level [{elapsed}]",
+            )
+            .expect("valid template"),
         );
         SetupBar {
             bar,
@@ -162,7 +164,10 @@ impl SetupBar {
 /// level and the bodies' volumes, for `check` and `run`.
 fn describe_setup(sim: &shallows::Simulation) {
     let pr = run::PressureReport::of(sim);
-    println!("  pressure form {} with {} walls: {}", pr.form, pr.walls, pr.note);
+    println!(
+        "  pressure form {} with {} walls: {}",
+        pr.form, pr.walls, pr.note
+    );
     for b in &pr.bodies {
         println!(
             "  body {}: {} ({})",

@@ -135,7 +135,10 @@ impl PressureReport {
         } else {
             let mut parts = Vec::new();
             if !at_rest.is_empty() {
-                parts.push(format!("balanced against the level of bodies {} over their regions", at_rest.join(", ")));
+                parts.push(format!(
+                    "balanced against the level of bodies {} over their regions",
+                    at_rest.join(", ")
+                ));
             }
             if let Some(l) = rest_level {
                 parts.push(format!("against the scene's rest_level {l} m elsewhere"));
@@ -437,7 +440,8 @@ fn drive(
 }
 
 /// The header of `energy.csv`.
-const ENERGY_HEADER: &str = "frame,t,kinetic,potential,internal,total,inflow,outflow,allowed,growth";
+const ENERGY_HEADER: &str =
+    "frame,t,kinetic,potential,internal,total,inflow,outflow,allowed,growth";
 
 /// Writes frame `k`'s energies into `energy.csv`: the rows of earlier frames kept, any of this
 /// frame and later (left by a killed run that is being resumed) replaced. Returns the file's

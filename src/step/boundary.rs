@@ -143,6 +143,18 @@ pub fn segments_near(
     n
 }
 
+/// The distance from `p` to the segment [a, b] (m).
+fn segment_distance(p: [f64; 2], [a, b]: [[f64; 2]; 2]) -> f64 {
+    let (ex, ey) = (b[0] - a[0], b[1] - a[1]);
+    let len2 = ex * ex + ey * ey;
+    let t = if len2 > 0.0 {
+        (((p[0] - a[0]) * ex + (p[1] - a[1]) * ey) / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (p[0] - a[0] - t * ex).hypot(p[1] - a[1] - t * ey)
+}
+
 /// Γ at `p` for support `l` over the walls near it (B1 of the `tables` model).
 pub fn gamma_at(wm: &WallMass, walls: &Walls, p: [f64; 2], l: f64) -> Gamma {
     let mut segs = [[[0.0; 2]; 2]; MAX_SEGMENTS];
@@ -153,24 +165,21 @@ pub fn gamma_at(wm: &WallMass, walls: &Walls, p: [f64; 2], l: f64) -> Gamma {
     wm.gamma(&segs[..n], p, l)
 }
 
-/// The `tables` model's kernel mass behind the walls, Γ_i with its derivatives, at each
-/// near-wall particle's current support, into the views.
-pub fn wall_mass(wm: &WallMass, walls: &Walls, p: &Particles, views: &mut WallViews) {
+/// Integrates each near-wall particle's Γ again at its current support, after the Newton
+/// sweeps moved the supports (they carried Γ to first order, [`Gamma::at_support`]), so the
+/// force is the exact gradient at the support the height has.
+pub fn update_wall_mass(wm: &WallMass, walls: &Walls, p: &Particles, views: &mut WallViews) {
     let WallViews {
-        owner, near, gamma, ..
+        owner, gamma, near, ..
     } = views;
-    gamma.resize(near.len(), Gamma::default());
     gamma
         .par_iter_mut()
-        .zip(near.par_iter())
-        .zip(owner.par_iter())
-        .for_each(|((g, v), &i)| {
+        .zip(owner.par_iter().zip(near.par_iter()))
+        .for_each(|(g, (&i, v))| {
             let i = i as usize;
-            *g = if v.near_wall() {
-                gamma_at(wm, walls, [p.x[i], p.y[i]], p.l[i])
-            } else {
-                Gamma::default()
-            };
+            if v.near_wall() {
+                *g = gamma_at(wm, walls, [p.x[i], p.y[i]], p.l[i]);
+            }
         });
 }
 
@@ -432,7 +441,13 @@ impl WallViews {
 /// nearest points and normals), the mirrors of its neighbourhood behind the walls within its
 /// support. Walls are the segments near the particle grouped by normal. Only particles the
 /// walls' near mask cannot rule out get a view (see [`WallViews`]).
-pub fn wall_views(walls: &Walls, p: &Particles, images: bool, out: &mut WallViews) {
+pub fn wall_views(
+    walls: &Walls,
+    p: &Particles,
+    images: bool,
+    mass: Option<&WallMass>,
+    out: &mut WallViews,
+) {
     let n = p.len();
     out.slot.resize(n, u32::MAX);
     out.slot.par_iter_mut().enumerate().for_each(|(i, s)| {
@@ -450,77 +465,105 @@ pub fn wall_views(walls: &Walls, p: &Particles, images: bool, out: &mut WallView
         }
     }
     out.near.resize(out.owner.len(), WallView::default());
+    // Γ stays zero (no view reports one) unless the `tables` model computes it.
+    out.gamma.clear();
+    out.gamma.resize(out.owner.len(), Gamma::default());
     let owner = &out.owner;
-    out.near.par_iter_mut().enumerate().for_each(|(k, m)| {
-        let i = owner[k] as usize;
-        let pi = [p.x[i], p.y[i]];
-        *m = WallView::default();
-        let mut dist = [f64::INFINITY; OCCLUDERS];
-        walls.for_each_segment_near(pi, p.l[i], |d, _, _, seg| {
-            let n = m.n_occluders as usize;
-            let k = if n < OCCLUDERS {
-                m.n_occluders += 1;
-                n
-            } else {
-                // Replace the farthest kept, if this one is nearer.
-                let (far, &fd) = dist
-                    .iter()
-                    .enumerate()
-                    .max_by(|a, b| a.1.total_cmp(b.1))
-                    .expect("OCCLUDERS > 0");
-                if d >= fd {
-                    return;
+    let gammas = out.gamma.par_iter_mut();
+    out.near
+        .par_iter_mut()
+        .zip(gammas)
+        .enumerate()
+        .for_each(|(k, (m, gm))| {
+            let i = owner[k] as usize;
+            let pi = [p.x[i], p.y[i]];
+            *m = WallView::default();
+            if let Some(wm) = mass {
+                // One query gives both the occluders (the nearest) and Γ (all of them).
+                let mut segs = [[[0.0; 2]; 2]; MAX_SEGMENTS];
+                let n = segments_near(walls, pi, p.l[i], &mut segs);
+                *gm = if n > 0 {
+                    wm.gamma(&segs[..n], pi, p.l[i])
+                } else {
+                    Gamma::default()
+                };
+                let mut order: [(f64, usize); MAX_SEGMENTS] = [(0.0, 0); MAX_SEGMENTS];
+                for (k, s) in segs[..n].iter().enumerate() {
+                    order[k] = (segment_distance(pi, *s), k);
                 }
-                far
+                order[..n].sort_by(|a, b| a.0.total_cmp(&b.0));
+                for &(_, k) in order[..n].iter().take(OCCLUDERS) {
+                    m.occluders[m.n_occluders as usize] = segs[k];
+                    m.n_occluders += 1;
+                }
+                return;
+            }
+            let mut dist = [f64::INFINITY; OCCLUDERS];
+            walls.for_each_segment_near(pi, p.l[i], |d, _, _, seg| {
+                let n = m.n_occluders as usize;
+                let k = if n < OCCLUDERS {
+                    m.n_occluders += 1;
+                    n
+                } else {
+                    // Replace the farthest kept, if this one is nearer.
+                    let (far, &fd) = dist
+                        .iter()
+                        .enumerate()
+                        .max_by(|a, b| a.1.total_cmp(b.1))
+                        .expect("OCCLUDERS > 0");
+                    if d >= fd {
+                        return;
+                    }
+                    far
+                };
+                dist[k] = d;
+                m.occluders[k] = seg;
+            });
+            if !images || m.n_occluders == 0 {
+                return;
+            }
+            let (groups, n) = wall_groups(walls, pi, p.l[i]);
+            // M_c(x) = x − 2((x − f_c)·n_c) n_c with f_c = p_i − d_c n_c on wall c's line. The
+            // line distance, not the distance to the segment: near a corner the nearest point of
+            // the other wall is its end vertex, off the line.
+            let reflect = |x: [f64; 2], c: usize| {
+                let (_, nv, d) = groups[c];
+                let f = [pi[0] - d * nv[0], pi[1] - d * nv[1]];
+                let s = 2.0 * ((x[0] - f[0]) * nv[0] + (x[1] - f[1]) * nv[1]);
+                [x[0] - s * nv[0], x[1] - s * nv[1]]
             };
-            dist[k] = d;
-            m.occluders[k] = seg;
+            let mut k = 0;
+            for (c, grp) in groups[..n].iter().enumerate() {
+                m.images[k] = Mirror {
+                    q: reflect(pi, c),
+                    l: reflection(grp.1),
+                    normals: [grp.1, [0.0; 2]],
+                    n_normals: 1,
+                };
+                k += 1;
+            }
+            // The double reflection fills the quadrant behind both walls of a concave corner, where
+            // the particle's foot lies on both segments. Past a wall's end (a convex corner, an
+            // island's tip) that quadrant is the obstacle, which the single reflections already
+            // fill: a third image there counted it three times (heights 30 % high around an island).
+            let on_segment = |c: usize| groups[c].0 - groups[c].2 <= 1e-9 * (1.0 + p.l[i]);
+            if n == 2
+                && (groups[0].1[0] * groups[1].1[0] + groups[0].1[1] * groups[1].1[1]).abs() < 0.5
+                && on_segment(0)
+                && on_segment(1)
+            {
+                // p_i − M2(M1(p_j)) = R2 R1 (q − p_j) with q = M1(M2(p_i)).
+                let q = reflect(reflect(pi, 1), 0);
+                m.images[k] = Mirror {
+                    q,
+                    l: mul(reflection(groups[1].1), reflection(groups[0].1)),
+                    normals: [groups[0].1, groups[1].1],
+                    n_normals: 2,
+                };
+                k += 1;
+            }
+            m.n_images = k as u8;
         });
-        if !images || m.n_occluders == 0 {
-            return;
-        }
-        let (groups, n) = wall_groups(walls, pi, p.l[i]);
-        // M_c(x) = x − 2((x − f_c)·n_c) n_c with f_c = p_i − d_c n_c on wall c's line. The
-        // line distance, not the distance to the segment: near a corner the nearest point of
-        // the other wall is its end vertex, off the line.
-        let reflect = |x: [f64; 2], c: usize| {
-            let (_, nv, d) = groups[c];
-            let f = [pi[0] - d * nv[0], pi[1] - d * nv[1]];
-            let s = 2.0 * ((x[0] - f[0]) * nv[0] + (x[1] - f[1]) * nv[1]);
-            [x[0] - s * nv[0], x[1] - s * nv[1]]
-        };
-        let mut k = 0;
-        for (c, grp) in groups[..n].iter().enumerate() {
-            m.images[k] = Mirror {
-                q: reflect(pi, c),
-                l: reflection(grp.1),
-                normals: [grp.1, [0.0; 2]],
-                n_normals: 1,
-            };
-            k += 1;
-        }
-        // The double reflection fills the quadrant behind both walls of a concave corner, where
-        // the particle's foot lies on both segments. Past a wall's end (a convex corner, an
-        // island's tip) that quadrant is the obstacle, which the single reflections already
-        // fill: a third image there counted it three times (heights 30 % high around an island).
-        let on_segment = |c: usize| groups[c].0 - groups[c].2 <= 1e-9 * (1.0 + p.l[i]);
-        if n == 2
-            && (groups[0].1[0] * groups[1].1[0] + groups[0].1[1] * groups[1].1[1]).abs() < 0.5
-            && on_segment(0)
-            && on_segment(1)
-        {
-            // p_i − M2(M1(p_j)) = R2 R1 (q − p_j) with q = M1(M2(p_i)).
-            let q = reflect(reflect(pi, 1), 0);
-            m.images[k] = Mirror {
-                q,
-                l: mul(reflection(groups[1].1), reflection(groups[0].1)),
-                normals: [groups[0].1, groups[1].1],
-                n_normals: 2,
-            };
-            k += 1;
-        }
-        m.n_images = k as u8;
-    });
 }
 
 /// Calls `f(j, dx, dy, r²)` for the ghost of every particle j within `reach` of the mirror's
@@ -549,4 +592,3 @@ pub fn for_each_ghost(
         });
     });
 }
-

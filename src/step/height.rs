@@ -7,11 +7,9 @@
 //! gradient then needs the neighbours' new l_j and Ω_j, so it moves to the force pass.
 
 use crate::kernel::Kernel;
-use crate::step::boundary::{WallViews, for_each_ghost, gamma_at};
+use crate::step::boundary::{WallViews, for_each_ghost};
 use crate::step::neighbours::CellGrid;
-use crate::step::wall_mass::WallMass;
 use crate::world::particles::Particles;
-use crate::world::walls::Walls;
 use rayon::prelude::*;
 
 /// Fixed support: computes `p.h` (m) by E3 and stores ∇h (dimensionless) in `grad`.
@@ -74,15 +72,15 @@ pub struct SupportBounds {
 /// relation is Vacondio et al.'s l = η √(V/h), η = l₀/Δx.
 ///
 /// With `mass` (the variational walls), h(l) = S(l)/γ(l) for the particles near a wall, with
-/// γ = 1 − Γ and ∂γ/∂l from [`crate::step::wall_mass`], so that the relation, Ω and the
-/// energy all see the same renormalised height.
+/// γ = 1 − Γ and ∂γ/∂l from the views' Γ ([`crate::step::wall_mass::Gamma::at_support`]), so
+/// that the relation, Ω and the energy all see the same renormalised height.
 pub fn adapt_support(
     grid: &CellGrid,
     kernel: &Kernel,
     base: f64,
     bounds: SupportBounds,
     views: Option<&WallViews>,
-    mass: Option<(&Walls, &WallMass)>,
+    mass: bool,
     p: &mut Particles,
 ) {
     let (x, y, vol) = (&p.x, &p.y, &p.vol);
@@ -96,16 +94,12 @@ pub fn adapt_support(
         .enumerate()
         .for_each(|(i, ((h, l), omega))| {
             let l0 = *l;
-            let (xi, yi) = (x[i], y[i]);
             let view = views.and_then(|v| v.get(i));
             let (s, d) = support_sums(grid, &kernel.with_support(l0), view, (x, y, vol), i);
             // h = s/γ near a wall: ∂h/∂l = −d/(l γ) − s γ_l/γ², with γ_l = −∂Γ/∂l.
-            let (gamma, gamma_l) = match (mass, view) {
-                (Some((w, wm)), Some(_)) => {
-                    let g = gamma_at(wm, w, [xi, yi], l0);
-                    (g.gamma(), -g.dl)
-                }
-                _ => (1.0, 0.0),
+            let (gamma, gamma_l) = match views.and_then(|v| v.gamma(i)).filter(|_| mass) {
+                Some(g) => (g.at_support(l0).gamma(), -g.dl),
+                None => (1.0, 0.0),
             };
             let hs = s / gamma;
             let dh_dl = -d / (l0 * gamma) - s * gamma_l / (gamma * gamma);

@@ -252,7 +252,6 @@ impl Stepper {
         &self.terms
     }
 
-
     /// Bytes held by the stepper: the neighbour grid and the per-particle scratch buffers.
     pub fn heap_bytes(&self) -> usize {
         self.grid.heap_bytes()
@@ -299,9 +298,10 @@ impl Stepper {
         if let Smoothing::Adaptive { .. } = self.model.smoothing {
             self.grid.rebuild(p);
             let walls = domain.walls.filter(|_| self.terms.walls);
-            self.wall_pass(p, walls);
-            // Each sweep moves l by at most 25 %; 30 sweeps settle it to round-off.
+            // Each sweep moves l by at most 25 %; 30 sweeps settle it to round-off. The walls
+            // are seen again at each support (a step's sweeps carry Γ to first order only).
             for _ in 0..30 {
+                self.wall_pass(p, walls);
                 self.adapt(p, walls);
             }
         }
@@ -326,10 +326,7 @@ impl Stepper {
             return;
         };
         let mirror = self.model.wall_model == WallModel::Mirror;
-        boundary::wall_views(w, p, mirror, &mut self.views);
-        if let Some(wm) = &self.wall_mass {
-            boundary::wall_mass(wm, w, p, &mut self.views);
-        }
+        boundary::wall_views(w, p, mirror, self.wall_mass.as_ref(), &mut self.views);
     }
 
     /// Heights (and, with a fixed support, the raw gradient Σ V ∇W): with the variational
@@ -349,7 +346,7 @@ impl Stepper {
                     self.adapt(p, walls)
                 }
                 if let (Some(w), Some(wm)) = (walls, &self.wall_mass) {
-                    boundary::wall_mass(wm, w, p, &mut self.views);
+                    boundary::update_wall_mass(wm, w, p, &mut self.views);
                 }
             }
         }
@@ -363,7 +360,7 @@ impl Stepper {
                 max: max_ratio * l0,
             };
             let v = self.terms.walls.then_some(&self.views);
-            let mass = walls.zip(self.wall_mass.as_ref());
+            let mass = walls.is_some() && self.wall_mass.is_some();
             height::adapt_support(&self.grid, &self.model.kernel, l0, bounds, v, mass, p);
             self.grid.set_reach(&p.l);
         }

@@ -227,7 +227,8 @@ pub const MAX_SEGMENTS: usize = 64;
 /// The smallest γ = 1 − Γ used: a particle pressed into an acute corner keeps a finite height.
 pub const MIN_GAMMA: f64 = 0.1;
 
-/// Γ and its derivatives at one particle: value, ∂Γ/∂x, ∂Γ/∂y (1/m) and ∂Γ/∂l (1/m).
+/// Γ and its derivatives at one particle: value, ∂Γ/∂x, ∂Γ/∂y (1/m) and ∂Γ/∂l (1/m), at the
+/// support `l` they were computed for.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Gamma {
     /// Kernel mass behind the walls (dimensionless, in [0, 1 − MIN_GAMMA]).
@@ -236,6 +237,8 @@ pub struct Gamma {
     pub grad: [f64; 2],
     /// ∂Γ/∂l (1/m).
     pub dl: f64,
+    /// The support they are for (m).
+    pub l: f64,
 }
 
 impl Gamma {
@@ -243,6 +246,15 @@ impl Gamma {
     #[inline]
     pub fn gamma(&self) -> f64 {
         1.0 - self.value
+    }
+
+    /// Γ carried to the support `l` to first order, Γ + ∂Γ/∂l (l − l_Γ): what the Newton sweeps
+    /// on the support use within a step (the support moves by a fraction of a per cent a
+    /// step, and not at all at rest), instead of integrating again.
+    #[inline]
+    pub fn at_support(&self, l: f64) -> Gamma {
+        let value = (self.value + self.dl * (l - self.l)).clamp(0.0, 1.0 - MIN_GAMMA);
+        Gamma { value, l, ..*self }
     }
 }
 
@@ -549,12 +561,14 @@ impl WallMass {
                 value: 1.0 - MIN_GAMMA,
                 grad: [0.0; 2],
                 dl: 0.0,
+                l,
             };
         }
         Gamma {
             value: total.v,
             grad: [total.d[0], total.d[1]],
             dl: total.d[2],
+            l,
         }
     }
 }

@@ -259,7 +259,11 @@ pub fn lake_bumpy_walls(mode: &Mode, dx: f64, row: &mut Row) -> Result<()> {
     ));
     let scene = parse(&format!(
         "[terrain]\nkind = \"flat\"\n[model]\ndx = {dx}\nshifting = {}\n[time]\nend = 5.0\n[[wall]]\nloop = [[0.30, -0.40], [3.17, 0.47], [2.70, 2.00], [-0.17, 1.13]]\n[[fluid]]\nrectangle = {{ min = [-1, -1], max = [4, 2.4] }}\nlevel = 0.4\n",
-        if mode.corrections.balanced() { 0.0 } else { 0.02 }
+        if mode.corrections.balanced() {
+            0.0
+        } else {
+            0.02
+        }
     ));
     let mut sim = Simulation::from_scene_over(&with_mode(scene, mode), terrain)?;
     advance(&mut sim, 5.0, row)?;

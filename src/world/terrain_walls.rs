@@ -250,6 +250,21 @@ pub fn simplify_ring(ring: &[[f64; 2]], tol: f64) -> Vec<[f64; 2]> {
     (0..p.len()).filter(|&i| keep[i]).map(|i| p[i]).collect()
 }
 
+/// Douglas–Peucker on an open chain: its ends are kept.
+pub fn simplify_chain(chain: &[[f64; 2]], tol: f64) -> Vec<[f64; 2]> {
+    if chain.len() < 3 || tol <= 0.0 {
+        return chain.to_vec();
+    }
+    let mut keep = vec![false; chain.len()];
+    keep[0] = true;
+    keep[chain.len() - 1] = true;
+    mark(chain, 0, chain.len() - 1, tol, &mut keep);
+    (0..chain.len())
+        .filter(|&i| keep[i])
+        .map(|i| chain[i])
+        .collect()
+}
+
 fn dist2(a: [f64; 2], b: [f64; 2]) -> f64 {
     (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)
 }

@@ -313,6 +313,37 @@ impl Walls {
         Ok(Walls::new(walls))
     }
 
+    /// The walls simplified by Douglas–Peucker to `tol` (m): detail far below the kernel's
+    /// support changes no sum, but a wall resolved a thousand times finer than the spacing
+    /// (a 10⁴-segment curve) puts hundreds of segments in every support near it. Loops keep at
+    /// least three vertices. If simplifying would make two walls cross (walls closer than
+    /// `tol`), the walls are kept as they are.
+    pub fn simplified(&self, tol: f64) -> Walls {
+        use crate::world::terrain_walls::{simplify_chain, simplify_ring};
+        let walls: Vec<Wall> = self
+            .walls
+            .iter()
+            .map(|w| {
+                let points = if w.closed {
+                    let s = simplify_ring(&w.points, tol);
+                    if s.len() >= 3 { s } else { w.points.clone() }
+                } else {
+                    simplify_chain(&w.points, tol)
+                };
+                Wall {
+                    points,
+                    closed: w.closed,
+                }
+            })
+            .collect();
+        let fewer: usize = walls.iter().map(|w| w.points.len()).sum::<usize>();
+        let before: usize = self.walls.iter().map(|w| w.points.len()).sum::<usize>();
+        if fewer == before || find_crossing(&walls).is_some() {
+            return Walls::new(self.walls.clone());
+        }
+        Walls::new(walls)
+    }
+
     /// The cleaned walls.
     pub fn walls(&self) -> &[Wall] {
         &self.walls
