@@ -45,6 +45,7 @@
 
 pub mod analytic;
 pub mod bench;
+pub mod dual;
 pub mod error;
 pub mod kernel;
 pub mod output;

@@ -617,6 +617,24 @@ impl Simulation {
         &self.energy
     }
 
+    /// Sets every particle's velocity to `f(id, [x, y])` (m/s, scene coordinates relative to
+    /// [`Simulation::origin`]), evaluates the forces again (viscosity depends on velocity) and
+    /// starts the energy balance over: for perturbing a state at rest.
+    pub fn set_velocities(&mut self, mut f: impl FnMut(u32, [f64; 2]) -> [f64; 2]) {
+        let p = &mut self.particles;
+        for i in 0..p.len() {
+            [p.u[i], p.v[i]] = f(p.id[i], [p.x[i], p.y[i]]);
+        }
+        let domain = Domain {
+            terrain: &self.terrain,
+            walls: self.walls.as_ref(),
+            rest: &self.rest,
+        };
+        self.stepper.evaluate(&mut self.particles, domain);
+        self.limit = None;
+        self.restart_energy();
+    }
+
     /// Declares the current state still water: from now on the run fails if any particle
     /// moves faster than the fastest wave speed now. `from_scene` does this for scenes whose
     /// bodies all start at rest, with no inflow.

@@ -175,7 +175,8 @@ fn coincident_particles_move_as_one_body_of_twice_the_volume() {
 
 /// One particle alone: its neighbourhood is itself, so by symmetry it feels no force. The
 /// adaptive support's h = d (l₀/l)² (d its reference depth, the depth it was made at) has no
-/// fixed point for it, so l grows to its bound 4 l₀ and the height floors at d / 16.
+/// fixed point for it, so l grows to its bound 4 l₀, where it is held: the height floors at
+/// its own sum there, V W(0, 4 l₀).
 #[test]
 fn an_isolated_particle_stays_put_at_its_floor_height() {
     let text = "[terrain]\nkind = \"flat\"\n[model]\ndx = 0.1\n[time]\nend = 1.0\n[[fluid]]\nrectangle = { min = [0.0, 0.0], max = [0.05, 0.05] }\ndepth = 0.5\n";
@@ -184,8 +185,9 @@ fn an_isolated_particle_stays_put_at_its_floor_height() {
     let p = sim.particles();
     assert_eq!(p.len(), 1);
     assert_eq!((p.u[0], p.v[0]), (0.0, 0.0));
-    let floor = p.depth0[0] / 16.0;
-    assert_eq!(p.depth0[0], 0.5);
+    let l0 = sim.model().kernel.support();
+    let floor = p.vol[0] * sim.model().kernel.with_support(4.0 * l0).w(0.0);
+    assert_eq!(p.l[0], 4.0 * l0);
     assert!(
         (p.h[0] / floor - 1.0).abs() < 1e-12,
         "h {} vs floor {floor}",
@@ -356,12 +358,16 @@ fn a_runaway_stops_the_run_and_keeps_what_was_written() {
         .unwrap()
         .iter()
         .map(|f| f.as_str().unwrap().to_string())
+        .filter(|f| f.starts_with("particles_"))
         .collect();
     assert_eq!(
         files.len(),
         (t_stop / 2.0).floor() as usize + 1,
         "{files:?}"
     );
+    // energy.csv holds a row per frame written.
+    let energy = std::fs::read_to_string(out.join("energy.csv")).unwrap();
+    assert_eq!(energy.lines().count(), files.len() + 1);
     for f in &files {
         let text = std::fs::read_to_string(out.join(f)).unwrap();
         assert!(text.lines().count() > 30, "{f} is short");

@@ -15,6 +15,7 @@
 //!   one closer than d_min is pushed out to d_min, and either loses its velocity into the wall
 //!   (free slip).
 
+use crate::dual::Dual;
 use crate::step::wall_mass::{Gamma, MAX_SEGMENTS, WallMass};
 use crate::world::particles::Particles;
 use crate::world::walls::Walls;
@@ -251,12 +252,63 @@ pub struct WallView {
     n_images: u8,
     occluders: [[[f64; 2]; 2]; OCCLUDERS],
     n_occluders: u8,
+    /// The fade of visibility ([`WallView::visibility`]): across a segment's line, and past
+    /// its ends (m).
+    fade: [f64; 2],
+}
+
+/// How far visibility fades, in particle spacings: across a wall segment's line (less than
+/// the 0.25 Δx particles keep from walls, so at a wall itself it is sharp) ...
+pub const FADE_ACROSS: f64 = 0.2;
+/// ... and past a segment's free end (the tip of an island, a convex corner, a thin wall's
+/// end), where a neighbour comes into view around it.
+pub const FADE_PAST: f64 = 0.5;
+
+/// How much segment [c, d] hides b from a (0: not at all, 1: wholly), as a smooth function of
+/// a and b: 1 where the line of sight crosses the segment, fading to 0 over `fade[1]` past its
+/// ends and over `fade[0]` as either point comes to its line. A hard test (the line crosses
+/// or not) made a neighbour pop into a particle's sum as the line of sight swept past an
+/// island's corner: heights jumped and a wave among the Faroe islands gained 24 times its
+/// energy in 1500 steps.
+#[inline]
+fn blocking<const N: usize>(
+    a: [Dual<N>; 2],
+    b: [Dual<N>; 2],
+    [c, d]: [[f64; 2]; 2],
+    fade: [f64; 2],
+) -> Dual<N> {
+    let zero = Dual::c(0.0);
+    let (ux, uy) = (d[0] - c[0], d[1] - c[1]);
+    let len = ux.hypot(uy);
+    if len == 0.0 {
+        return zero;
+    }
+    let (nx, ny) = (-uy / len, ux / len);
+    let side = |p: [Dual<N>; 2]| (p[0] - c[0]) * nx + (p[1] - c[1]) * ny;
+    let (sa, sb) = (side(a), side(b));
+    if sa.v * sb.v >= 0.0 {
+        return zero;
+    }
+    let lambda = sa / (sa - sb);
+    let q = [a[0] + (b[0] - a[0]) * lambda, a[1] + (b[1] - a[1]) * lambda];
+    // Distance along the segment from its nearer end, negative inside it (m).
+    let t = ((q[0] - c[0]) * ux + (q[1] - c[1]) * uy) * (1.0 / len);
+    let past = (t - len).max(-t);
+    let along = if past.v <= 0.0 {
+        Dual::c(1.0)
+    } else {
+        Dual::c(1.0) - (past * (1.0 / fade[1])).smoothstep()
+    };
+    if along.v == 0.0 {
+        return zero;
+    }
+    along * (sa.abs() * (1.0 / fade[0])).smoothstep() * (sb.abs() * (1.0 / fade[0])).smoothstep()
 }
 
 /// Segments a particle keeps as occluders, nearest first. A support holds more only where the
 /// wall is resolved more finely than a fraction of l (the 10⁴-segment curve), and there the
 /// far ones hide nothing the near ones do not.
-pub const OCCLUDERS: usize = 8;
+pub const OCCLUDERS: usize = 16;
 
 impl Mirror {
     /// A vector (a velocity) reflected as the ghosts are: the source's, mirrored across the
@@ -289,6 +341,37 @@ impl WallView {
         self.occluders[..self.n_occluders as usize]
             .iter()
             .all(|&[c, d]| !crosses(a, b, c, d))
+    }
+
+    /// How visible `b` is from `a` (the particle) through the walls near it, σ ∈ [0, 1]: the
+    /// product of 1 − the blocking of each segment ([`blocking`]), a smooth function of both
+    /// points. Sums weight each neighbour by it.
+    #[inline]
+    pub fn visibility(&self, a: [f64; 2], b: [f64; 2]) -> f64 {
+        let mut v = 1.0;
+        let (a, b) = (a.map(Dual::<0>::c), b.map(Dual::<0>::c));
+        for &seg in &self.occluders[..self.n_occluders as usize] {
+            v *= 1.0 - blocking(a, b, seg, self.fade).v;
+            if v == 0.0 {
+                break;
+            }
+        }
+        v
+    }
+
+    /// [`WallView::visibility`] with its gradients with respect to `a` and to `b`.
+    #[inline]
+    pub fn visibility_grad(&self, a: [f64; 2], b: [f64; 2]) -> (f64, [f64; 2], [f64; 2]) {
+        let mut v = Dual::<4>::c(1.0);
+        let da = [Dual::var(a[0], 0), Dual::var(a[1], 1)];
+        let db = [Dual::var(b[0], 2), Dual::var(b[1], 3)];
+        for &seg in &self.occluders[..self.n_occluders as usize] {
+            let bl = blocking(da, db, seg, self.fade);
+            if bl.v != 0.0 {
+                v = v * (Dual::c(1.0) - bl);
+            }
+        }
+        (v.v, [v.d[0], v.d[1]], [v.d[2], v.d[3]])
     }
 
     /// The displacement `s` of a particle at `p` without its component into any wall segment
@@ -444,7 +527,7 @@ impl WallViews {
 pub fn wall_views(
     walls: &Walls,
     p: &Particles,
-    images: bool,
+    (images, dx): (bool, f64),
     mass: Option<&WallMass>,
     out: &mut WallViews,
 ) {
@@ -477,7 +560,10 @@ pub fn wall_views(
         .for_each(|(k, (m, gm))| {
             let i = owner[k] as usize;
             let pi = [p.x[i], p.y[i]];
-            *m = WallView::default();
+            *m = WallView {
+                fade: [FADE_ACROSS * dx, FADE_PAST * dx],
+                ..WallView::default()
+            };
             if let Some(wm) = mass {
                 // One query gives both the occluders (the nearest) and Γ (all of them).
                 let mut segs = [[[0.0; 2]; 2]; MAX_SEGMENTS];

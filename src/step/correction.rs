@@ -166,9 +166,8 @@ pub fn shepard(grid: &CellGrid, kernel: &Kernel, views: Option<&WallViews>, p: &
         let mut s = 0.0;
         grid.for_each_run(xi, yi, l[i], |lo, hi| {
             grid.scan(xi, yi, x, y, lo, hi, l[i] * l[i], |j, dx, dy, r2| {
-                if view.is_none_or(|v| v.sees([xi, yi], [xi - dx, yi - dy])) {
-                    s += area[j] * k.w(r2.sqrt());
-                }
+                let seen = view.map_or(1.0, |v| v.visibility([xi, yi], [xi - dx, yi - dy]));
+                s += seen * area[j] * k.w(r2.sqrt());
             });
         });
         if let Some(v) = view {
@@ -222,34 +221,38 @@ pub fn gradient(
             let view = views.and_then(|v| v.get(i));
             let mut m = [0.0f64; 4];
             let (mut gx, mut gy, mut d) = (0.0, 0.0, 0.0);
-            let mut pair = |j: usize, dx: f64, dy: f64, r2: f64, (uj, vj): (f64, f64)| {
-                // ∇W_ij = W'/r (p_i − p_j) = W'/r (dx, dy).
-                let f = k.dw_over_r(r2.sqrt());
-                let (wx, wy) = (f * dx, f * dy);
-                let a = vol[j] / h[j];
-                if correct {
-                    // M += A_j ∇W_ij ⊗ (p_j − p_i), and p_j − p_i = −(dx, dy).
-                    m[0] -= a * wx * dx;
-                    m[1] -= a * wx * dy;
-                    m[2] -= a * wy * dx;
-                    m[3] -= a * wy * dy;
-                }
-                let s = if difference {
-                    a * (eta(j) - eta_i)
-                } else {
-                    vol[j]
+            let mut pair =
+                |j: usize, dx: f64, dy: f64, r2: f64, (uj, vj): (f64, f64), seen: f64| {
+                    // ∇W_ij = W'/r (p_i − p_j) = W'/r (dx, dy), weighted by the visibility.
+                    let f = seen * k.dw_over_r(r2.sqrt());
+                    let (wx, wy) = (f * dx, f * dy);
+                    let a = vol[j] / h[j];
+                    if correct {
+                        // M += A_j ∇W_ij ⊗ (p_j − p_i), and p_j − p_i = −(dx, dy).
+                        m[0] -= a * wx * dx;
+                        m[1] -= a * wx * dy;
+                        m[2] -= a * wy * dx;
+                        m[3] -= a * wy * dy;
+                    }
+                    let s = if difference {
+                        a * (eta(j) - eta_i)
+                    } else {
+                        vol[j]
+                    };
+                    gx += s * wx;
+                    gy += s * wy;
+                    if want_div {
+                        // ∇·u_i = Σ A_j (u_j − u_i)·∇W_ij.
+                        d += a * ((uj - u[i]) * wx + (vj - v[i]) * wy);
+                    }
                 };
-                gx += s * wx;
-                gy += s * wy;
-                if want_div {
-                    // ∇·u_i = Σ A_j (u_j − u_i)·∇W_ij.
-                    d += a * ((uj - u[i]) * wx + (vj - v[i]) * wy);
-                }
-            };
             grid.for_each_run(xi, yi, l[i], |lo, hi| {
                 grid.scan(xi, yi, x, y, lo, hi, l[i] * l[i], |j, dx, dy, r2| {
-                    if j != i && view.is_none_or(|v| v.sees([xi, yi], [xi - dx, yi - dy])) {
-                        pair(j, dx, dy, r2, (u[j], v[j]));
+                    if j != i {
+                        let seen = view.map_or(1.0, |w| w.visibility([xi, yi], [xi - dx, yi - dy]));
+                        if seen > 0.0 {
+                            pair(j, dx, dy, r2, (u[j], v[j]), seen);
+                        }
                     }
                 });
             });
@@ -259,7 +262,7 @@ pub fn gradient(
                 for mi in vw.images() {
                     for_each_ghost(grid, vw, mi, [xi, yi], l[i], (x, y), |j, dx, dy, r2| {
                         if r2 > 0.0 {
-                            pair(j, dx, dy, r2, mi.reflect(u[j], v[j]));
+                            pair(j, dx, dy, r2, mi.reflect(u[j], v[j]), 1.0);
                         }
                     });
                 }

@@ -54,10 +54,9 @@ pub fn bore_sensor(
         let mut div = 0.0;
         grid.for_each_run(x[i], y[i], l[i], |lo, hi| {
             grid.scan(x[i], y[i], x, y, lo, hi, l[i] * l[i], |j, dx, dy, r2| {
-                if view.is_none_or(|w| w.sees([x[i], y[i]], [x[i] - dx, y[i] - dy])) {
-                    let dw = k.dw_over_r(r2.sqrt());
-                    div += vol[j] / h[j] * dw * ((u[j] - u[i]) * dx + (v[j] - v[i]) * dy);
-                }
+                let seen = view.map_or(1.0, |w| w.visibility([x[i], y[i]], [x[i] - dx, y[i] - dy]));
+                let dw = seen * k.dw_over_r(r2.sqrt());
+                div += vol[j] / h[j] * dw * ((u[j] - u[i]) * dx + (v[j] - v[i]) * dy);
             });
         });
         if let Some(w) = view {
@@ -110,10 +109,12 @@ pub fn viscosity(
                     let (dx, dy) = grid.min_image(x[i] - x[j], y[i] - y[j]);
                     let r2 = dx * dx + dy * dy;
                     let lij = 0.5 * (l[i] + l[j]);
-                    if j == i
-                        || r2 >= lij * lij
-                        || view.is_some_and(|w| !w.sees([x[i], y[i]], [x[i] - dx, y[i] - dy]))
-                    {
+                    if j == i || r2 >= lij * lij {
+                        continue;
+                    }
+                    let seen =
+                        view.map_or(1.0, |w| w.visibility([x[i], y[i]], [x[i] - dx, y[i] - dy]));
+                    if seen == 0.0 {
                         continue;
                     }
                     let k = kernel.with_support(lij);
@@ -124,7 +125,8 @@ pub fn viscosity(
                         a += coefficient * s[i].max(s[j]);
                     }
                     let nu = mu + a * lij * (0.5 * g * (h[i] + h[j])).sqrt();
-                    let f = -2.0 * nu * k.dw_over_r(r2.sqrt()) * 2.0 * vol[j] / (h[i] + h[j]);
+                    let f =
+                        -2.0 * nu * seen * k.dw_over_r(r2.sqrt()) * 2.0 * vol[j] / (h[i] + h[j]);
                     sx += f * (u[j] - u[i]);
                     sy += f * (v[j] - v[i]);
                 }

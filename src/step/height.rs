@@ -32,13 +32,15 @@ pub fn height_and_gradient(
             let (mut hs, mut gx, mut gy) = (0.0, 0.0, 0.0);
             grid.for_each_run(xi, yi, l, |lo, hi| {
                 grid.scan(xi, yi, x, y, lo, hi, l2, |j, dx, dy, r2| {
-                    if view.is_some_and(|v| !v.sees([xi, yi], [xi - dx, yi - dy])) {
+                    let seen = view.map_or(1.0, |v| v.visibility([xi, yi], [xi - dx, yi - dy]));
+                    if seen == 0.0 {
                         return;
                     }
                     let (w, dw) = kernel.w_and_dw_over_r(r2.sqrt());
-                    hs += vol[j] * w;
-                    gx += vol[j] * dw * dx;
-                    gy += vol[j] * dw * dy;
+                    let vj = vol[j] * seen;
+                    hs += vj * w;
+                    gx += vj * dw * dx;
+                    gy += vj * dw * dy;
                 });
             });
             if let Some(v) = view {
@@ -118,9 +120,19 @@ pub fn adapt_support(
                 .clamp(0.8 * l0, 1.25 * l0)
                 .clamp(bounds.min, bounds.max);
             *l = ln;
-            *h = base_d * depth0[i] / pow_d(ln);
-            // Ω → 0 for a lone particle (its h is scale free); bounded so forces stay finite.
-            *omega = (1.0 + l0 * dh_dl / (dim * hs)).clamp(0.5, 2.0);
+            if ln == l0 && (ln == bounds.min || ln == bounds.max) {
+                // Held at a bound (a small particle among deep water, a lone one at a front):
+                // the support is fixed there, so the height is the sum itself and Ω = 1. The
+                // relation's h would disagree with the sum the forces differentiate, and
+                // energy would not be conserved (a stirred beach gained 9× its energy).
+                *h = hs;
+                *omega = 1.0;
+            } else {
+                *h = base_d * depth0[i] / pow_d(ln);
+                // Ω → 0 for a lone particle (its h is scale free); bounded so forces stay
+                // finite.
+                *omega = (1.0 + l0 * dh_dl / (dim * hs)).clamp(0.5, 2.0);
+            }
         });
 }
 
@@ -142,12 +154,15 @@ pub fn support_sums(
     let (mut s, mut d) = (0.0, 0.0);
     grid.for_each_run(xi, yi, l0, |lo, hi| {
         grid.scan(xi, yi, x, y, lo, hi, l0 * l0, |j, dx, dy, r2| {
-            if view.is_some_and(|v| !v.sees([xi, yi], [xi - dx, yi - dy])) {
+            // Each neighbour weighted by how visible it is through the walls (1 in open water).
+            let seen = view.map_or(1.0, |v| v.visibility([xi, yi], [xi - dx, yi - dy]));
+            if seen == 0.0 {
                 return;
             }
             let (w, dw_r) = k.w_and_dw_over_r(r2.sqrt());
-            s += vol[j] * w;
-            d += vol[j] * (dim * w + r2 * dw_r);
+            let vj = vol[j] * seen;
+            s += vj * w;
+            d += vj * (dim * w + r2 * dw_r);
         });
     });
     if let Some(v) = view {
@@ -185,15 +200,18 @@ pub fn gradient_adaptive(
                 let (dx, dy) = grid.min_image(xi - x[j], yi - y[j]);
                 let r2 = dx * dx + dy * dy;
                 let reach = l[i].max(l[j]);
-                if r2 >= reach * reach
-                    || view.is_some_and(|v| !v.sees([xi, yi], [xi - dx, yi - dy]))
-                {
+                if r2 >= reach * reach {
+                    continue;
+                }
+                let seen = view.map_or(1.0, |v| v.visibility([xi, yi], [xi - dx, yi - dy]));
+                if seen == 0.0 {
                     continue;
                 }
                 let r = r2.sqrt();
                 let kj = kernel.with_support(l[j]);
                 let f = 0.5
                     * vol[j]
+                    * seen
                     * (ki.w_and_dw_over_r(r).1 * inv_om_i + kj.w_and_dw_over_r(r).1 / om[j]);
                 gx += f * dx;
                 gy += f * dy;

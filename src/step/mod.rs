@@ -33,8 +33,11 @@ use wall_mass::WallMass;
 /// gained 4× its energy in 3000 steps. Two sweeps conserve it to 1e-4 (tests/conservation.rs).
 const ADAPT_SWEEPS: usize = 2;
 
-/// Non-penetration distance from walls, in particle spacings.
+/// Non-penetration distance from walls, in particle spacings: with the balanced form, whose
+/// wall repulsion turns particles back from 0.4 Δx, the layer is thinner, since it takes a
+/// particle's normal velocity away (energy lost at every touch).
 const D_MIN: f64 = 0.25;
+const D_MIN_BALANCED: f64 = 0.15;
 
 /// Closer than this to a wall (in particle spacings: the clearance particles start with),
 /// shifting moves a particle only along the wall.
@@ -87,7 +90,7 @@ pub enum Smoothing {
     /// 2013: l = η √(V/h) for a lattice particle of V = d Δx², η = l/Δx), so a thinning front
     /// spreads its particles' supports and its height can fall towards 0. Supports stay
     /// within [l/2, `max_ratio` · l]: the cap bounds the neighbour search and sets the floor
-    /// height of a lone particle to d / max_ratio² (in 2D).
+    /// height of a lone particle to its own V W(0, max_ratio · l) (it is held there).
     Adaptive {
         /// Largest support over the base support l.
         max_ratio: f64,
@@ -326,7 +329,8 @@ impl Stepper {
             return;
         };
         let mirror = self.model.wall_model == WallModel::Mirror;
-        boundary::wall_views(w, p, mirror, self.wall_mass.as_ref(), &mut self.views);
+        let dx = self.model.dx;
+        boundary::wall_views(w, p, (mirror, dx), self.wall_mass.as_ref(), &mut self.views);
     }
 
     /// Heights (and, with a fixed support, the raw gradient Σ V ∇W): with the variational
@@ -343,10 +347,13 @@ impl Stepper {
             }
             Smoothing::Adaptive { .. } => {
                 for _ in 0..ADAPT_SWEEPS {
-                    self.adapt(p, walls)
-                }
-                if let (Some(w), Some(wm)) = (walls, &self.wall_mass) {
-                    boundary::update_wall_mass(wm, w, p, &mut self.views);
+                    self.adapt(p, walls);
+                    // Γ at the new supports, so the next sweep's relation and the forces see
+                    // the walls' exact mass (carrying it to first order left the energy drifting
+                    // 1.5e-3 in 1500 steps of a wave among islands).
+                    if let (Some(w), Some(wm)) = (walls, &self.wall_mass) {
+                        boundary::update_wall_mass(wm, w, p, &mut self.views);
+                    }
                 }
             }
         }
@@ -478,6 +485,16 @@ impl Stepper {
         self.times.forces += (t3 - t2).as_secs_f64();
     }
 
+    /// The non-penetration distance (m).
+    fn d_min(&self) -> f64 {
+        let f = if self.model.corrections.balanced() {
+            D_MIN_BALANCED
+        } else {
+            D_MIN
+        };
+        f * self.model.dx
+    }
+
     /// The balanced form's repulsion for this model.
     pub fn repulsion(&self) -> pressure::Repulsion {
         let strength = if self.model.corrections.balanced() {
@@ -565,7 +582,7 @@ impl Stepper {
         }
         shifting::apply(p, &self.shift);
         if let Some(w) = domain.walls.filter(|_| self.terms.walls) {
-            boundary::enforce(w, D_MIN * self.model.dx, &self.old, p);
+            boundary::enforce(w, self.d_min(), &self.old, p);
         }
         let largest = self
             .shift
@@ -608,7 +625,7 @@ impl Stepper {
             shifting::apply(p, &self.shift);
         }
         if let Some(w) = walls {
-            let n = boundary::enforce(w, D_MIN * self.model.dx, &self.old, p);
+            let n = boundary::enforce(w, self.d_min(), &self.old, p);
             self.wall_corrections += n as u64;
         }
         if self.model.corrections.height == HeightModel::Shepard {

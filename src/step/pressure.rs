@@ -54,13 +54,13 @@ pub struct Repulsion {
 
 impl Repulsion {
     /// k = 0.05 by default; r_c = 0.45 Δx (prebalanced.md, pitfall 1: it kept the minimum
-    /// spacing ≥ 0.30 Δx under strong waves); r_w = 0.35 Δx, inside the 0.4 Δx clearance that
-    /// particles start with, so that still water next to a wall feels nothing.
+    /// spacing ≥ 0.30 Δx under strong waves); r_w = 0.4 Δx, inside the 0.45 Δx that particles
+    /// start from walls, so that still water next to a wall feels nothing.
     pub fn new(strength: f64, dx: f64, dims: u8) -> Repulsion {
         Repulsion {
             strength,
             pair_range: 0.45 * dx,
-            wall_range: 0.35 * dx,
+            wall_range: 0.4 * dx,
             cell: if dims == 1 { dx } else { dx * dx },
         }
     }
@@ -79,17 +79,22 @@ impl Repulsion {
         (c * q * q * q, 3.0 * c * q * q / self.pair_range)
     }
 
-    /// A particle's wall energy at distance `d` from the nearest wall, and −∂E/∂d.
+    /// A particle's wall energy at distance `d` from the nearest wall, and −∂E/∂d: twice the
+    /// pair strength, so that water thrown at a wall at a fifth of its wave speed turns back
+    /// before the non-penetration layer (0.15 Δx), which would take its normal velocity away.
     #[inline]
     fn wall(&self, g: f64, v: f64, d: f64) -> (f64, f64) {
         if d >= self.wall_range || self.strength == 0.0 {
             return (0.0, 0.0);
         }
         let q = 1.0 - d / self.wall_range;
-        let c = self.strength * g * (v / self.cell) * v;
+        let c = WALL_REPULSION * self.strength * g * (v / self.cell) * v;
         (c * q * q * q, 3.0 * c * q * q / self.wall_range)
     }
 }
+
+/// The wall repulsion's strength over the pair repulsion's.
+const WALL_REPULSION: f64 = 2.0;
 
 /// What the balanced pass reads besides the particles.
 #[derive(Clone, Copy)]
@@ -169,25 +174,45 @@ pub fn accelerations(
                         continue;
                     }
                     let r = r2.sqrt();
-                    // i's sum holds j if i sees j; j's holds i if j sees i (each by its own
-                    // view, as each computed its height).
-                    let mut s = 0.0;
-                    if r < l[i] && view.is_none_or(|v| v.sees([xi, yi], [x[j], y[j]])) {
-                        s += ci * ki.dw_over_r(r);
+                    let pj = [xi - dx, yi - dy];
+                    if r < rep.pair_range {
+                        // −∂E_rep/∂r pushes i away from j: a_i += f/V_i (p_i − p_j)/r. (No
+                        // two particles are this close across a wall: both keep 0.25 Δx.)
                         let (_, f) = rep.pair(g, vol[i], vol[j], r);
-                        // −∂E_rep/∂r pushes i away from j: a_i += f/(V_i) (p_i − p_j)/r.
                         fx += f / (vol[i] * r) * dx;
                         fy += f / (vol[i] * r) * dy;
                     }
-                    if r < l[j]
-                        && views
-                            .and_then(|v| v.get(j))
-                            .is_none_or(|v| v.sees([x[j], y[j]], [xi, yi]))
-                    {
-                        s += coef[j] * kernel.with_support(l[j]).dw_over_r(r);
+                    // i's sum holds j weighted by σ_ij (i's view), j's holds i by σ_ji (j's):
+                    // a_i −= V_j c_i ∂(W_ij σ_ij)/∂p_i + V_j c_j ∂(W_ji σ_ji)/∂p_i.
+                    if r < l[i] {
+                        let (w, dw) = ki.w_and_dw_over_r(r);
+                        match view {
+                            None => {
+                                fx -= vol[j] * ci * dw * dx;
+                                fy -= vol[j] * ci * dw * dy;
+                            }
+                            Some(v) => {
+                                let (sg, ga, _) = v.visibility_grad([xi, yi], pj);
+                                fx -= vol[j] * ci * (dw * dx * sg + w * ga[0]);
+                                fy -= vol[j] * ci * (dw * dy * sg + w * ga[1]);
+                            }
+                        }
                     }
-                    fx -= vol[j] * s * dx;
-                    fy -= vol[j] * s * dy;
+                    if r < l[j] {
+                        let (w, dw) = kernel.with_support(l[j]).w_and_dw_over_r(r);
+                        let cj = coef[j];
+                        match views.and_then(|v| v.get(j)) {
+                            None => {
+                                fx -= vol[j] * cj * dw * dx;
+                                fy -= vol[j] * cj * dw * dy;
+                            }
+                            Some(v) => {
+                                let (sg, _, gb) = v.visibility_grad(pj, [xi, yi]);
+                                fx -= vol[j] * cj * (dw * dx * sg + w * gb[0]);
+                                fy -= vol[j] * cj * (dw * dy * sg + w * gb[1]);
+                            }
+                        }
+                    }
                 }
             });
             if let Some(v) = view {

@@ -33,23 +33,26 @@ pub fn compute(
         let (xi, yi) = (x[i], y[i]);
         let view = views.and_then(|v| v.get(i));
         let (mut c, mut gx, mut gy) = (0.0, 0.0, 0.0);
-        let mut add = |j: usize, dx: f64, dy: f64, r2: f64| {
+        let mut add = |j: usize, dx: f64, dy: f64, r2: f64, seen: f64| {
             let (w, dw) = k.w_and_dw_over_r(r2.sqrt());
-            let a = vol[j] / h[j];
+            let a = seen * vol[j] / h[j];
             c += a * w;
             gx += a * dw * dx;
             gy += a * dw * dy;
         };
         grid.for_each_run(xi, yi, l[i], |lo, hi| {
             grid.scan(xi, yi, x, y, lo, hi, l[i] * l[i], |j, dx, dy, r2| {
-                if view.is_none_or(|v| v.sees([xi, yi], [xi - dx, yi - dy])) {
-                    add(j, dx, dy, r2);
+                let seen = view.map_or(1.0, |v| v.visibility([xi, yi], [xi - dx, yi - dy]));
+                if seen > 0.0 {
+                    add(j, dx, dy, r2, seen);
                 }
             });
         });
         if let Some(v) = view {
             for m in v.images() {
-                for_each_ghost(grid, v, m, [xi, yi], l[i], (x, y), &mut add);
+                for_each_ghost(grid, v, m, [xi, yi], l[i], (x, y), |j, dx, dy, r2| {
+                    add(j, dx, dy, r2, 1.0)
+                });
             }
         }
         *s = if c >= 0.95 {

@@ -28,197 +28,9 @@
 
 use crate::kernel::{Kernel, KernelKind};
 use std::f64::consts::PI;
-use std::ops::{Add, Div, Mul, Neg, Sub};
 
-/// A number with its derivatives with respect to (x, y, l): forward-mode differentiation.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Dual {
-    /// The value.
-    pub v: f64,
-    /// ∂/∂x, ∂/∂y, ∂/∂l.
-    pub d: [f64; 3],
-}
-
-impl Dual {
-    /// A constant.
-    #[inline]
-    pub const fn c(v: f64) -> Dual {
-        Dual { v, d: [0.0; 3] }
-    }
-
-    /// The independent variable number `k` (0: x, 1: y, 2: l) at value `v`.
-    #[inline]
-    pub fn var(v: f64, k: usize) -> Dual {
-        let mut d = [0.0; 3];
-        d[k] = 1.0;
-        Dual { v, d }
-    }
-
-    #[inline]
-    fn chain(self, v: f64, dv: f64) -> Dual {
-        Dual {
-            v,
-            d: [self.d[0] * dv, self.d[1] * dv, self.d[2] * dv],
-        }
-    }
-
-    /// √x.
-    #[inline]
-    pub fn sqrt(self) -> Dual {
-        let s = self.v.sqrt();
-        self.chain(s, if s > 0.0 { 0.5 / s } else { 0.0 })
-    }
-
-    /// cos x.
-    #[inline]
-    pub fn cos(self) -> Dual {
-        self.chain(self.v.cos(), -self.v.sin())
-    }
-
-    /// sin x.
-    #[inline]
-    pub fn sin(self) -> Dual {
-        self.chain(self.v.sin(), self.v.cos())
-    }
-
-    /// ln x.
-    #[inline]
-    pub fn ln(self) -> Dual {
-        self.chain(self.v.ln(), 1.0 / self.v)
-    }
-
-    /// acos x, for |x| < 1.
-    #[inline]
-    pub fn acos(self) -> Dual {
-        let s = (1.0 - self.v * self.v).max(1e-300).sqrt();
-        self.chain(self.v.acos(), -1.0 / s)
-    }
-
-    /// atan2(y = self, x).
-    #[inline]
-    pub fn atan2(self, x: Dual) -> Dual {
-        let r2 = self.v * self.v + x.v * x.v;
-        let (gy, gx) = (x.v / r2, -self.v / r2);
-        Dual {
-            v: self.v.atan2(x.v),
-            d: [
-                gy * self.d[0] + gx * x.d[0],
-                gy * self.d[1] + gx * x.d[1],
-                gy * self.d[2] + gx * x.d[2],
-            ],
-        }
-    }
-
-    /// The one of `self` and `o` with the smaller value (its derivatives with it).
-    #[inline]
-    pub fn min(self, o: Dual) -> Dual {
-        if o.v < self.v { o } else { self }
-    }
-
-    /// The one with the larger value.
-    #[inline]
-    pub fn max(self, o: Dual) -> Dual {
-        if o.v > self.v { o } else { self }
-    }
-}
-
-impl Add for Dual {
-    type Output = Dual;
-    #[inline]
-    fn add(self, o: Dual) -> Dual {
-        Dual {
-            v: self.v + o.v,
-            d: [self.d[0] + o.d[0], self.d[1] + o.d[1], self.d[2] + o.d[2]],
-        }
-    }
-}
-
-impl Sub for Dual {
-    type Output = Dual;
-    #[inline]
-    fn sub(self, o: Dual) -> Dual {
-        Dual {
-            v: self.v - o.v,
-            d: [self.d[0] - o.d[0], self.d[1] - o.d[1], self.d[2] - o.d[2]],
-        }
-    }
-}
-
-impl Mul for Dual {
-    type Output = Dual;
-    #[inline]
-    fn mul(self, o: Dual) -> Dual {
-        Dual {
-            v: self.v * o.v,
-            d: [
-                self.d[0] * o.v + self.v * o.d[0],
-                self.d[1] * o.v + self.v * o.d[1],
-                self.d[2] * o.v + self.v * o.d[2],
-            ],
-        }
-    }
-}
-
-impl Div for Dual {
-    type Output = Dual;
-    #[inline]
-    fn div(self, o: Dual) -> Dual {
-        let inv = 1.0 / o.v;
-        let q = self.v * inv;
-        Dual {
-            v: q,
-            d: [
-                (self.d[0] - q * o.d[0]) * inv,
-                (self.d[1] - q * o.d[1]) * inv,
-                (self.d[2] - q * o.d[2]) * inv,
-            ],
-        }
-    }
-}
-
-impl Neg for Dual {
-    type Output = Dual;
-    #[inline]
-    fn neg(self) -> Dual {
-        Dual {
-            v: -self.v,
-            d: [-self.d[0], -self.d[1], -self.d[2]],
-        }
-    }
-}
-
-impl Add<f64> for Dual {
-    type Output = Dual;
-    #[inline]
-    fn add(self, o: f64) -> Dual {
-        Dual {
-            v: self.v + o,
-            ..self
-        }
-    }
-}
-
-impl Sub<f64> for Dual {
-    type Output = Dual;
-    #[inline]
-    fn sub(self, o: f64) -> Dual {
-        Dual {
-            v: self.v - o,
-            ..self
-        }
-    }
-}
-
-impl Mul<f64> for Dual {
-    type Output = Dual;
-    #[inline]
-    fn mul(self, o: f64) -> Dual {
-        Dual {
-            v: self.v * o,
-            d: [self.d[0] * o, self.d[1] * o, self.d[2] * o],
-        }
-    }
-}
+/// Numbers with their derivatives with respect to (x, y, l).
+type Dual = crate::dual::Dual<3>;
 
 /// Most wall segments one particle's Γ integrates over; beyond that the nearest are kept (a
 /// support holds more only where the wall is resolved far below the particle spacing).
@@ -413,8 +225,8 @@ impl WallMass {
     }
 
     /// Γ at `p` for support `l`, over the wall segments `segs` (those within `l` of `p`;
-    /// more than [`MAX_SEGMENTS`] are cut to the nearest). A segment on whose line `p` lies
-    /// hides nothing and is skipped.
+    /// more than [`MAX_SEGMENTS`] are cut to the nearest). A segment on (or within 1e-6 l of)
+    /// whose line `p` lies hides nothing and is skipped.
     pub fn gamma(&self, segs: &[[[f64; 2]; 2]], p: [f64; 2], l: f64) -> Gamma {
         let (x, y, ll) = (Dual::var(p[0], 0), Dual::var(p[1], 1), Dual::var(l, 2));
         // Per segment: the dual angles of its two ends (counter-clockwise order as seen from
@@ -450,7 +262,9 @@ impl WallMass {
             let t = ax * ux + ay * uy;
             let (fx, fy) = (ax - t * ux, ay - t * uy);
             let d = (fx * fx + fy * fy).sqrt();
-            if d.v >= l {
+            // Beyond the support no mass; a segment seen edge-on (p within 1e-6 l of its line)
+            // shadows a sliver of angle ~ d/l, whose closed form loses all its digits.
+            if d.v >= l || d.v < 1e-6 * l {
                 continue;
             }
             kept[n] = Some(Seg {
@@ -626,7 +440,7 @@ mod tests {
         // 0.5, 1, 1.5 (d = 0 is on the wall, skipped: use a hair off it).
         let (wm, k) = wm();
         let h = k.h();
-        for (dh, want) in [(1e-7, 0.5), (0.5, 0.17650), (1.0, 0.02851), (1.5, 0.00087)] {
+        for (dh, want) in [(1e-5, 0.5), (0.5, 0.17650), (1.0, 0.02851), (1.5, 0.00087)] {
             let p = [0.3, dh * h];
             let segs = [
                 [[-5.0, 0.0], [-1.0, 0.0]],
@@ -713,6 +527,30 @@ mod tests {
             }
         }
         println!("largest |Γ − brute force| = {worst:.1e}");
+    }
+
+    /// A particle almost on the line of a segment that it sees edge-on (found at the Faroe
+    /// coast: 1e-5 m off the line of a 2 km segment) gives a finite Γ, equal to its value just
+    /// off that line.
+    #[test]
+    fn a_segment_seen_edge_on_gives_a_finite_mass() {
+        let (wm, k) = wm();
+        let l = k.support();
+        let segs = vec![[[0.5, 0.0], [3.0, 0.0]], [[3.0, 0.0], [3.0, 3.0]]];
+        for off in [1e-5, 1e-9, 1e-12] {
+            let g = wm.gamma(&segs, [0.0, off], l);
+            let far = wm.gamma(&segs, [0.0, 1e-3], l);
+            assert!(
+                g.value.is_finite() && g.grad.iter().all(|v| v.is_finite()),
+                "{off}"
+            );
+            assert!(
+                (g.value - far.value).abs() < 1e-3,
+                "{off}: {} {}",
+                g.value,
+                far.value
+            );
+        }
     }
 
     #[test]
