@@ -66,7 +66,14 @@ fn passes(c: &mut Criterion) {
     walls.set_reach(kernel.support());
     let mut views = boundary::WallViews::default();
     g.bench_function("walls", |b| {
-        b.iter(|| boundary::wall_views(&walls, &p, true, &mut views))
+        b.iter(|| boundary::wall_views(&walls, &p, (true, 0.05), None, &mut views))
+    });
+    // The variational walls: the same views with the kernel mass Γ and its gradient, over
+    // the ring simplified as scenes simplify their walls (Δx/20).
+    let simple = walls.simplified(0.05 * 0.05);
+    let mass = shallows::step::wall_mass::WallMass::new(&kernel);
+    g.bench_function("walls_tables", |b| {
+        b.iter(|| boundary::wall_views(&simple, &p, (false, 0.05), Some(&mass), &mut views))
     });
     g.bench_function("integrate", |b| {
         b.iter(|| {

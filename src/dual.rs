@@ -83,8 +83,8 @@ impl<const N: usize> Dual<N> {
         let r2 = self.v * self.v + x.v * x.v;
         let (gy, gx) = (x.v / r2, -self.v / r2);
         let mut d = [0.0; N];
-        for k in 0..N {
-            d[k] = gy * self.d[k] + gx * x.d[k];
+        for ((dk, a), b) in d.iter_mut().zip(&self.d).zip(&x.d) {
+            *dk = gy * a + gx * b;
         }
         Dual {
             v: self.v.atan2(x.v),
@@ -123,8 +123,8 @@ impl<const N: usize> Add for Dual<N> {
     #[inline]
     fn add(self, o: Self) -> Self {
         let mut d = self.d;
-        for k in 0..N {
-            d[k] += o.d[k];
+        for (dk, b) in d.iter_mut().zip(&o.d) {
+            *dk += b;
         }
         Dual { v: self.v + o.v, d }
     }
@@ -135,8 +135,8 @@ impl<const N: usize> Sub for Dual<N> {
     #[inline]
     fn sub(self, o: Self) -> Self {
         let mut d = self.d;
-        for k in 0..N {
-            d[k] -= o.d[k];
+        for (dk, b) in d.iter_mut().zip(&o.d) {
+            *dk -= b;
         }
         Dual { v: self.v - o.v, d }
     }
@@ -147,8 +147,8 @@ impl<const N: usize> Mul for Dual<N> {
     #[inline]
     fn mul(self, o: Self) -> Self {
         let mut d = [0.0; N];
-        for k in 0..N {
-            d[k] = self.d[k] * o.v + self.v * o.d[k];
+        for ((dk, a), b) in d.iter_mut().zip(&self.d).zip(&o.d) {
+            *dk = a * o.v + self.v * b;
         }
         Dual { v: self.v * o.v, d }
     }
@@ -161,8 +161,8 @@ impl<const N: usize> Div for Dual<N> {
         let inv = 1.0 / o.v;
         let q = self.v * inv;
         let mut d = [0.0; N];
-        for k in 0..N {
-            d[k] = (self.d[k] - q * o.d[k]) * inv;
+        for ((dk, a), b) in d.iter_mut().zip(&self.d).zip(&o.d) {
+            *dk = (a - q * b) * inv;
         }
         Dual { v: q, d }
     }

@@ -534,7 +534,7 @@ pub fn wall_views(
     let n = p.len();
     out.slot.resize(n, u32::MAX);
     out.slot.par_iter_mut().enumerate().for_each(|(i, s)| {
-        *s = if walls.may_be_near([p.x[i], p.y[i]], p.l[i]) {
+        *s = if walls.may_be_near([p.x[i], p.y[i]], p.l[i] + FADE_PAST * dx) {
             0
         } else {
             u32::MAX
@@ -566,8 +566,10 @@ pub fn wall_views(
             };
             if let Some(wm) = mass {
                 // One query gives both the occluders (the nearest) and Γ (all of them).
+                // The segments within the support and the fade past their ends: a segment
+                // whose end is just beyond the support already hides part of it.
                 let mut segs = [[[0.0; 2]; 2]; MAX_SEGMENTS];
-                let n = segments_near(walls, pi, p.l[i], &mut segs);
+                let n = segments_near(walls, pi, p.l[i] + FADE_PAST * dx, &mut segs);
                 *gm = if n > 0 {
                     wm.gamma(&segs[..n], pi, p.l[i])
                 } else {

@@ -58,6 +58,11 @@ pub fn height_and_gradient(
         });
 }
 
+/// The smallest grad-h factor Ω used: a lone particle's tends to 0 (its height is scale
+/// free), and the forces divide by it. Near walls Ω falls to 0.5; the bound, where it acts,
+/// breaks the energy (prebalanced.md, pitfall 4), so it is set well below.
+const OMEGA_MIN: f64 = 0.2;
+
 /// Bounds on the adaptive support, as multiples of the scene's base support l₀.
 #[derive(Debug, Clone, Copy)]
 pub struct SupportBounds {
@@ -131,7 +136,7 @@ pub fn adapt_support(
                 *h = base_d * depth0[i] / pow_d(ln);
                 // Ω → 0 for a lone particle (its h is scale free); bounded so forces stay
                 // finite.
-                *omega = (1.0 + l0 * dh_dl / (dim * hs)).clamp(0.5, 2.0);
+                *omega = (1.0 + l0 * dh_dl / (dim * hs)).clamp(OMEGA_MIN, 2.0);
             }
         });
 }

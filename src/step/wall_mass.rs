@@ -86,8 +86,8 @@ pub struct WallMass {
 /// The coefficients of c · (a + b q)^n in powers of q, added into `out`.
 fn add_binomial(out: &mut [f64; 8], c: f64, a: f64, b: f64, n: usize) {
     let mut binom = 1.0;
-    for k in 0..=n {
-        out[k] += c * binom * a.powi((n - k) as i32) * b.powi(k as i32);
+    for (k, o) in out.iter_mut().enumerate().take(n + 1) {
+        *o += c * binom * a.powi((n - k) as i32) * b.powi(k as i32);
         binom = binom * (n - k) as f64 / (k + 1) as f64;
     }
 }
