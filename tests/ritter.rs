@@ -84,35 +84,8 @@ fn ritter_2d_strip_depth_and_front() {
 
 #[test]
 fn ritter_error_for_each_correction_mode() {
-    use shallows::step::correction::{
-        Corrections, GradientModel as G_, HeightModel as H, PressureForm as P,
-    };
-    let c = |height, gradient, pressure| Corrections {
-        height,
-        gradient,
-        pressure,
-    };
-    let modes = [
-        ("plain E3 + E4", c(H::Sum, G_::Plain, P::NonDifference)),
-        (
-            "E4 corrected (E8)",
-            c(H::Sum, G_::Corrected, P::NonDifference),
-        ),
-        ("difference", c(H::Sum, G_::Plain, P::Difference)),
-        (
-            "difference corrected",
-            c(H::Sum, G_::Corrected, P::Difference),
-        ),
-        (
-            "Shepard + difference corrected",
-            c(H::Shepard, G_::Corrected, P::Difference),
-        ),
-        (
-            "Shepard + plain E4",
-            c(H::Shepard, G_::Plain, P::NonDifference),
-        ),
-    ];
-    for (name, m) in modes {
+    use shallows::step::correction::Corrections;
+    for (name, m) in Corrections::NAMED {
         let mut s = ritter_scene(2, 0.025, 4.0, 0.5);
         s.model.corrections = m;
         let mut sim = Simulation::from_scene(&s).unwrap();

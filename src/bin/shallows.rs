@@ -424,24 +424,13 @@ fn main() -> ExitCode {
             }
             use shallows::bench::throughput;
             use shallows::step::Smoothing;
-            use shallows::step::correction::{
-                Corrections, GradientModel as G, HeightModel as H, PressureForm as P,
-            };
-            let c = |height, gradient, pressure| Corrections {
-                height,
-                gradient,
-                pressure,
-            };
+            use shallows::step::correction::Corrections;
             let adaptive = Smoothing::Adaptive { max_ratio: 4.0 };
             let runs: Vec<(Smoothing, Corrections)> = if modes {
-                vec![
-                    (adaptive, Corrections::LEE_HAN),
-                    (adaptive, c(H::Sum, G::Corrected, P::NonDifference)),
-                    (adaptive, c(H::Sum, G::Plain, P::Difference)),
-                    (adaptive, c(H::Sum, G::Corrected, P::Difference)),
-                    (adaptive, c(H::Shepard, G::Corrected, P::Difference)),
-                    (adaptive, c(H::Shepard, G::Plain, P::NonDifference)),
-                ]
+                Corrections::NAMED
+                    .iter()
+                    .map(|&(_, c)| (adaptive, c))
+                    .collect()
             } else {
                 vec![
                     (Smoothing::Fixed, Corrections::default()),

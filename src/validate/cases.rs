@@ -6,6 +6,7 @@ use crate::analytic::{Stoker, ritter_depth, ritter_front, ritter_valid_from};
 use crate::scene::{ModelSpec, Scene};
 use crate::sim::Simulation;
 use crate::world::particles::Particles;
+use crate::world::rest::RestLevel;
 use crate::world::terrain::{Heightmap, Terrain};
 use std::f64::consts::PI;
 use std::path::Path;
@@ -116,7 +117,9 @@ pub fn stoker(mode: &Mode, dx: f64, hr: f64, row: &mut Row) -> Result<()> {
 /// ζ(cos ωt, −sin ωt), moving rigidly at u = −ζω sin ωt, v = −ζω cos ωt; after one period
 /// T = 2π/ω it is back where it started. The volume-weighted centroid and mean velocity are
 /// compared with the analytic ones, the depth at each particle with the analytic depth.
-pub fn thacker(mode: &Mode, dx: f64, row: &mut Row) -> Result<()> {
+///
+/// With `rest`, the balanced form measures pressure against that rest level (m) everywhere.
+pub fn thacker(mode: &Mode, dx: f64, rest: Option<f64>, row: &mut Row) -> Result<()> {
     let (z0, r, zeta) = (10.0, 3000.0, 1500.0);
     let omega = (2.0 * G * z0).sqrt() / r;
     let period = 2.0 * PI / omega;
@@ -150,7 +153,8 @@ pub fn thacker(mode: &Mode, dx: f64, row: &mut Row) -> Result<()> {
         ..ModelSpec::default()
     };
     mode.apply(&mut spec);
-    let mut sim = Simulation::new(terrain, p, spec.model())?;
+    let rest = rest.map_or(RestLevel::none(), RestLevel::uniform);
+    let mut sim = Simulation::with_rest(terrain, None, rest, p, spec.model())?;
     sim.settle_volumes(&targets);
     advance(&mut sim, period, row)?;
     let t = sim.time();

@@ -100,6 +100,11 @@ pub enum Case {
     Stoker20,
     /// Thacker's planar oscillation in a paraboloid, one period (2D, moving shoreline).
     Thacker,
+    /// The same measured against the bowl's rest level (the level of the same water at
+    /// rest, z₀ − ζ² z₀/R² = 7.5 m), as a lake of the bowl disturbed this much would be: the
+    /// shoreline draws down 10 m below the rest level on one side and runs up on the other
+    /// (prebalanced.md, pitfall 3: the balanced form's known failure at a drawdown).
+    ThackerRest,
     /// Lake at rest over an immersed hump (1D, periodic).
     LakeHump,
     /// Lake at rest over a raised block with vertical steps (1D, periodic).
@@ -112,13 +117,14 @@ pub enum Case {
 
 impl Case {
     /// Every case, in report order.
-    pub const ALL: [Case; 10] = [
+    pub const ALL: [Case; 11] = [
         Case::Ritter1d,
         Case::Ritter2d,
         Case::Stoker,
         Case::Stoker5,
         Case::Stoker20,
         Case::Thacker,
+        Case::ThackerRest,
         Case::LakeHump,
         Case::LakeStep,
         Case::LakeBumpyWalls,
@@ -134,6 +140,7 @@ impl Case {
             Case::Stoker5 => "stoker_5",
             Case::Stoker20 => "stoker_20",
             Case::Thacker => "thacker",
+            Case::ThackerRest => "thacker_rest",
             Case::LakeHump => "lake_hump",
             Case::LakeStep => "lake_step",
             Case::LakeBumpyWalls => "lake_bumpy_walls",
@@ -154,7 +161,7 @@ impl Case {
             Case::Stoker | Case::Stoker5 | Case::Stoker20 => {
                 (&[10.0, 5.0, 2.5, 1.25], &[10.0, 5.0])
             }
-            Case::Thacker => (&[150.0, 100.0, 50.0], &[150.0]),
+            Case::Thacker | Case::ThackerRest => (&[150.0, 100.0, 50.0], &[150.0]),
             Case::LakeHump | Case::LakeStep => (&[0.2, 0.1, 0.05], &[0.2, 0.1]),
             Case::LakeBumpyWalls => (&[0.1, 0.05, 0.025], &[0.1]),
             Case::Cylindrical => (&[0.04, 0.02, 0.01], &[0.02]),
@@ -167,7 +174,7 @@ impl Case {
         match self {
             Case::Ritter1d | Case::Ritter2d => "1 %-depth front − Ritter's (m)",
             Case::Stoker | Case::Stoker5 | Case::Stoker20 => "bore position − Stoker's (m)",
-            Case::Thacker => "shoreline radius − R (m)",
+            Case::Thacker | Case::ThackerRest => "shoreline radius − R (m)",
             Case::LakeHump | Case::LakeStep | Case::LakeBumpyWalls => "max |u| / √(g h)",
             Case::Cylindrical => {
                 "front radius spread over 24 sectors at t = 0.05 s, (max − min)/mean"
@@ -182,7 +189,7 @@ impl Case {
             Case::Stoker | Case::Stoker5 | Case::Stoker20 => {
                 "|h − h_Stoker| / h_l over [0, 2000] m"
             }
-            Case::Thacker => "|h − h_Thacker| / z₀ at the particles",
+            Case::Thacker | Case::ThackerRest => "|h − h_Thacker| / z₀ at the particles",
             Case::LakeHump | Case::LakeStep | Case::LakeBumpyWalls => "|η − η₀| / η₀",
             Case::Cylindrical => "|h − azimuthal mean| / h₀ (axisymmetry)",
         }
@@ -290,7 +297,8 @@ pub fn run(job: &Job) -> Row {
         Case::Stoker => cases::stoker(&job.mode, job.dx, 5.0, &mut row),
         Case::Stoker5 => cases::stoker(&job.mode, job.dx, 2.0, &mut row),
         Case::Stoker20 => cases::stoker(&job.mode, job.dx, 0.5, &mut row),
-        Case::Thacker => cases::thacker(&job.mode, job.dx, &mut row),
+        Case::Thacker => cases::thacker(&job.mode, job.dx, None, &mut row),
+        Case::ThackerRest => cases::thacker(&job.mode, job.dx, Some(7.5), &mut row),
         Case::LakeHump => cases::lake_1d(&job.mode, job.dx, cases::Bed::Hump, &mut row),
         Case::LakeStep => cases::lake_1d(&job.mode, job.dx, cases::Bed::Step, &mut row),
         Case::LakeBumpyWalls => cases::lake_bumpy_walls(&job.mode, job.dx, &mut row),

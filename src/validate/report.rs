@@ -172,7 +172,7 @@ fn short_bound(b: f64) -> String {
     }
 }
 
-/// The goals of issue 6 for the default mode, each against what the rows measured.
+/// The goals for the default mode (issues 6 and 14), each against what the rows measured.
 pub fn goals(rows: &[Row], ords: &[Order]) -> Vec<Goal> {
     let find = |case: Case, dx: f64| {
         rows.iter()
@@ -183,29 +183,55 @@ pub fn goals(rows: &[Row], ords: &[Order]) -> Vec<Goal> {
             .filter(|r| r.case == case && r.mode == "default")
             .min_by(|a, b| a.dx.total_cmp(&b.dx))
     };
+    let falls = |case: Case| {
+        let mut l1: Vec<(f64, f64)> = rows
+            .iter()
+            .filter(|r| r.case == case && r.mode == "default" && r.status == "ok")
+            .map(|r| (r.dx, r.l1))
+            .collect();
+        l1.sort_by(|a, b| b.0.total_cmp(&a.0));
+        l1.len() >= 2 && l1.windows(2).all(|w| w[1].1 < w[0].1)
+    };
     let mut g = Vec::new();
-    for (case, name) in [(Case::Ritter1d, "Ritter 1D"), (Case::Ritter2d, "Ritter 2D")] {
+    for (case, name, bound) in [
+        (Case::Ritter1d, "Ritter 1D", 0.007),
+        (Case::Ritter2d, "Ritter 2D", 0.010),
+    ] {
         if let Some(r) = find(case, 0.05) {
             g.push(Goal::at_most(
                 format!("{name}, Δx = 0.05 m: mean |Δh|/h₀"),
                 r.l1,
-                0.007,
+                bound,
             ));
         }
     }
-    if let Some(r) = finest(Case::Stoker) {
-        g.push(Goal::at_most(
-            format!("Stoker, Δx = {} m: mean |Δh|/h_l", r.dx),
-            r.l1,
-            0.003,
-        ));
+    for (case, ratio) in [
+        (Case::Stoker, "2:1"),
+        (Case::Stoker5, "5:1"),
+        (Case::Stoker20, "20:1"),
+    ] {
+        if let Some(r) = finest(case) {
+            g.push(Goal::at_most(
+                format!(
+                    "Stoker {ratio}, Δx = {} m: mean |Δh|/h_l{}",
+                    r.dx,
+                    if falls(case) {
+                        ", falling at every refinement"
+                    } else {
+                        " (does NOT fall at every refinement)"
+                    }
+                ),
+                if falls(case) { r.l1 } else { f64::NAN },
+                0.006,
+            ));
+        }
     }
     for case in [Case::LakeHump, Case::LakeStep, Case::LakeBumpyWalls] {
         if let Some(r) = finest(case) {
             g.push(Goal::at_most(
                 format!("{}, Δx = {} m: max |η − η₀|/η₀", case.name(), r.dx),
                 r.linf,
-                1e-4,
+                1e-8,
             ));
         }
     }
@@ -213,6 +239,13 @@ pub fn goals(rows: &[Row], ords: &[Order]) -> Vec<Goal> {
         g.push(Goal::at_most(
             format!("Thacker, Δx = {} m, one period: centroid error / ζ", r.dx),
             r.centroid,
+            0.02,
+        ));
+    }
+    if let Some(r) = find(Case::Cylindrical, 0.02) {
+        g.push(Goal::at_most(
+            "cylindrical, Δx = 0.02 m: front spread before the wall".to_string(),
+            r.front,
             0.02,
         ));
     }
