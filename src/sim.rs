@@ -394,13 +394,17 @@ fn scene_friction(scene: &Scene, origin: [f64; 2]) -> Result<crate::step::fricti
     })
 }
 
-/// How far from a particle walls can matter: the largest support a particle can have.
+/// How far from a particle walls can matter: the largest support a particle can have, and the
+/// visibility fade past it.
 fn wall_reach(model: &Model) -> f64 {
     let ratio = match model.smoothing {
         crate::step::Smoothing::Adaptive { max_ratio } => max_ratio.max(1.0),
         crate::step::Smoothing::Fixed => 1.0,
     };
-    ratio * model.kernel.support()
+    // Views look past the support by the visibility's fade, so that a segment whose end is
+    // just beyond it already hides part of it: the near mask must answer for that radius, or
+    // it answers "may be near" for every particle.
+    ratio * model.kernel.support() + crate::step::boundary::FADE_PAST * model.dx
 }
 
 /// Refuses fluid body `k` of `scene` when it lies wholly outside a gridded terrain. Beyond

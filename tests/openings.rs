@@ -201,9 +201,13 @@ fn a_periodic_axis_has_no_edge_to_leave_by() {
     assert_balanced(&sim, "periodic");
 }
 
-/// Wall views are kept only near walls: a round lake of radius 100 Δx inside a circular wall
+/// Wall views are kept only near walls: a round lake of radius 10 m inside a circular wall
 /// holds, per particle, the wall-free amount plus the pre-drift positions (16 B), the view
-/// slot (4 B) and a view (532 B) for the particles within the near mask's reach of the wall.
+/// slot (4 B), and a view, its Γ and its owner index for the particles the near mask cannot
+/// rule out. The mask's cells are 4/3 of its reach (the support plus the visibility's fade,
+/// 0.31 m) and a marked cell may lie up to 3 cells from the wall, so at most the ring
+/// r > 10.3 − 4 · 0.31 m gets a view. A mask that answered for a smaller radius than the
+/// views ask would give every particle one.
 #[test]
 fn wall_views_cost_memory_only_near_walls() {
     let lake = |walled: bool| {
@@ -237,12 +241,18 @@ fn wall_views_cost_memory_only_near_walls() {
     };
     let (open, n) = lake(false);
     let (walled, _) = lake(true);
-    println!("{n} particles: {open:.0} B/particle without walls, {walled:.0} with");
-    // Particles within 2 supports (0.52 m) of the wall: the ring r > 9.48 m, 10 % of them.
-    let near = 1.0 - (9.48f64 / 10.0).powi(2);
+    let view = (std::mem::size_of::<shallows::step::boundary::WallView>()
+        + std::mem::size_of::<shallows::step::wall_mass::Gamma>()
+        + 4) as f64;
+    println!(
+        "{n} particles: {open:.0} B/particle without walls, {walled:.0} with ({view} B a view)"
+    );
+    let near = 1.0 - ((10.3 - 4.0 * 0.31) / 10.0f64).powi(2);
     assert!(
-        walled - open < 20.0 + 532.0 * 2.0 * near,
-        "{walled} against {open}"
+        walled - open < 20.0 + view * near,
+        "{walled} against {open}: {:.0} % of the particles hold a view, at most {:.0} % may",
+        100.0 * (walled - open - 20.0) / view,
+        100.0 * near
     );
 }
 

@@ -472,8 +472,8 @@ fn mul(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
 }
 
 /// The wall views of a step, kept only for the particles that may have a wall within their
-/// support (the walls' near mask says which, conservatively). A view is 528 bytes (mirrors and
-/// occluders); a particle far from every wall costs 4 bytes here instead, so a walled flood
+/// support (the walls' near mask says which, conservatively). A view is 800 bytes (mirrors and
+/// occluders) and its Γ 40; a particle far from every wall costs 4 bytes here instead, so a walled flood
 /// holds about as much per particle as one without walls.
 #[derive(Debug, Default)]
 pub struct WallViews {
