@@ -328,8 +328,9 @@ fn faroe_coastline_holds_still_water_without_leaks() {
 }
 
 /// Every scene that ships builds, and the walled ones start with every particle inside their
-/// walls and clear of them (0.2 Δx; relaxation may bring them to the non-penetration layer
-/// at 0.25 Δx).
+/// walls and clear of them: 0.2 Δx at generation (particles start 0.4 Δx from walls and
+/// relaxation may bring them closer), and, for a scene whose water flows in first, the
+/// balanced form's non-penetration layer (0.15 Δx), which flowing water may reach.
 #[test]
 fn shipped_scenes_build_with_every_particle_inside_the_walls() {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("terrains");
@@ -346,12 +347,17 @@ fn shipped_scenes_build_with_every_particle_inside_the_walls() {
             // Jacksboro hydrograph has released five rows by then).
             sim.advance_to(600.0).unwrap();
         }
+        let clear = if s.inflow.is_empty() && s.source.is_empty() {
+            0.2
+        } else {
+            0.15 * (1.0 - 1e-9)
+        };
         let p = sim.particles();
         assert!(p.len() > 100, "{}: {} particles", path.display(), p.len());
         if let Some(w) = sim.walls() {
             let dx = s.model.dx;
             let bad = (0..p.len())
-                .filter(|&i| !w.admits([p.x[i], p.y[i]], 0.2 * dx))
+                .filter(|&i| !w.admits([p.x[i], p.y[i]], clear * dx))
                 .count();
             assert_eq!(
                 bad,
