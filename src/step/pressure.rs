@@ -22,14 +22,16 @@
 //!
 //! The short-range repulsion of prebalanced.md's pitfall 1 is part of the same energy:
 //! E_rep = Σ_pairs k g d̄ V̄ (1 − r/r_c)³ for r < r_c (V̄ the harmonic mean of the pair's
-//! volumes, d̄ = V̄/Δx² the matching depth), and E_wall = Σ_i k g d_i V_i (1 − d_i^wall/r_w)³ within r_w of a wall. Both
-//! are zero on the particles' starting lattice (nearest neighbours 1.07 Δx apart, walls
+//! volumes, d̄ = V̄/Δx² the matching depth), and E_wall = 2 k g d_i V_i times a line integral of
+//! (1 − r²/r_w²)³ over the walls within r_w (`Repulsion::wall`; (1 − d²/r_w²)^{7/2} at distance
+//! d from a straight wall). Both are zero on the particles' starting lattice (nearest neighbours 1.07 Δx apart, walls
 //! 0.4 Δx away), so they act only where a flow presses particles together or into a wall.
 //!
 //! The forces are the exact gradient of E' + E_rep + E_wall (tested by finite differences)
 //! when the supports are fixed or their Newton sweeps converged, with the variational walls
 //! (`tables`); mirror walls keep the exact balance at rest but are not variational.
 
+use crate::dual::Dual;
 use crate::kernel::Kernel;
 use crate::step::boundary::{WallViews, for_each_ghost};
 use crate::step::neighbours::CellGrid;
@@ -79,17 +81,61 @@ impl Repulsion {
         (c * q * q * q, 3.0 * c * q * q / self.pair_range)
     }
 
-    /// A particle's wall energy at distance `d` from the nearest wall, and −∂E/∂d: twice the
+    /// A particle's wall energy and its gradient (J per unit density, and per m): twice the
     /// pair strength, so that water thrown at a wall at a fifth of its wave speed turns back
     /// before the non-penetration layer (0.15 Δx), which would take its normal velocity away.
-    #[inline]
-    fn wall(&self, g: f64, v: f64, d: f64) -> (f64, f64) {
-        if d >= self.wall_range || self.strength == 0.0 {
-            return (0.0, 0.0);
+    ///
+    /// The energy is a line integral over the walls within r_w,
+    /// E = c Σ_segments ∫ φ(|x − s|²/r_w²) ds / (r_w N), φ(q) = (1 − q)³, N = 32/35,
+    /// so that it is c (1 − d²/r_w²)^{7/2} at distance d from a long straight wall, adds up
+    /// the walls on both sides of a sound, and is smooth everywhere. A function of the
+    /// nearest wall's distance alone is not: where the nearest wall changes sides (the middle
+    /// of a sound narrower than 2 r_w) its force flipped at once, and a particle bouncing
+    /// between the two sides of a Faroe sound made the leapfrog gain 1e-4 of the total
+    /// energy at each flip (3e-3 over 2·10⁴ steps).
+    fn wall(&self, walls: &Walls, g: f64, v: f64, x: [f64; 2]) -> (f64, [f64; 2]) {
+        if self.strength == 0.0 {
+            return (0.0, [0.0; 2]);
         }
-        let q = 1.0 - d / self.wall_range;
-        let c = WALL_REPULSION * self.strength * g * (v / self.cell) * v;
-        (c * q * q * q, 3.0 * c * q * q / self.wall_range)
+        let r = self.wall_range;
+        let p = [Dual::<2>::var(x[0] / r, 0), Dual::<2>::var(x[1] / r, 1)];
+        let mut sum = Dual::<2>::c(0.0);
+        walls.for_each_segment_near(x, r, |_, _, _, [a, b]| {
+            let (ux, uy) = (b[0] - a[0], b[1] - a[1]);
+            let len = ux.hypot(uy);
+            if len == 0.0 {
+                return;
+            }
+            let (tx, ty) = (ux / len, uy / len);
+            // In units of r_w: the coordinate along the segment's line of its ends, and the
+            // squared distance to the line.
+            let (ex, ey) = (p[0] - a[0] / r, p[1] - a[1] / r);
+            let t0 = -(ex * tx + ey * ty);
+            let t1 = t0 + len / r;
+            let delta = ex * ty - ey * tx;
+            let big_a = Dual::c(1.0) - delta * delta;
+            if big_a.v <= 0.0 {
+                return;
+            }
+            let root = big_a.sqrt();
+            let (lo, hi) = (t0.max(-root), t1.min(root));
+            if lo.v >= hi.v {
+                return;
+            }
+            // ∫ (A − t²)³ dt = A³ t − A² t³ + 3/5 A t⁵ − t⁷/7; clipping at t = ±√A, where the
+            // integrand vanishes, adds no term to the gradient.
+            let prim = |t: Dual<2>| {
+                let t2 = t * t;
+                let a2 = big_a * big_a;
+                t * (a2 * big_a - a2 * t2 + big_a * t2 * t2 * 0.6 - t2 * t2 * t2 * (1.0 / 7.0))
+            };
+            sum = sum + prim(hi) - prim(lo);
+        });
+        if sum.v == 0.0 {
+            return (0.0, [0.0; 2]);
+        }
+        let c = WALL_REPULSION * self.strength * g * (v / self.cell) * v * (35.0 / 32.0);
+        (c * sum.v, [c * sum.d[0] / r, c * sum.d[1] / r])
     }
 }
 
@@ -235,12 +281,10 @@ pub fn accelerations(
                     fx -= ci * h[i] * gm.grad[0];
                     fy -= ci * h[i] * gm.grad[1];
                 }
-                if let Some(w) = around.walls
-                    && let Some(hit) = w.nearest([xi, yi], rep.wall_range)
-                {
-                    let (_, f) = rep.wall(g, vol[i], hit.d);
-                    fx += f / vol[i] * hit.n[0];
-                    fy += f / vol[i] * hit.n[1];
+                if let Some(w) = around.walls {
+                    let (_, grad) = rep.wall(w, g, vol[i], [xi, yi]);
+                    fx -= grad[0] / vol[i];
+                    fy -= grad[1] / vol[i];
                 }
             }
             if !flat {
@@ -323,10 +367,8 @@ pub fn energy(grid: &CellGrid, around: &Around, p: &Particles) -> Energy {
                         repulsion += 0.5 * rep.pair(g, v, p.vol[j], r2.sqrt()).0;
                     }
                 });
-                if let Some(w) = around.walls
-                    && let Some(hit) = w.nearest([x, y], rep.wall_range)
-                {
-                    repulsion += rep.wall(g, v, hit.d).0;
+                if let Some(w) = around.walls {
+                    repulsion += rep.wall(w, g, v, [x, y]).0;
                 }
             }
             internal += repulsion;
