@@ -103,24 +103,23 @@ fn on_a_flat_bed_the_surface_depth_stays_within_the_particles_depths() {
 }
 
 /// The bowl lake with a square island (a wall loop, land inside) standing in it, so walls cut
-/// the water over the DEM relief: after 10⁴ steps the surface is still flat to 1e-8 of the
+/// the water over the DEM relief: after `steps` the surface is still flat to 1e-8 of the
 /// depth (the balanced form; the corrected difference form clumped the lattice cut by the
 /// island, 4.4 after 10⁴ steps).
-#[test]
-fn a_walled_lake_over_dem_relief_stays_flat_for_ten_thousand_steps() {
+fn walled_lake_over_dem_relief(steps: usize) {
     let (mut sim, level, hmax) = bowl_lake(
         "[[wall]]\nloop = [[4.0, 4.3], [5.7, 4.0], [6.0, 5.7], [4.3, 6.0]]\ninterior = \"land\"\n",
     );
     let e0 = eta_error(&sim, level) / hmax;
     let mut worst = 0.0f64;
-    for step in 1..=10_000 {
+    for step in 1..=steps {
         sim.step(f64::INFINITY).unwrap();
         if step % 250 == 0 {
             worst = worst.max(eta_error(&sim, level) / hmax);
         }
     }
     println!(
-        "bowl with an island: {} particles; max |η − η₀| / depth {e0:.2e} after generation, {worst:.2e} over 10⁴ steps to t = {:.1} s",
+        "bowl with an island: {} particles; max |η − η₀| / depth {e0:.2e} after generation, {worst:.2e} over {steps} steps to t = {:.1} s",
         sim.particles().len(),
         sim.time()
     );
@@ -130,9 +129,8 @@ fn a_walled_lake_over_dem_relief_stays_flat_for_ten_thousand_steps() {
 
 /// Generation to a level inside walls cut at an angle (a 3 m × 1.6 m box rotated 17° over an
 /// axis-aligned lattice, flat bed): right after generation max |h − d| / d is at round-off
-/// (goal 1e-10), and over 10⁴ steps it stays below 1e-8.
-#[test]
-fn generation_inside_rotated_walls_stays_flat_for_ten_thousand_steps() {
+/// (goal 1e-10), and over `steps` it stays below 1e-8.
+fn rotated_walls(steps: usize) {
     let spec = scene(
         "[terrain]\nkind = \"flat\"\n[model]\ndx = 0.05\n[time]\nend = 1.0\n[[wall]]\nloop = [[0.30, -0.40], [3.17, 0.47], [2.70, 2.00], [-0.17, 1.13]]\n[[fluid]]\nrectangle = { min = [-1, -1], max = [4, 2.6] }\nlevel = 0.4\n",
     );
@@ -146,17 +144,41 @@ fn generation_inside_rotated_walls_stays_flat_for_ten_thousand_steps() {
     };
     let e0 = err(&sim);
     let mut worst = 0.0f64;
-    for step in 1..=10_000 {
+    for step in 1..=steps {
         sim.step(f64::INFINITY).unwrap();
         if step % 250 == 0 {
             worst = worst.max(err(&sim));
         }
     }
     println!(
-        "rotated box: {} particles; max |h − d| / d {e0:.2e} after generation, {worst:.2e} over 10⁴ steps to t = {:.0} s",
+        "rotated box: {} particles; max |h − d| / d {e0:.2e} after generation, {worst:.2e} over {steps} steps to t = {:.0} s",
         sim.particles().len(),
         sim.time()
     );
     assert!(e0 <= 1e-10, "{e0}");
     assert!(worst <= 1e-8, "{worst}");
+}
+
+/// The CI length: 3000 steps (round-off does not grow; the 10⁴-step runs below measured the
+/// same 4e-15 and 7e-15).
+#[test]
+fn a_walled_lake_over_dem_relief_stays_flat() {
+    walled_lake_over_dem_relief(3000);
+}
+
+#[test]
+#[ignore = "long: 10⁴ steps; run with --release --ignored"]
+fn a_walled_lake_over_dem_relief_stays_flat_for_ten_thousand_steps() {
+    walled_lake_over_dem_relief(10_000);
+}
+
+#[test]
+fn generation_inside_rotated_walls_stays_flat() {
+    rotated_walls(3000);
+}
+
+#[test]
+#[ignore = "long: 10⁴ steps; run with --release --ignored"]
+fn generation_inside_rotated_walls_stays_flat_for_ten_thousand_steps() {
+    rotated_walls(10_000);
 }

@@ -40,10 +40,14 @@ pub fn lake(
     Ok(((umax / (G * hmax).sqrt()), emax / hmax))
 }
 
-#[test]
-fn lake_at_rest_over_a_sloping_valley_and_a_bumpy_dem() {
+/// Runs both lakes in each of `modes` for 2000 steps and prints the stillness left; asserts
+/// that the default holds both at round-off. The balanced form is exactly balanced for any
+/// arrangement: generation to the level leaves h − H at round-off (1e-12 relative), and every
+/// force is proportional to it, so the lake stays at rest to round-off whatever the bed. The
+/// other modes are not meant to pass (README, "What each correction costs and what it buys").
+fn lakes_at_rest(modes: &[(&str, Corrections)]) {
     let mut default = None;
-    for (name, c) in Corrections::NAMED {
+    for &(name, c) in modes {
         let (t, level, region) = valley();
         let v = lake(t, level, region, 0.05, Some([0.0, 1.0]), c, 2000);
         let (t, level, region) = bumpy_bowl();
@@ -57,11 +61,7 @@ fn lake_at_rest_over_a_sloping_valley_and_a_bumpy_dem() {
             default = Some((v, b));
         }
     }
-    // The balanced form is exactly balanced for any arrangement: generation to the level
-    // leaves h − H at round-off (1e-12 relative), and every force is proportional to it, so the
-    // lake stays at rest to round-off whatever the bed. The other modes are not meant to pass
-    // (README, "What each correction costs and what it buys").
-    let (v, b) = default.expect("the default is a named mode");
+    let (v, b) = default.expect("the default is among the modes");
     for (name, r) in [("valley", v), ("bumpy DEM", b)] {
         let (u, e) = r.unwrap_or_else(|e| panic!("{name}: {e}"));
         assert!(
@@ -69,4 +69,16 @@ fn lake_at_rest_over_a_sloping_valley_and_a_bumpy_dem() {
             "{name}: |u|/c {u:.2e}, |Δη|/h {e:.2e}"
         );
     }
+}
+
+#[test]
+fn lake_at_rest_over_a_sloping_valley_and_a_bumpy_dem() {
+    lakes_at_rest(&[("balanced", Corrections::default())]);
+}
+
+/// Every named mode, for the README's table (about 40 s).
+#[test]
+#[ignore = "the comparison of every mode; run with --release --ignored --nocapture"]
+fn lake_at_rest_in_every_mode() {
+    lakes_at_rest(&Corrections::NAMED);
 }

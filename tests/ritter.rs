@@ -18,9 +18,10 @@ fn ritter_2d_default_corrections() {
     let e1 = ritter_error(&sim, 0.25);
     sim.advance_to(0.4).unwrap();
     let e4 = ritter_error(&sim, 0.25);
-    println!("default (corrected difference) 2D dx=0.025: {e1:.5}, {e4:.5}");
-    // Still better than PySPH's 1.4 % (measured 1.27 % and 1.00 %).
-    assert!(e1 < 0.014 && e4 < 0.014, "{e1} {e4}");
+    println!("default (balanced) 2D dx=0.025: {e1:.5}, {e4:.5}");
+    // Better than PySPH's 1.4 % at 0.1 s (measured 1.22 %), and within the 1 % goal by 0.4 s
+    // (measured 0.74 %), as the Lee & Han baseline it equals away from rest.
+    assert!(e1 < 0.014 && e4 < 0.010, "{e1} {e4}");
 }
 
 #[test]
