@@ -262,6 +262,11 @@ pub fn goals(rows: &[Row], ords: &[Order]) -> Vec<Goal> {
             .map(|r| (r.dx, r.l1))
             .collect();
         l1.sort_by(|a, b| b.0.total_cmp(&a.0));
+        // A lake at rest held to round-off has no order: its error is the rounding of the
+        // sums, not a discretisation error (its goal is the bound on |η − η₀| above).
+        if l1.iter().all(|&(_, e)| e < 1e-10) {
+            continue;
+        }
         let what = format!("{}: observed order of L1", o.case.name());
         if l1.windows(2).all(|w| w[1].1 < w[0].1) {
             g.push(Goal::at_least(what, o.order, 1.0));
