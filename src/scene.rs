@@ -41,6 +41,9 @@ pub struct Scene {
     /// Walls: domain outlines, islands, obstacles and thin walls.
     #[serde(default)]
     pub wall: Vec<WallSpec>,
+    /// `[walls]`: how the walls are read.
+    #[serde(default)]
+    pub walls: WallOptions,
     /// Walls from the terrain: where it is too steep, or never wet.
     #[serde(default)]
     pub terrain_walls: Option<TerrainWallSpec>,
@@ -66,6 +69,15 @@ pub struct Scene {
 
 /// `[model]`: the SPH model and its numerical parameters.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+/// `[walls]`: options for all of a scene's walls.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct WallOptions {
+    /// Refuse loops that touch, overlap or cross, naming the first contact, instead of
+    /// merging them into the water region they mean (the default: GIS data as it comes).
+    pub strict: bool,
+}
+
 #[serde(deny_unknown_fields, default)]
 pub struct ModelSpec {
     /// Gravitational acceleration (m/s²).

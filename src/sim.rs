@@ -224,7 +224,13 @@ fn scene_walls(scene: &Scene, terrain: &Terrain) -> Result<Option<Walls>> {
     if scene.wall.is_empty() && from_terrain.is_empty() {
         return Ok(None);
     }
-    Walls::from_specs_and(&scene.wall, from_terrain, &scene.base_dir, &scene.path)
+    Walls::from_specs_and(
+        &scene.wall,
+        from_terrain,
+        &scene.base_dir,
+        &scene.path,
+        scene.walls.strict,
+    )
         .map(|w| Some(w.simplified(WALL_DETAIL * scene.model.dx)))
 }
 

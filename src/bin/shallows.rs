@@ -163,6 +163,11 @@ impl SetupBar {
 /// What building a scene's world found: the pressure form, the rest state, generation to a
 /// level and the bodies' volumes, for `check` and `run`.
 fn describe_setup(sim: &shallows::Simulation) {
+    if let Some(r) = sim.walls().and_then(|w| w.repair()) {
+        // On stderr too: the geometry was changed, and a quiet run should still say so.
+        eprintln!("warning: {r}");
+        println!("  {r}");
+    }
     let pr = run::PressureReport::of(sim);
     println!(
         "  pressure form {} with {} walls: {}",

@@ -60,6 +60,10 @@ pub struct Summary {
     pub singular_fallbacks: u64,
     /// Wall segments in the scene.
     pub wall_segments: usize,
+    /// What was repaired where the scene's wall loops touched, overlapped or crossed; absent
+    /// when the walls were valid as written.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wall_repair: Option<crate::world::region::Repair>,
     /// Particle-steps in which non-penetration moved a particle back from a wall.
     pub wall_corrections: u64,
     /// Largest relative height mismatch that generation to a level (F1) left; 0 if no body
@@ -418,6 +422,7 @@ fn drive(
         stage_times: times,
         singular_fallbacks: sim.singular_fallbacks(),
         wall_segments: sim.walls().map_or(0, |w| w.segments()),
+        wall_repair: sim.walls().and_then(|w| w.repair()).cloned(),
         wall_corrections: sim.wall_corrections(),
         generation_mismatch: sim.generation_mismatch(),
         steepest_wet_slope,

@@ -4,6 +4,7 @@
 pub mod fluid;
 pub mod openings;
 pub mod particles;
+pub mod region;
 pub mod rest;
 pub mod terrain;
 pub mod terrain_walls;

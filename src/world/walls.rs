@@ -10,6 +10,7 @@
 //! nearest point to it.
 
 use crate::error::{Error, Result};
+use crate::world::region::{self, Contact, Repair};
 use parry2d_f64::math::Vector;
 use parry2d_f64::query::{PointQuery, PointQueryWithLocation, Ray, RayCast};
 use parry2d_f64::shape::{Polyline, PolylineFlags};
@@ -85,6 +86,8 @@ pub struct Walls {
     chains: Option<Polyline>,
     segments: usize,
     near: Option<NearMask>,
+    /// What was repaired to build these walls, if their loops touched, overlapped or crossed.
+    repair: Option<Repair>,
 }
 
 /// A coarse raster over the walls that answers "is any wall within r of p?" with one lookup
@@ -215,7 +218,13 @@ impl Walls {
             chains,
             segments,
             near: None,
+            repair: None,
         }
+    }
+
+    /// What was repaired to build these walls (`world::region`), if anything.
+    pub fn repair(&self) -> Option<&Repair> {
+        self.repair.as_ref()
     }
 
     /// Prepares the fast "no wall near" test for queries of radius up to `reach` (m): the
@@ -251,23 +260,36 @@ impl Walls {
             .into_iter()
             .map(|w| (w, "[terrain_walls] or [[inflow]]"))
             .collect();
-        Walls::from_specs_and(specs, extra, base, scene)
+        Walls::from_specs_and(specs, extra, base, scene, false)
     }
 
     /// Like [`Walls::from_specs`], each extra wall with the place in the scene it came from
     /// (`[terrain_walls]`, `[terrain] nodata`, `[[inflow]]`), which a crossing error names.
+    ///
+    /// Loops that touch, overlap or cross (their own or each other's segments) are combined
+    /// into the water region they mean (`world::region`) and the repair is reported
+    /// ([`Walls::repair`]). With `strict`, a contact involving a `[[wall]]` of the scene is
+    /// refused instead, naming the two segments; walls the program generated (from the
+    /// terrain, NODATA cells, inlets) are always repaired, never refused.
     pub fn from_specs_and(
         specs: &[WallSpec],
         extra: Vec<(Wall, &str)>,
         base: &Path,
         scene: &Path,
+        strict: bool,
     ) -> Result<Walls> {
         let mut origins: Vec<Origin> = extra
             .iter()
-            .map(|(_, place)| Origin {
+            .map(|(w, place)| Origin {
                 file: scene.to_path_buf(),
                 place: (*place).into(),
                 written: Vec::new(),
+                interior: if signed_area(&w.points) >= 0.0 {
+                    Interior::Water
+                } else {
+                    Interior::Land
+                },
+                generated: true,
             })
             .collect();
         let mut walls: Vec<Wall> = extra.into_iter().map(|(w, _)| w).collect();
@@ -304,13 +326,66 @@ impl Walls {
                     file,
                     place,
                     written: pts,
+                    interior,
+                    generated: false,
                 });
             }
         }
-        if let Some(c) = find_crossing(&walls) {
+        let contacts = crossings(&walls, MAX_CONTACTS);
+        if contacts.is_empty() {
+            return Ok(Walls::new(walls));
+        }
+        if strict
+            && let Some(&c) = contacts
+                .iter()
+                .find(|c| !(origins[c.a.0].generated && origins[c.b.0].generated))
+        {
             return Err(crossing_error(&walls, &origins, c));
         }
-        Ok(Walls::new(walls))
+        let interior: Vec<Interior> = origins.iter().map(|o| o.interior).collect();
+        let label: Vec<String> = origins
+            .iter()
+            .map(|o| {
+                if o.generated || o.file == scene {
+                    o.place.clone()
+                } else {
+                    format!("{} of {}", o.place, o.file.display())
+                }
+            })
+            .collect();
+        let contacts: Vec<Contact> = contacts
+            .iter()
+            .map(|c| Contact {
+                walls: (c.a.0, c.b.0),
+                at: c.point,
+            })
+            .collect();
+        let (repaired, report) =
+            region::repair(&walls, &interior, &label, &contacts).map_err(|m| {
+                Error::input(
+                    scene,
+                    "[[wall]]",
+                    m,
+                    "split the thin walls (chains) where they cross, or make one of them a loop",
+                )
+            })?;
+        if let Some(c) = find_crossing(&repaired) {
+            let (a, b) = (&repaired[c.a.0], &repaired[c.b.0]);
+            return Err(Error::input(
+                scene,
+                "[[wall]]",
+                format!(
+                    "the walls still cross at {} after merging the loops ({} and {})",
+                    xy(c.point),
+                    if a.closed { "a loop" } else { "a chain" },
+                    if b.closed { "a loop" } else { "a chain" }
+                ),
+                "this is a bug in the repair: please report the scene; `[walls] strict = true` shows the first crossing as written",
+            ));
+        }
+        let mut w = Walls::new(repaired);
+        w.repair = Some(report);
+        Ok(w)
     }
 
     /// The walls simplified by Douglas–Peucker to `tol` (m): detail far below the kernel's
@@ -338,10 +413,13 @@ impl Walls {
             .collect();
         let fewer: usize = walls.iter().map(|w| w.points.len()).sum::<usize>();
         let before: usize = self.walls.iter().map(|w| w.points.len()).sum::<usize>();
-        if fewer == before || find_crossing(&walls).is_some() {
-            return Walls::new(self.walls.clone());
-        }
-        Walls::new(walls)
+        let mut out = if fewer == before || find_crossing(&walls).is_some() {
+            Walls::new(self.walls.clone())
+        } else {
+            Walls::new(walls)
+        };
+        out.repair = self.repair.clone();
+        out
     }
 
     /// The cleaned walls.
@@ -505,7 +583,15 @@ struct Origin {
     file: PathBuf,
     place: String,
     written: Vec<[f64; 2]>,
+    /// What the loop encloses as written (chains: water, unused).
+    interior: Interior,
+    /// Made by the program (terrain, NODATA, inlets), not written by the user.
+    generated: bool,
 }
+
+/// Contacts collected at most for a repair: enough to group every touching pair of a file of
+/// thousands of rings.
+const MAX_CONTACTS: usize = 1_000_000;
 
 /// The error for two crossing segments: named by the file and place of the first wall, with
 /// vertex numbers as written. Cleaning only drops vertices and may reverse a loop, so every
@@ -733,6 +819,12 @@ pub fn check_intersections(walls: &[Wall]) -> std::result::Result<(), String> {
 
 /// The first crossing [`check_intersections`] finds, if any.
 fn find_crossing(walls: &[Wall]) -> Option<Crossing> {
+    crossings(walls, 1).into_iter().next()
+}
+
+/// Up to `limit` crossings between segments that are not neighbours on the same wall.
+fn crossings(walls: &[Wall], limit: usize) -> Vec<Crossing> {
+    let mut found = Vec::new();
     let mut segs = all_segments(walls);
     segs.sort_by(|a, b| a.0[0].min(a.1[0]).total_cmp(&b.0[0].min(b.1[0])));
     for i in 0..segs.len() {
@@ -762,15 +854,18 @@ fn find_crossing(walls: &[Wall]) -> Option<Crossing> {
                 continue;
             }
             if let Some(point) = segment_intersection(a, b, c, d) {
-                return Some(Crossing {
+                found.push(Crossing {
                     a: (wi, ki),
                     b: (wj, kj),
                     point,
                 });
+                if found.len() >= limit {
+                    return found;
+                }
             }
         }
     }
-    None
+    found
 }
 
 /// The intersection point of segments ab and cd, if they touch (including collinear overlap).
