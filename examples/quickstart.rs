@@ -38,6 +38,7 @@ fn main() -> Result<()> {
             hump: None,
         }],
         wall: Vec::new(),
+        walls: Default::default(),
         terrain_walls: None,
         inflow: Vec::new(),
         outflow: Vec::new(),

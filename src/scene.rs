@@ -67,8 +67,6 @@ pub struct Scene {
     pub path: PathBuf,
 }
 
-/// `[model]`: the SPH model and its numerical parameters.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 /// `[walls]`: options for all of a scene's walls.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -78,6 +76,8 @@ pub struct WallOptions {
     pub strict: bool,
 }
 
+/// `[model]`: the SPH model and its numerical parameters.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct ModelSpec {
     /// Gravitational acceleration (m/s²).

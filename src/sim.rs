@@ -231,7 +231,7 @@ fn scene_walls(scene: &Scene, terrain: &Terrain) -> Result<Option<Walls>> {
         &scene.path,
         scene.walls.strict,
     )
-        .map(|w| Some(w.simplified(WALL_DETAIL * scene.model.dx)))
+    .map(|w| Some(w.simplified(WALL_DETAIL * scene.model.dx)))
 }
 
 /// Walls are simplified to this many particle spacings (Douglas–Peucker): finer detail

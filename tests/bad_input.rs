@@ -458,6 +458,8 @@ fn a_dem_with_fewer_rows_than_its_header_is_refused() {
 #[test]
 fn crossing_walls_name_the_wall_and_its_vertices() {
     let dir = tmp("cross");
+    // With `[walls] strict = true` (by default they are repaired, see below).
+    let walled = |w: &str| walled(&format!("[walls]\nstrict = true\n{w}"));
     // Symmetric, so its net area is zero: once reported as "collinear".
     let eight = "[[wall]]\nloop = [[0, 0], [1.4, 1.4], [1.4, 0], [0, 1.4]]";
     assert_refused(
@@ -506,6 +508,36 @@ fn crossing_walls_name_the_wall_and_its_vertices() {
         ],
         "walls must not cross each other",
     );
+}
+
+/// Without `strict`, the same crossings are repaired and the run goes on, saying so on
+/// stderr and in summary.json: the figure-eight becomes its two lobes, the thin wall is cut
+/// where it leaves the outline.
+#[test]
+fn crossing_walls_are_repaired_and_reported() {
+    let dir = tmp("repaired");
+    for (case, walls, says) in [
+        (
+            "figure-eight",
+            "[[wall]]\nloop = [[0, 0], [1.4, 1.4], [1.4, 0], [0, 1.4]]".to_string(),
+            "[[wall]] number 1 touches or crosses itself at (0.7, 0.7)",
+        ),
+        (
+            "thin wall through the outline",
+            format!("{OUTLINE}\n[[wall]]\nchain = [[0.7, -0.5], [0.7, 0.5]]"),
+            "[[wall]] number 2 runs onto land",
+        ),
+    ] {
+        let r = run(&dir, "s.toml", &walled(&walls));
+        assert!(r.ok, "{case}: {}", r.stderr);
+        assert!(r.stderr.contains("walls repaired"), "{case}: {}", r.stderr);
+        assert!(r.stderr.contains(says), "{case}: {}", r.stderr);
+        let summary: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(r.out.join("summary.json")).unwrap()).unwrap();
+        let notes = summary["wall_repair"]["notes"].to_string();
+        assert!(notes.contains(says), "{case}: {notes}");
+        std::fs::remove_dir_all(&r.out).unwrap();
+    }
 }
 
 #[test]

@@ -164,8 +164,6 @@ impl SetupBar {
 /// level and the bodies' volumes, for `check` and `run`.
 fn describe_setup(sim: &shallows::Simulation) {
     if let Some(r) = sim.walls().and_then(|w| w.repair()) {
-        // On stderr too: the geometry was changed, and a quiet run should still say so.
-        eprintln!("warning: {r}");
         println!("  {r}");
     }
     let pr = run::PressureReport::of(sim);
@@ -236,6 +234,9 @@ fn report(s: &Scene, summary: &run::Summary, out: &std::path::Path) {
         out.display()
     );
     let scene = s.path.display();
+    if let Some(r) = &summary.wall_repair {
+        eprintln!("warning: {scene}: {r}; `[walls] strict = true` refuses instead");
+    }
     if summary.steepest_wet_slope > shallows::sim::STEEPEST_VALID_SLOPE {
         eprintln!(
             "warning: {scene}: the water starts on a bed as steep as {:.2} (rise over run, {:.0}°); the shallow water model assumes slopes below 1 (45°), so the flow there is not physical. Turn the steep terrain into walls with [terrain_walls] slope = 1.0, or smooth the DEM",

@@ -369,7 +369,10 @@ impl Walls {
                     "split the thin walls (chains) where they cross, or make one of them a loop",
                 )
             })?;
-        if let Some(c) = find_crossing(&repaired) {
+        if let Some(c) = crossings(&repaired, MAX_CONTACTS)
+            .into_iter()
+            .find(|c| !region::is_end_joint(&repaired, (c.a.0, c.b.0), c.point))
+        {
             let (a, b) = (&repaired[c.a.0], &repaired[c.b.0]);
             return Err(Error::input(
                 scene,
@@ -844,11 +847,24 @@ fn crossings(walls: &[Wall], limit: usize) -> Vec<Crossing> {
             }
             // Two walls may meet at a shared vertex (an inlet closing a channel's open end,
             // a thin wall ending on an outline): a joint, not a crossing, unless they overlap.
+            // Collinear segments from a shared vertex overlap only if they leave it on the
+            // same side (the two lobes of a bow-tie meet along one line, without overlap).
             let joint = wi != wj && [a, b].iter().any(|&p| p == c || p == d) && {
                 let cross = |o: [f64; 2], p: [f64; 2], q: [f64; 2]| {
                     (p[0] - o[0]) * (q[1] - o[1]) - (p[1] - o[1]) * (q[0] - o[0])
                 };
-                cross(a, b, c) != 0.0 || cross(a, b, d) != 0.0
+                let (s, p, q) = if a == c {
+                    (a, b, d)
+                } else if a == d {
+                    (a, b, c)
+                } else if b == c {
+                    (b, a, d)
+                } else {
+                    (b, a, c)
+                };
+                cross(a, b, c) != 0.0
+                    || cross(a, b, d) != 0.0
+                    || (p[0] - s[0]) * (q[0] - s[0]) + (p[1] - s[1]) * (q[1] - s[1]) < 0.0
             };
             if joint {
                 continue;
