@@ -283,17 +283,18 @@ pub fn water_area(walls: &[Wall]) -> f64 {
 
 /// Splits a closed ring wherever it passes through the same vertex twice.
 fn split_at_pinches(ring: Vec<[f64; 2]>) -> Vec<Vec<[f64; 2]>> {
-    let n = ring.len();
-    for i in 0..n {
-        for j in i + 1..n {
-            if ring[i] == ring[j] {
-                let inner: Vec<[f64; 2]> = ring[i..j].to_vec();
-                let outer: Vec<[f64; 2]> = ring[j..].iter().chain(&ring[..i]).copied().collect();
-                let mut v = split_at_pinches(inner);
-                v.extend(split_at_pinches(outer));
-                return v;
-            }
+    let key = |p: [f64; 2]| (p[0].to_bits(), p[1].to_bits());
+    let mut seen = std::collections::HashMap::with_capacity(ring.len());
+    for (j, &p) in ring.iter().enumerate() {
+        if let Some(&i) = seen.get(&key(p)) {
+            let i: usize = i;
+            let inner: Vec<[f64; 2]> = ring[i..j].to_vec();
+            let outer: Vec<[f64; 2]> = ring[j..].iter().chain(&ring[..i]).copied().collect();
+            let mut v = split_at_pinches(inner);
+            v.extend(split_at_pinches(outer));
+            return v;
         }
+        seen.insert(key(p), j);
     }
     vec![ring]
 }
