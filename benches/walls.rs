@@ -40,8 +40,14 @@ fn walls(c: &mut Criterion) {
     g.sample_size(10);
     g.bench_function("valid coastline, 1e5 vertices", |b| {
         b.iter(|| {
-            Walls::from_specs_and(black_box(&[coast.clone()]), Vec::new(), base, scene, false)
-                .unwrap()
+            Walls::from_specs_and(
+                black_box(std::slice::from_ref(&coast)),
+                Vec::new(),
+                base,
+                scene,
+                false,
+            )
+            .unwrap()
         })
     });
     let both = [coast.clone(), overlap.clone()];
