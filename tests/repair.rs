@@ -34,10 +34,18 @@ fn square(x0: f64, y0: f64, x1: f64, y1: f64) -> Vec<[f64; 2]> {
 /// the rest), checks the water region's area against `area` to 1e-9 relative, then runs 200
 /// steps: no particle is ever on land and the volume is exact. Returns the repair report.
 fn run(name: &str, walls: &str, area: f64) -> shallows::world::region::Repair {
-    let text = format!(
-        "[terrain]\nkind = \"flat\"\n[model]\ndx = 0.1\n[time]\nend = 1.0\n{BOX}{walls}[[fluid]]\nrectangle = {{ min = [-4, -4], max = [2, 4] }}\ndepth = 0.3\n"
-    );
-    let mut sim = Simulation::from_scene(&scene(&text)).unwrap_or_else(|e| panic!("{name}: {e}"));
+    run_scene(
+        name,
+        &format!(
+            "[terrain]\nkind = \"flat\"\n[model]\ndx = 0.1\n[time]\nend = 1.0\n{BOX}{walls}[[fluid]]\nrectangle = {{ min = [-4, -4], max = [2, 4] }}\ndepth = 0.3\n"
+        ),
+        area,
+    )
+}
+
+/// [`run`] for a whole scene.
+fn run_scene(name: &str, text: &str, area: f64) -> shallows::world::region::Repair {
+    let mut sim = Simulation::from_scene(&scene(text)).unwrap_or_else(|e| panic!("{name}: {e}"));
     let w = sim.walls().unwrap();
     let got = water_area(w.walls());
     assert!(
@@ -198,4 +206,48 @@ fn valid_walls_are_used_as_written() {
     let walls = land(&square(3.0, -1.0, 4.0, 1.0));
     let r = run("one valid island", &walls, BOX_AREA - 2.0);
     assert_eq!(r, Default::default());
+}
+
+/// A lake DEM read with `nodata = "wall"` whose NODATA block (cells x ∈ [6, 9], y ∈ [3, 7],
+/// its wall along the cell edges with the corners cut by half a cell) crosses the lake's own
+/// shoreline ring, the square [1, 7.5] × [1, 9]: the water is the ring minus the block, 52 m²
+/// − (1.5 · 4 − 2/8) m² = 46.25 m².
+#[test]
+fn a_nodata_hole_crossing_the_shoreline_ring_is_cut_out() {
+    let dir = std::env::temp_dir().join(format!("shallows_repair_nodata_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut dem = "ncols 10\nnrows 10\nxllcorner 0\nyllcorner 0\ncellsize 1\nNODATA_value -9999\n"
+        .to_string();
+    for r in 0..10 {
+        let j = 9 - r;
+        let row: Vec<&str> = (0..10)
+            .map(|i| {
+                if (6..=8).contains(&i) && (3..=6).contains(&j) {
+                    "-9999"
+                } else {
+                    "0"
+                }
+            })
+            .collect();
+        dem.push_str(&row.join(" "));
+        dem.push('\n');
+    }
+    let path = dir.join("lake.asc");
+    std::fs::write(&path, dem).unwrap();
+    let text = format!(
+        "[terrain]\nkind = \"heightmap\"\nfile = \"{}\"\nnodata = \"wall\"\n[model]\ndx = 0.1\n[time]\nend = 1.0\n{}[[fluid]]\nrectangle = {{ min = [1, 1], max = [4, 9] }}\ndepth = 0.3\n",
+        path.display(),
+        water(&square(1.0, 1.0, 7.5, 9.0))
+    );
+    let r = run_scene(
+        "NODATA hole across the shoreline",
+        &text,
+        52.0 - (1.5 * 4.0 - 0.25),
+    );
+    assert_eq!(r.merged, 2, "{r}");
+    assert!(
+        r.notes.iter().any(|n| n.contains("[terrain] nodata")),
+        "{r}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
 }
