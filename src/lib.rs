@@ -47,6 +47,7 @@ pub mod analytic;
 pub mod bench;
 pub mod dual;
 pub mod error;
+pub mod geometry;
 pub mod kernel;
 pub mod output;
 pub mod scene;

@@ -957,7 +957,7 @@ impl Scene {
                 if m.dimensions == 1 {
                     (hi[0] - lo[0]) / m.dx
                 } else if let Some(p) = &f.polygon {
-                    crate::world::walls::signed_area(p).abs() / (m.dx * m.dx)
+                    crate::geometry::signed_area(p).abs() / (m.dx * m.dx)
                 } else {
                     (hi[0] - lo[0]) * (hi[1] - lo[1]) / (m.dx * m.dx)
                 }

@@ -298,7 +298,7 @@ fn body_volumes(scene: &Scene, sim: &Simulation, body_of: &[usize]) -> Vec<BodyV
                 ];
                 if let Some(poly) = &body.polygon
                     && body.rectangle.is_none()
-                    && !fluid::inside(poly, q)
+                    && !crate::geometry::point_in_ring(poly, q)
                 {
                     return 0.0;
                 }

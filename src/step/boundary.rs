@@ -16,6 +16,7 @@
 //!   (free slip).
 
 use crate::dual::Dual;
+use crate::geometry::{segment_distance, segments_cross, segments_meet};
 use crate::step::wall_mass::{Gamma, MAX_SEGMENTS, WallMass};
 use crate::world::particles::Particles;
 use crate::world::walls::Walls;
@@ -142,18 +143,6 @@ pub fn segments_near(
         out[k] = seg;
     });
     n
-}
-
-/// The distance from `p` to the segment [a, b] (m).
-fn segment_distance(p: [f64; 2], [a, b]: [[f64; 2]; 2]) -> f64 {
-    let (ex, ey) = (b[0] - a[0], b[1] - a[1]);
-    let len2 = ex * ex + ey * ey;
-    let t = if len2 > 0.0 {
-        (((p[0] - a[0]) * ex + (p[1] - a[1]) * ey) / len2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    (p[0] - a[0] - t * ex).hypot(p[1] - a[1] - t * ey)
 }
 
 /// Γ at `p` for support `l` over the walls near it (B1 of the `tables` model).
@@ -340,7 +329,7 @@ impl WallView {
     pub fn sees(&self, a: [f64; 2], b: [f64; 2]) -> bool {
         self.occluders[..self.n_occluders as usize]
             .iter()
-            .all(|&[c, d]| !crosses(a, b, c, d))
+            .all(|&[c, d]| !segments_cross(a, b, c, d))
     }
 
     /// How visible `b` is from `a` (the particle) through the walls near it, σ ∈ [0, 1]: the
@@ -407,7 +396,7 @@ impl WallView {
     fn behind(&self, a: [f64; 2], b: [f64; 2], m: &Mirror) -> bool {
         let (mut first, mut normal) = (f64::INFINITY, [0.0; 2]);
         for &[c, d] in &self.occluders[..self.n_occluders as usize] {
-            if !meets(a, b, c, d) {
+            if !segments_meet(a, b, c, d) {
                 continue;
             }
             // Parameter of the crossing along a → b.
@@ -434,23 +423,6 @@ impl WallView {
                 .iter()
                 .any(|g| g[0] * normal[0] + g[1] * normal[1] > 0.866)
     }
-}
-
-/// Segments ab and cd meet, ends included (collinear overlaps aside).
-#[inline]
-fn meets(a: [f64; 2], b: [f64; 2], c: [f64; 2], d: [f64; 2]) -> bool {
-    orient(a, b, c) * orient(a, b, d) <= 0.0 && orient(c, d, a) * orient(c, d, b) <= 0.0
-}
-
-#[inline]
-fn orient(a: [f64; 2], b: [f64; 2], c: [f64; 2]) -> f64 {
-    (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
-}
-
-/// Proper crossing of segments ab and cd (each strictly separates the other's ends).
-#[inline]
-fn crosses(a: [f64; 2], b: [f64; 2], c: [f64; 2], d: [f64; 2]) -> bool {
-    orient(a, b, c) * orient(a, b, d) < 0.0 && orient(c, d, a) * orient(c, d, b) < 0.0
 }
 
 fn reflection(n: [f64; 2]) -> [f64; 4] {
@@ -577,7 +549,7 @@ pub fn wall_views(
                 };
                 let mut order: [(f64, usize); MAX_SEGMENTS] = [(0.0, 0); MAX_SEGMENTS];
                 for (k, s) in segs[..n].iter().enumerate() {
-                    order[k] = (segment_distance(pi, *s), k);
+                    order[k] = (segment_distance(pi, s[0], s[1]), k);
                 }
                 order[..n].sort_by(|a, b| a.0.total_cmp(&b.0));
                 for &(_, k) in order[..n].iter().take(OCCLUDERS) {

@@ -10,6 +10,7 @@
 //! V_i = (depth at p_i) · A_cell, so the total volume is exactly the body's volume on the
 //! lattice. (Generation to a flat level with iterated volumes, F1, refines this.)
 
+use crate::geometry::point_in_ring;
 use crate::scene::FluidSpec;
 use crate::world::particles::Particles;
 use crate::world::terrain::Terrain;
@@ -68,7 +69,7 @@ pub fn fill_between(
                 },
             ];
             if let Some(poly) = &spec.polygon
-                && !inside(poly, p)
+                && !point_in_ring(poly, p)
             {
                 continue;
             }
@@ -120,7 +121,10 @@ fn wall_layer(
             && q[0] <= max[0]
             && q[1] >= min[1]
             && q[1] <= max[1]
-            && spec.polygon.as_ref().is_none_or(|poly| inside(poly, q))
+            && spec
+                .polygon
+                .as_ref()
+                .is_none_or(|poly| point_in_ring(poly, q))
     };
     let mut points: Vec<[f64; 2]> = Vec::new();
     for w in walls.walls() {
@@ -279,22 +283,6 @@ fn bbox(poly: &[[f64; 2]]) -> ([f64; 2], [f64; 2]) {
         }
     }
     (lo, hi)
-}
-
-/// Even-odd point-in-polygon test (either winding).
-pub fn inside(poly: &[[f64; 2]], p: [f64; 2]) -> bool {
-    let mut c = false;
-    let mut j = poly.len() - 1;
-    for i in 0..poly.len() {
-        let (a, b) = (poly[i], poly[j]);
-        if (a[1] > p[1]) != (b[1] > p[1])
-            && p[0] < (b[0] - a[0]) * (p[1] - a[1]) / (b[1] - a[1]) + a[0]
-        {
-            c = !c;
-        }
-        j = i;
-    }
-    c
 }
 
 #[cfg(test)]

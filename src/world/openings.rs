@@ -421,13 +421,11 @@ fn push(
 /// Whether segment p0–p1 crosses segment q0–q1 (touching at p1 counts; at p0 does not, so a
 /// particle sitting on an outlet is removed once, when it arrives).
 fn segments_cross(p0: [f64; 2], p1: [f64; 2], q0: [f64; 2], q1: [f64; 2]) -> bool {
-    let cross = |o: [f64; 2], a: [f64; 2], b: [f64; 2]| {
-        (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-    };
-    let d1 = cross(q0, q1, p0);
-    let d2 = cross(q0, q1, p1);
-    let d3 = cross(p0, p1, q0);
-    let d4 = cross(p0, p1, q1);
+    use crate::geometry::orient;
+    let d1 = orient(q0, q1, p0);
+    let d2 = orient(q0, q1, p1);
+    let d3 = orient(p0, p1, q0);
+    let d4 = orient(p0, p1, q1);
     d1 * d2 <= 0.0 && d1 != 0.0 && d3 * d4 <= 0.0
 }
 

@@ -14,7 +14,8 @@
 //! `summary.json` report; loops that already bound a valid region never come here, so a valid
 //! scene's walls are used exactly as written.
 
-use super::walls::{Interior, Wall, clean, signed_area};
+use super::walls::{Interior, Wall, clean};
+use crate::geometry::{point_in_ring_strictly, signed_area};
 use geo::{BooleanOps, Coord, LineString, MultiLineString, MultiPolygon, Polygon};
 use serde::{Deserialize, Serialize};
 
@@ -349,42 +350,12 @@ fn inside(a: &[[f64; 2]], b: &[[f64; 2]], bb: &[f64; 4]) -> bool {
     }
     let scale = (bb[2] - bb[0]).max(bb[3] - bb[1]).max(1.0);
     for &p in a {
-        match point_in_ring(p, b, 1e-9 * scale) {
+        match point_in_ring_strictly(b, p, 1e-9 * scale) {
             Some(v) => return v,
             None => continue,
         }
     }
     false
-}
-
-/// Even–odd point-in-ring test; `None` when `p` is within `tol` of the ring.
-pub fn point_in_ring(p: [f64; 2], ring: &[[f64; 2]], tol: f64) -> Option<bool> {
-    let n = ring.len();
-    let mut inside = false;
-    for i in 0..n {
-        let (a, b) = (ring[i], ring[(i + 1) % n]);
-        if segment_distance(p, a, b) <= tol {
-            return None;
-        }
-        if (a[1] > p[1]) != (b[1] > p[1]) {
-            let x = a[0] + (p[1] - a[1]) / (b[1] - a[1]) * (b[0] - a[0]);
-            if x > p[0] {
-                inside = !inside;
-            }
-        }
-    }
-    Some(inside)
-}
-
-fn segment_distance(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
-    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
-    let l2 = dx * dx + dy * dy;
-    let t = if l2 > 0.0 {
-        (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / l2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    (p[0] - a[0] - t * dx).hypot(p[1] - a[1] - t * dy)
 }
 
 fn is_frame(pts: &[[f64; 2]], frame: &[f64; 4]) -> bool {

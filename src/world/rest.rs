@@ -39,7 +39,7 @@ impl Region {
             && self
                 .polygon
                 .as_ref()
-                .is_none_or(|p| fluid::inside(p, [x, y]))
+                .is_none_or(|p| crate::geometry::point_in_ring(p, [x, y]))
     }
 }
 
@@ -302,7 +302,11 @@ fn overlap(a: &FluidSpec, b: &FluidSpec, dx: f64) -> bool {
             lo[0] + (hi[0] - lo[0]) * ((k % n) as f64 + 0.5) / n as f64,
             lo[1] + (hi[1] - lo[1]) * ((k / n) as f64 + 0.5) / n as f64,
         ];
-        let inside = |f: &FluidSpec| f.polygon.as_ref().is_none_or(|p| fluid::inside(p, q));
+        let inside = |f: &FluidSpec| {
+            f.polygon
+                .as_ref()
+                .is_none_or(|p| crate::geometry::point_in_ring(p, q))
+        };
         inside(a) && inside(b)
     })
 }
@@ -319,10 +323,10 @@ fn body_contains(b: &FluidSpec, q: [f64; 2], dx: f64) -> bool {
     }
     match &b.polygon {
         Some(p) if b.rectangle.is_none() => {
-            fluid::inside(p, q)
+            crate::geometry::point_in_ring(p, q)
                 || [[m, 0.0], [-m, 0.0], [0.0, m], [0.0, -m]]
                     .iter()
-                    .any(|o| fluid::inside(p, [q[0] + o[0], q[1] + o[1]]))
+                    .any(|o| crate::geometry::point_in_ring(p, [q[0] + o[0], q[1] + o[1]]))
         }
         _ => true,
     }

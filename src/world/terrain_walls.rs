@@ -14,9 +14,10 @@
 //! ([`nodata_walls`]): their indicator raster is contoured, so no particle enters them.
 
 use crate::error::{Error, Result};
+use crate::geometry::signed_area as ring_area;
 use crate::scene::Rect;
 use crate::world::terrain::{Nodata, Terrain};
-use crate::world::walls::{Interior, Wall, clean, signed_area as ring_area};
+use crate::world::walls::{Interior, Wall, clean};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 

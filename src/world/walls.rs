@@ -10,6 +10,8 @@
 //! nearest point to it.
 
 use crate::error::{Error, Result};
+pub use crate::geometry::signed_area;
+use crate::geometry::{orient, segment_intersection};
 use crate::world::region::{self, Contact, Repair};
 use parry2d_f64::math::Vector;
 use parry2d_f64::query::{PointQuery, PointQueryWithLocation, Ray, RayCast};
@@ -767,17 +769,6 @@ fn collinear(p: &[[f64; 2]], tol: f64) -> bool {
             .all(|q| (d[0] * (q[1] - o[1]) - d[1] * (q[0] - o[0])).abs() <= tol * len)
 }
 
-/// Signed area of a closed ring (m², counter-clockwise positive); a repeated closing vertex
-/// adds nothing.
-pub fn signed_area(p: &[[f64; 2]]) -> f64 {
-    0.5 * (0..p.len())
-        .map(|i| {
-            let (a, b) = (p[i], p[(i + 1) % p.len()]);
-            a[0] * b[1] - b[0] * a[1]
-        })
-        .sum::<f64>()
-}
-
 /// Segments of all walls, with (wall, index) labels.
 fn all_segments(walls: &[Wall]) -> Vec<([f64; 2], [f64; 2], usize, usize)> {
     let mut v = Vec::new();
@@ -850,9 +841,6 @@ fn crossings(walls: &[Wall], limit: usize) -> Vec<Crossing> {
             // Collinear segments from a shared vertex overlap only if they leave it on the
             // same side (the two lobes of a bow-tie meet along one line, without overlap).
             let joint = wi != wj && [a, b].iter().any(|&p| p == c || p == d) && {
-                let cross = |o: [f64; 2], p: [f64; 2], q: [f64; 2]| {
-                    (p[0] - o[0]) * (q[1] - o[1]) - (p[1] - o[1]) * (q[0] - o[0])
-                };
                 let (s, p, q) = if a == c {
                     (a, b, d)
                 } else if a == d {
@@ -862,8 +850,8 @@ fn crossings(walls: &[Wall], limit: usize) -> Vec<Crossing> {
                 } else {
                     (b, a, c)
                 };
-                cross(a, b, c) != 0.0
-                    || cross(a, b, d) != 0.0
+                orient(a, b, c) != 0.0
+                    || orient(a, b, d) != 0.0
                     || (p[0] - s[0]) * (q[0] - s[0]) + (p[1] - s[1]) * (q[1] - s[1]) < 0.0
             };
             if joint {
@@ -882,45 +870,6 @@ fn crossings(walls: &[Wall], limit: usize) -> Vec<Crossing> {
         }
     }
     found
-}
-
-/// The intersection point of segments ab and cd, if they touch (including collinear overlap).
-fn segment_intersection(a: [f64; 2], b: [f64; 2], c: [f64; 2], d: [f64; 2]) -> Option<[f64; 2]> {
-    let cross = |o: [f64; 2], p: [f64; 2], q: [f64; 2]| {
-        (p[0] - o[0]) * (q[1] - o[1]) - (p[1] - o[1]) * (q[0] - o[0])
-    };
-    let (d1, d2, d3, d4) = (
-        cross(c, d, a),
-        cross(c, d, b),
-        cross(a, b, c),
-        cross(a, b, d),
-    );
-    if ((d1 > 0.0 && d2 < 0.0) || (d1 < 0.0 && d2 > 0.0))
-        && ((d3 > 0.0 && d4 < 0.0) || (d3 < 0.0 && d4 > 0.0))
-    {
-        let t = d1 / (d1 - d2);
-        return Some([a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]);
-    }
-    let on = |o: [f64; 2], p: [f64; 2], q: [f64; 2], cr: f64| {
-        cr == 0.0
-            && q[0] >= o[0].min(p[0])
-            && q[0] <= o[0].max(p[0])
-            && q[1] >= o[1].min(p[1])
-            && q[1] <= o[1].max(p[1])
-    };
-    if on(c, d, a, d1) {
-        return Some(a);
-    }
-    if on(c, d, b, d2) {
-        return Some(b);
-    }
-    if on(a, b, c, d3) {
-        return Some(c);
-    }
-    if on(a, b, d, d4) {
-        return Some(d);
-    }
-    None
 }
 
 type RawWall = (Vec<[f64; 2]>, bool, Interior);
@@ -1106,11 +1055,7 @@ pub fn parse_wall_json(
 mod tests {
     use super::*;
 
-    fn segment_distance(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
-        let (ex, ey) = (b[0] - a[0], b[1] - a[1]);
-        let t = (((p[0] - a[0]) * ex + (p[1] - a[1]) * ey) / (ex * ex + ey * ey)).clamp(0.0, 1.0);
-        (p[0] - a[0] - t * ex).hypot(p[1] - a[1] - t * ey)
-    }
+    use crate::geometry::segment_distance;
 
     /// The near-wall mask never calls a point far that has a wall within r (checked against
     /// brute force over a jagged star and a thin chain), and calls far every point farther
@@ -1261,7 +1206,7 @@ mod tests {
             match walls.nearest(p, 0.3) {
                 Some(h) => {
                     assert!((h.d - brute).abs() < 1e-12, "{p:?}: {} vs {brute}", h.d);
-                    let inside = crate::world::fluid::inside(&ring, p);
+                    let inside = crate::geometry::point_in_ring(&ring, p);
                     assert_eq!(h.outside, !inside && brute > 1e-9, "{p:?}");
                     // The normal points into the disc.
                     assert!(h.n[0] * -p[0] + h.n[1] * -p[1] > 0.0);

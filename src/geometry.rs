@@ -1,0 +1,136 @@
+//! Plane geometry predicates, in one place: orientation, ring areas, segment distances and
+//! crossings, point in ring. Walls, fluid bodies, openings, the wall handler and the region
+//! repair all ask these questions; they ask them here, so that "touching counts" means the
+//! same everywhere it should. Exact where the inputs are (no tolerance unless one is given):
+//! walls that share a vertex share it bit for bit.
+
+/// Twice the signed area of triangle (o, a, b): positive when o → a → b turns left.
+#[inline]
+pub fn orient(o: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
+    (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+}
+
+/// Signed area of a closed ring (m², counter-clockwise positive); a repeated closing vertex
+/// adds nothing.
+pub fn signed_area(p: &[[f64; 2]]) -> f64 {
+    0.5 * (0..p.len())
+        .map(|i| {
+            let (a, b) = (p[i], p[(i + 1) % p.len()]);
+            a[0] * b[1] - b[0] * a[1]
+        })
+        .sum::<f64>()
+}
+
+/// The distance from `p` to the segment [a, b] (m).
+#[inline]
+pub fn segment_distance(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
+    let (ex, ey) = (b[0] - a[0], b[1] - a[1]);
+    let len2 = ex * ex + ey * ey;
+    let t = if len2 > 0.0 {
+        (((p[0] - a[0]) * ex + (p[1] - a[1]) * ey) / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (p[0] - a[0] - t * ex).hypot(p[1] - a[1] - t * ey)
+}
+
+/// Segments ab and cd meet, ends included (collinear overlaps aside).
+#[inline]
+pub fn segments_meet(a: [f64; 2], b: [f64; 2], c: [f64; 2], d: [f64; 2]) -> bool {
+    orient(a, b, c) * orient(a, b, d) <= 0.0 && orient(c, d, a) * orient(c, d, b) <= 0.0
+}
+
+/// Proper crossing of segments ab and cd: each strictly separates the other's ends.
+#[inline]
+pub fn segments_cross(a: [f64; 2], b: [f64; 2], c: [f64; 2], d: [f64; 2]) -> bool {
+    orient(a, b, c) * orient(a, b, d) < 0.0 && orient(c, d, a) * orient(c, d, b) < 0.0
+}
+
+/// A point where segments ab and cd touch or cross, collinear overlaps included, if any.
+pub fn segment_intersection(
+    a: [f64; 2],
+    b: [f64; 2],
+    c: [f64; 2],
+    d: [f64; 2],
+) -> Option<[f64; 2]> {
+    let (d1, d2, d3, d4) = (
+        orient(c, d, a),
+        orient(c, d, b),
+        orient(a, b, c),
+        orient(a, b, d),
+    );
+    if ((d1 > 0.0 && d2 < 0.0) || (d1 < 0.0 && d2 > 0.0))
+        && ((d3 > 0.0 && d4 < 0.0) || (d3 < 0.0 && d4 > 0.0))
+    {
+        let t = d1 / (d1 - d2);
+        return Some([a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]);
+    }
+    let on = |o: [f64; 2], p: [f64; 2], q: [f64; 2], cr: f64| {
+        cr == 0.0
+            && q[0] >= o[0].min(p[0])
+            && q[0] <= o[0].max(p[0])
+            && q[1] >= o[1].min(p[1])
+            && q[1] <= o[1].max(p[1])
+    };
+    [(c, d, a, d1), (c, d, b, d2), (a, b, c, d3), (a, b, d, d4)]
+        .into_iter()
+        .find(|&(o, p, q, cr)| on(o, p, q, cr))
+        .map(|(_, _, q, _)| q)
+}
+
+/// Even–odd point-in-ring test (either winding; the ring's closing vertex not repeated).
+pub fn point_in_ring(ring: &[[f64; 2]], p: [f64; 2]) -> bool {
+    let mut inside = false;
+    let mut j = ring.len() - 1;
+    for i in 0..ring.len() {
+        let (a, b) = (ring[i], ring[j]);
+        if (a[1] > p[1]) != (b[1] > p[1])
+            && p[0] < (b[0] - a[0]) * (p[1] - a[1]) / (b[1] - a[1]) + a[0]
+        {
+            inside = !inside;
+        }
+        j = i;
+    }
+    inside
+}
+
+/// [`point_in_ring`], or `None` when `p` is within `tol` of the ring (on its boundary).
+pub fn point_in_ring_strictly(ring: &[[f64; 2]], p: [f64; 2], tol: f64) -> Option<bool> {
+    let n = ring.len();
+    (0..n)
+        .all(|i| segment_distance(p, ring[i], ring[(i + 1) % n]) > tol)
+        .then(|| point_in_ring(ring, p))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn predicates_on_a_unit_square() {
+        let sq = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]];
+        assert_eq!(signed_area(&sq), 1.0);
+        let cw: Vec<[f64; 2]> = sq.iter().rev().copied().collect();
+        assert_eq!(signed_area(&cw), -1.0);
+        assert!(point_in_ring(&sq, [0.5, 0.5]) && point_in_ring(&cw, [0.5, 0.5]));
+        assert!(!point_in_ring(&sq, [1.5, 0.5]));
+        assert_eq!(point_in_ring_strictly(&sq, [1.0, 0.5], 1e-12), None);
+        assert_eq!(point_in_ring_strictly(&sq, [0.5, 0.5], 1e-12), Some(true));
+        assert_eq!(segment_distance([0.5, 2.0], [0.0, 0.0], [1.0, 0.0]), 2.0);
+        assert_eq!(segment_distance([3.0, 4.0], [0.0, 0.0], [0.0, 0.0]), 5.0);
+        // The diagonals cross at the centre; a shared end meets but does not cross.
+        let (a, b, c, d) = ([0.0, 0.0], [1.0, 1.0], [1.0, 0.0], [0.0, 1.0]);
+        assert!(segments_cross(a, b, c, d) && segments_meet(a, b, c, d));
+        assert_eq!(segment_intersection(a, b, c, d), Some([0.5, 0.5]));
+        assert!(!segments_cross(a, b, b, c) && segments_meet(a, b, b, c));
+        // A collinear overlap is reported at an end of one segment lying on the other.
+        assert_eq!(
+            segment_intersection([0.0, 0.0], [2.0, 0.0], [1.0, 0.0], [3.0, 0.0]),
+            Some([2.0, 0.0])
+        );
+        assert_eq!(
+            segment_intersection([0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [3.0, 0.0]),
+            None
+        );
+    }
+}
