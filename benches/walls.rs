@@ -29,6 +29,7 @@ fn spec(points: Vec<[f64; 2]>) -> WallSpec {
         interior: Some(Interior::Land),
         offset: [0.0, 0.0],
         scale: 1.0,
+        filter: None,
     }
 }
 

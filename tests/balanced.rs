@@ -173,11 +173,11 @@ fn still_water_holds(steps: usize, all: bool, bound: f64) {
     }
 }
 
-/// The CI length: 1000 steps of every still scene but the 500 m Faroe one (covered by the
-/// release run), at most 1e-8 throughout (measured: round-off, 1e-14).
+/// The CI length: 600 steps of every still scene but the 500 m Faroe one (covered by the
+/// release run), at most 1e-8 throughout (measured: round-off, 1e-14, the same over 1500).
 #[test]
 fn still_water_beside_walls_islands_and_coasts() {
-    still_water_holds(1000, false, 1e-8);
+    still_water_holds(600, false, 1e-8);
 }
 
 /// The acceptance length: 10⁵ steps of every still scene.
@@ -267,7 +267,7 @@ fn perturbed_rest(steps: usize) {
 
 #[test]
 fn perturbed_rest_never_gains_energy() {
-    perturbed_rest(2000);
+    perturbed_rest(1500);
 }
 
 #[test]

@@ -29,6 +29,16 @@ pub enum Interior {
     Land,
 }
 
+impl Interior {
+    /// What a hole in such a loop encloses.
+    pub fn other(self) -> Interior {
+        match self {
+            Interior::Water => Interior::Land,
+            Interior::Land => Interior::Water,
+        }
+    }
+}
+
 /// `[[wall]]` in a scene: exactly one of `loop`, `chain` or `file`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -53,7 +63,14 @@ pub struct WallSpec {
     /// Vertices are multiplied by this before the offset.
     #[serde(default = "one")]
     pub scale: f64,
+    /// For GeoJSON and Shapefiles: only the features whose attributes have these values
+    /// (`filter = { type = "building" }`; a list accepts any of its values).
+    #[serde(default)]
+    pub filter: Option<Filter>,
 }
+
+/// An attribute filter: property name → the value (or list of values) a feature must have.
+pub type Filter = std::collections::BTreeMap<String, serde_json::Value>;
 
 fn one() -> f64 {
     1.0
@@ -906,6 +923,13 @@ fn read_spec(s: &WallSpec, base: &Path, scene: &Path, place: &str) -> Result<Vec
         return Ok(vec![(c.clone(), false, Interior::Water)]);
     }
     let path = base.join(s.file.as_ref().expect("one of three"));
+    if path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("shp"))
+    {
+        let raw = read_shapefile(&path, s.interior, s.filter.as_ref(), scene, place)?;
+        return Ok(raw);
+    }
     let text = std::fs::read_to_string(&path).map_err(|e| {
         if e.kind() == std::io::ErrorKind::NotFound {
             // Named against the scene's `file` key: that is where the fix goes.
@@ -931,20 +955,231 @@ fn read_spec(s: &WallSpec, base: &Path, scene: &Path, place: &str) -> Result<Vec
             "fix the file",
         )
     })?;
-    parse_wall_json(&json, s.interior).map_err(|m| {
+    let raw = parse_wall_json(&json, s.interior, s.filter.as_ref()).map_err(|m| {
         Error::input(
             &path,
             "",
             m,
             "use a rings file or GeoJSON Polygon, MultiPolygon or LineString",
         )
-    })
+    })?;
+    if json.get("rings").is_none() {
+        let named = json
+            .get("crs")
+            .and_then(|c| c.pointer("/properties/name"))
+            .and_then(|n| n.as_str())
+            .unwrap_or("");
+        let geographic = ["CRS84", "4326", "4258", "4269"]
+            .iter()
+            .any(|code| named.contains(code));
+        if geographic || (named.is_empty() && looks_like_degrees(&raw)) {
+            return Err(degrees_error(&path, if geographic { named } else { "" }));
+        }
+    }
+    Ok(raw)
+}
+
+/// True when every vertex is a plausible longitude/latitude and the whole file spans less
+/// than 2 units: GeoJSON without a `crs` is WGS 84 degrees by its standard (RFC 7946), and a
+/// wall file in metres smaller than 2 m is not a domain anyone simulates.
+fn looks_like_degrees(raw: &[RawWall]) -> bool {
+    let pts = || raw.iter().flat_map(|w| w.0.iter());
+    let b = pts().fold(
+        [
+            f64::INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NEG_INFINITY,
+        ],
+        |b, p| {
+            [
+                b[0].min(p[0]),
+                b[1].min(p[1]),
+                b[2].max(p[0]),
+                b[3].max(p[1]),
+            ]
+        },
+    );
+    pts().next().is_some()
+        && b[0] >= -180.0
+        && b[2] <= 180.0
+        && b[1] >= -90.0
+        && b[3] <= 90.0
+        && b[2] - b[0] < 2.0
+        && b[3] - b[1] < 2.0
+}
+
+fn degrees_error(path: &Path, crs: &str) -> Error {
+    Error::input(
+        path,
+        if crs.is_empty() {
+            String::new()
+        } else {
+            format!("crs {crs}")
+        },
+        "the coordinates are longitude and latitude in degrees; walls need projected metres",
+        format!(
+            "reproject the file to the UTM zone of the area, e.g. `ogr2ogr -t_srs EPSG:32629 out.{ext} {name}` (EPSG:326zz north of the equator, 327zz south; zz = floor((longitude + 180) / 6) + 1)",
+            ext = path
+                .extension()
+                .and_then(|e| e.to_str())
+                .unwrap_or("geojson"),
+            name = path
+                .file_name()
+                .and_then(|n| n.to_str())
+                .unwrap_or("in.geojson"),
+        ),
+    )
+}
+
+/// Reads an ESRI Shapefile (`.shp` with its `.shx`, `.dbf` and, if present, `.prj`):
+/// polygons become loops (outer rings enclose `interior`, holes the other), polylines chains.
+fn read_shapefile(
+    path: &Path,
+    interior: Option<Interior>,
+    filter: Option<&Filter>,
+    scene: &Path,
+    place: &str,
+) -> Result<Vec<RawWall>> {
+    if !path.exists() {
+        return Err(Error::input(
+            scene,
+            format!("{place}, key file"),
+            format!("wall file `{}` not found", path.display()),
+            "check the `file` key: a relative path is resolved against the scene file's folder",
+        ));
+    }
+    if let Ok(prj) = std::fs::read_to_string(path.with_extension("prj"))
+        && prj.trim_start().starts_with("GEOGCS")
+    {
+        let name = prj.split('"').nth(1).unwrap_or("geographic").to_string();
+        return Err(degrees_error(path, &name));
+    }
+    let bad = |m: String| {
+        Error::input(
+            path,
+            "",
+            m,
+            "check the Shapefile with ogrinfo, or export it again",
+        )
+    };
+    let mut reader = shapefile::Reader::from_path(path).map_err(|e| bad(e.to_string()))?;
+    let inside = interior.unwrap_or(Interior::Water);
+    let flip = inside.other();
+    let mut out = Vec::new();
+    let (mut read, mut kept) = (0usize, 0usize);
+    for (k, item) in reader.iter_shapes_and_records().enumerate() {
+        let (shape, record) = item.map_err(|e| bad(format!("feature {}: {e}", k + 1)))?;
+        read += 1;
+        if let Some(f) = filter {
+            let props: serde_json::Map<String, serde_json::Value> = f
+                .keys()
+                .filter_map(|name| Some((name.clone(), field_json(record.get(name)?))))
+                .collect();
+            if !matches(Some(&props), Some(f)) {
+                continue;
+            }
+        }
+        kept += 1;
+        let xy = |p: &shapefile::Point| [p.x, p.y];
+        let rings = |rings: Vec<(bool, Vec<[f64; 2]>)>, out: &mut Vec<RawWall>| {
+            for (outer, pts) in rings {
+                out.push((pts, true, if outer { inside } else { flip }));
+            }
+        };
+        use shapefile::{PolygonRing, Shape};
+        match shape {
+            Shape::NullShape => {}
+            Shape::Polygon(p) => rings(
+                p.rings()
+                    .iter()
+                    .map(|r| match r {
+                        PolygonRing::Outer(v) => (true, v.iter().map(xy).collect()),
+                        PolygonRing::Inner(v) => (false, v.iter().map(xy).collect()),
+                    })
+                    .collect(),
+                &mut out,
+            ),
+            Shape::PolygonZ(p) => rings(
+                p.rings()
+                    .iter()
+                    .map(|r| match r {
+                        PolygonRing::Outer(v) => (true, v.iter().map(|q| [q.x, q.y]).collect()),
+                        PolygonRing::Inner(v) => (false, v.iter().map(|q| [q.x, q.y]).collect()),
+                    })
+                    .collect(),
+                &mut out,
+            ),
+            Shape::Polyline(l) => {
+                for part in l.parts() {
+                    out.push((part.iter().map(xy).collect(), false, Interior::Water));
+                }
+            }
+            other => {
+                return Err(bad(format!(
+                    "feature {} is a {}, not a wall (polygons and polylines are)",
+                    k + 1,
+                    other.shapetype()
+                )));
+            }
+        }
+    }
+    if filter.is_some() && kept == 0 {
+        return Err(Error::input(
+            scene,
+            format!("{place}, key filter"),
+            format!(
+                "no feature of the {read} in `{}` matches the filter",
+                path.display()
+            ),
+            "check the attribute names and values with ogrinfo -al -so",
+        ));
+    }
+    Ok(out)
+}
+
+/// A dBase field as JSON, for the attribute filter.
+fn field_json(v: &shapefile::dbase::FieldValue) -> serde_json::Value {
+    use serde_json::Value as J;
+    use shapefile::dbase::FieldValue as F;
+    let num = |x: f64| serde_json::Number::from_f64(x).map_or(J::Null, J::Number);
+    match v {
+        F::Character(Some(s)) | F::Memo(s) => J::String(s.trim().to_string()),
+        F::Numeric(Some(x)) | F::Double(x) | F::Currency(x) => num(*x),
+        F::Float(Some(x)) => num(f64::from(*x)),
+        F::Integer(i) => J::from(*i),
+        F::Logical(Some(b)) => J::Bool(*b),
+        _ => J::Null,
+    }
+}
+
+/// Whether a feature's properties pass `filter`: every named property present and equal to
+/// the value given (numbers compared as numbers, text trimmed), or to one of a list's.
+fn matches(
+    props: Option<&serde_json::Map<String, serde_json::Value>>,
+    filter: Option<&Filter>,
+) -> bool {
+    fn one(v: &serde_json::Value, want: &serde_json::Value) -> bool {
+        match want {
+            serde_json::Value::Array(a) => a.iter().any(|w| one(v, w)),
+            serde_json::Value::Number(n) => {
+                v.as_f64() == n.as_f64()
+                    || v.as_str().and_then(|s| s.trim().parse::<f64>().ok()) == n.as_f64()
+            }
+            serde_json::Value::String(w) => v.as_str().is_some_and(|s| s.trim() == w),
+            _ => v == want,
+        }
+    }
+    let Some(f) = filter else { return true };
+    f.iter()
+        .all(|(k, want)| props.and_then(|p| p.get(k)).is_some_and(|v| one(v, want)))
 }
 
 /// Reads a rings file or GeoJSON into raw walls.
 pub fn parse_wall_json(
     j: &serde_json::Value,
     interior: Option<Interior>,
+    filter: Option<&Filter>,
 ) -> std::result::Result<Vec<RawWall>, String> {
     let ring = |v: &serde_json::Value| -> std::result::Result<Vec<[f64; 2]>, String> {
         v.as_array()
@@ -989,66 +1224,92 @@ pub fn parse_wall_json(
             })
             .collect();
     }
-    let kind = j
-        .get("type")
-        .and_then(|t| t.as_str())
-        .ok_or("neither `rings` nor a GeoJSON `type`")?;
     let inside = interior.unwrap_or(Interior::Water);
-    let flip = if inside == Interior::Land {
-        Interior::Water
-    } else {
-        Interior::Land
+    let gj =
+        geojson::GeoJson::from_json_value(j.clone()).map_err(|e| format!("not GeoJSON: {e}"))?;
+    let mut out = Vec::new();
+    let (mut read, mut kept) = (0usize, 0usize);
+    let mut feature = |f: &geojson::Feature, out: &mut Vec<RawWall>| {
+        read += 1;
+        if !matches(f.properties.as_ref(), filter) {
+            return Ok(());
+        }
+        kept += 1;
+        match &f.geometry {
+            Some(g) => geometry_walls(&g.value, inside, out),
+            None => Ok(()),
+        }
     };
-    let polygon = |c: &serde_json::Value| -> std::result::Result<Vec<RawWall>, String> {
-        c.as_array()
-            .ok_or("Polygon coordinates must be a list of rings")?
-            .iter()
+    match &gj {
+        geojson::GeoJson::Geometry(g) => geometry_walls(&g.value, inside, &mut out)?,
+        geojson::GeoJson::Feature(f) => feature(f, &mut out)?,
+        geojson::GeoJson::FeatureCollection(fc) => {
+            for f in &fc.features {
+                feature(f, &mut out)?;
+            }
+        }
+    }
+    if filter.is_some() && kept == 0 {
+        return Err(format!(
+            "no feature of the {read} matches the filter {}",
+            serde_json::to_string(&filter).unwrap_or_default()
+        ));
+    }
+    Ok(out)
+}
+
+/// The walls of one GeoJSON geometry: a polygon's first ring encloses `inside`, its holes the
+/// other; lines are chains.
+fn geometry_walls(
+    g: &geojson::Value,
+    inside: Interior,
+    out: &mut Vec<RawWall>,
+) -> std::result::Result<(), String> {
+    use geojson::Value as V;
+    let xy = |r: &[Vec<f64>]| -> std::result::Result<Vec<[f64; 2]>, String> {
+        r.iter()
             .enumerate()
-            .map(|(k, r)| {
-                let mut pts = ring(r)?;
-                // GeoJSON rings repeat the first vertex; `clean` drops it.
-                pts.dedup();
-                Ok((pts, true, if k == 0 { inside } else { flip }))
+            .map(|(k, p)| match p.as_slice() {
+                [x, y, ..] => Ok([*x, *y]),
+                _ => Err(format!("vertex {} is not [x, y]", k + 1)),
             })
             .collect()
     };
-    let coords = || j.get("coordinates").ok_or("missing `coordinates`");
-    match kind {
-        "Polygon" => polygon(coords()?),
-        "MultiPolygon" => {
-            let mut v = Vec::new();
-            for p in coords()?
-                .as_array()
-                .ok_or("MultiPolygon coordinates must be a list")?
-            {
-                v.extend(polygon(p)?);
-            }
-            Ok(v)
+    let polygon = |p: &[Vec<Vec<f64>>], out: &mut Vec<RawWall>| {
+        for (k, r) in p.iter().enumerate() {
+            let mut pts = xy(r)?;
+            // GeoJSON rings repeat the first vertex; `clean` drops it.
+            pts.dedup();
+            out.push((pts, true, if k == 0 { inside } else { inside.other() }));
         }
-        "LineString" => Ok(vec![(ring(coords()?)?, false, Interior::Water)]),
-        "MultiLineString" => coords()?
-            .as_array()
-            .ok_or("MultiLineString coordinates must be a list")?
-            .iter()
-            .map(|r| Ok((ring(r)?, false, Interior::Water)))
-            .collect(),
-        "Feature" => parse_wall_json(
-            j.get("geometry").ok_or("Feature without geometry")?,
-            interior,
-        ),
-        "FeatureCollection" => {
-            let mut v = Vec::new();
-            for f in j
-                .get("features")
-                .and_then(|f| f.as_array())
-                .ok_or("FeatureCollection without features")?
-            {
-                v.extend(parse_wall_json(f, interior)?);
+        Ok::<(), String>(())
+    };
+    match g {
+        V::Polygon(p) => polygon(p, out)?,
+        V::MultiPolygon(ps) => {
+            for p in ps {
+                polygon(p, out)?;
             }
-            Ok(v)
         }
-        other => Err(format!("GeoJSON type `{other}` is not a wall")),
+        V::LineString(l) => out.push((xy(l)?, false, Interior::Water)),
+        V::MultiLineString(ls) => {
+            for l in ls {
+                out.push((xy(l)?, false, Interior::Water));
+            }
+        }
+        V::GeometryCollection(gs) => {
+            for g in gs {
+                geometry_walls(&g.value, inside, out)?;
+            }
+        }
+        other => {
+            return Err(format!(
+                "GeoJSON type `{}` is not a wall",
+                other.type_name()
+            ));
+        }
     }
+    Ok(())
 }
 
 #[cfg(test)]
@@ -1267,20 +1528,21 @@ mod tests {
         let rings: serde_json::Value = serde_json::json!({
             "rings": [[[0, 0], [1, 0], [0, 1]]], "ring_roles": ["outer"], "interior_is": "land (islands)"
         });
-        let r = parse_wall_json(&rings, None).unwrap();
+        let r = parse_wall_json(&rings, None, None).unwrap();
         assert_eq!(r[0].2, Interior::Land);
         let poly = serde_json::json!({"type": "Polygon", "coordinates": [[[0,0],[4,0],[4,4],[0,4],[0,0]], [[1,1],[1,2],[2,2],[1,1]]]});
-        let r = parse_wall_json(&poly, None).unwrap();
+        let r = parse_wall_json(&poly, None, None).unwrap();
         assert_eq!(
             (r.len(), r[0].2, r[1].2),
             (2, Interior::Water, Interior::Land)
         );
         assert_eq!(r[0].0.len(), 5, "closing vertex dropped later by clean");
         let line = serde_json::json!({"type": "Feature", "geometry": {"type": "LineString", "coordinates": [[0,0],[1,1]]}});
-        assert!(!parse_wall_json(&line, None).unwrap()[0].1);
+        assert!(!parse_wall_json(&line, None, None).unwrap()[0].1);
         assert!(
             parse_wall_json(
                 &serde_json::json!({"type": "Point", "coordinates": [0, 0]}),
+                None,
                 None
             )
             .is_err()
