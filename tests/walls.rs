@@ -306,6 +306,14 @@ fn shipped_scenes_build_with_every_particle_inside_the_walls() {
         let p = sim.particles();
         assert!(p.len() > 100, "{}: {} particles", path.display(), p.len());
         if let Some(w) = sim.walls() {
+            // Their geometry is valid as shipped: used as written, never repaired, so their
+            // renders are what they were before the repair existed.
+            assert!(
+                w.repair().is_none(),
+                "{}: {}",
+                path.display(),
+                w.repair().unwrap()
+            );
             let dx = s.model.dx;
             let bad = (0..p.len())
                 .filter(|&i| !w.admits([p.x[i], p.y[i]], clear * dx))
