@@ -251,3 +251,35 @@ fn a_nodata_hole_crossing_the_shoreline_ring_is_cut_out() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// `[terrain_walls] slope = 0.5` on the shipped Jacksboro DEM at Δx = 60 m, over a 5 km
+/// window walled round: the contour of the steep bed runs onto the window's wall (over the
+/// whole DEM two of its 604 contour loops touch each other near (9260, 3112); both kinds of
+/// scene were refused before, for walls the program made). The walls are repaired and
+/// reported, and 100 steps of water released over the window put no particle on land and
+/// keep the volume.
+#[test]
+fn terrain_walls_on_a_real_dem_that_touch_are_repaired() {
+    let text = format!(
+        "[terrain]\nkind = \"heightmap\"\nfile = \"{}/terrains/jacksboro/jacksboro_fault.asc\"\n[terrain_walls]\nslope = 0.5\nregion = {{ min = [7000, 1000], max = [12000, 6000] }}\n[model]\ndx = 60.0\n[time]\nend = 1.0\n[[wall]]\nloop = [[7000, 1000], [12000, 1000], [12000, 6000], [7000, 6000]]\n[[fluid]]\nrectangle = {{ min = [7000, 1000], max = [12000, 6000] }}\ndepth = 1.0\n",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let mut sim = Simulation::from_scene(&scene(&text)).unwrap_or_else(|e| panic!("{e}"));
+    let r = sim.walls().unwrap().repair().cloned().expect("a repair");
+    assert!(r.merged >= 2 && !r.notes.is_empty(), "{r}");
+    for _ in 0..100 {
+        sim.step(f64::INFINITY).unwrap();
+    }
+    let p = sim.particles();
+    let w = sim.walls().unwrap();
+    let on_land = (0..p.len())
+        .filter(|&i| !w.contains([p.x[i], p.y[i]]))
+        .count();
+    assert_eq!(on_land, 0);
+    let balance = (p.total_volume() - sim.volume_expected()).abs() / sim.volume_start();
+    assert!(balance < 1e-12, "{balance}");
+    println!(
+        "Jacksboro slope walls: {} particles after 100 steps; {r}",
+        p.len()
+    );
+}

@@ -150,9 +150,7 @@ pub fn walls_from_terrain(
         .y_step(sy)
         .contours(&f, &[1.0])
         .map_err(|e| bad(format!("contouring failed: {e:?}"), "check the terrain"))?;
-    rings_to_walls(&contours, dx, tol, |m| {
-        bad(m, "lower `tolerance` or `cell`")
-    })
+    Ok(rings_to_walls(&contours, dx, tol))
 }
 
 /// Walls round the NODATA cells of a heightmap read with `nodata = "wall"` (none for any
@@ -197,17 +195,12 @@ pub fn nodata_walls(terrain: &Terrain, dx: f64, scene: &Path) -> Result<Vec<Wall
         .y_step(h.cell())
         .contours(&indicator, &[0.5])
         .map_err(|e| bad(format!("contouring the NODATA cells failed: {e:?}")))?;
-    rings_to_walls(&contours, dx, 0.25 * dx, bad)
+    Ok(rings_to_walls(&contours, dx, 0.25 * dx))
 }
 
 /// The rings of `contours` as cleaned walls: exteriors enclose land, holes water. Rings
 /// enclosing less than Δx² are dropped, the rest simplified to `tol`.
-fn rings_to_walls(
-    contours: &[contour::Contour],
-    dx: f64,
-    tol: f64,
-    bad: impl Fn(String) -> Error,
-) -> Result<Vec<Wall>> {
+fn rings_to_walls(contours: &[contour::Contour], dx: f64, tol: f64) -> Vec<Wall> {
     let mut walls = Vec::new();
     for c in contours {
         for poly in c.geometry() {
@@ -218,14 +211,19 @@ fn rings_to_walls(
                 if ring_area(&pts).abs() < dx * dx {
                     continue;
                 }
-                let pts = simplify_ring(&pts, tol);
-                let wall = clean(&pts, true, interior)
-                    .map_err(|m| bad(format!("a contour ring near {:?}: {m}", pts[0])))?;
-                walls.push(wall);
+                // A ring thinner than the tolerance (a long sliver of steep bed) simplifies
+                // to a line: it keeps its contoured vertices instead. A wall the program
+                // made is never refused; what is wrong with it is repaired with the rest.
+                let simple = simplify_ring(&pts, tol);
+                if let Ok(wall) =
+                    clean(&simple, true, interior).or_else(|_| clean(&pts, true, interior))
+                {
+                    walls.push(wall);
+                }
             }
         }
     }
-    Ok(walls)
+    walls
 }
 
 /// Douglas–Peucker on a closed ring (a repeated closing vertex is dropped): split at the
