@@ -21,9 +21,9 @@ pub fn signed_area(p: &[[f64; 2]]) -> f64 {
         .sum::<f64>()
 }
 
-/// The distance from `p` to the segment [a, b] (m).
+/// The point of segment [a, b] nearest to `p`.
 #[inline]
-pub fn segment_distance(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
+pub fn nearest_on_segment(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
     let (ex, ey) = (b[0] - a[0], b[1] - a[1]);
     let len2 = ex * ex + ey * ey;
     let t = if len2 > 0.0 {
@@ -31,7 +31,35 @@ pub fn segment_distance(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
     } else {
         0.0
     };
-    (p[0] - a[0] - t * ex).hypot(p[1] - a[1] - t * ey)
+    [a[0] + t * ex, a[1] + t * ey]
+}
+
+/// The distance from `p` to the segment [a, b] (m).
+#[inline]
+pub fn segment_distance(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
+    let q = nearest_on_segment(p, a, b);
+    (p[0] - q[0]).hypot(p[1] - q[1])
+}
+
+/// The bounding box [x_min, y_min, x_max, y_max] of some points (infinite bounds, inverted,
+/// for none).
+pub fn bounds<'a>(points: impl IntoIterator<Item = &'a [f64; 2]>) -> [f64; 4] {
+    points.into_iter().fold(
+        [
+            f64::INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NEG_INFINITY,
+        ],
+        |b, p| {
+            [
+                b[0].min(p[0]),
+                b[1].min(p[1]),
+                b[2].max(p[0]),
+                b[3].max(p[1]),
+            ]
+        },
+    )
 }
 
 /// Segments ab and cd meet, ends included (collinear overlaps aside).

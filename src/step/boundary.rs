@@ -16,7 +16,7 @@
 //!   (free slip).
 
 use crate::dual::Dual;
-use crate::geometry::{segment_distance, segments_cross, segments_meet};
+use crate::geometry::{nearest_on_segment, segment_distance, segments_cross, segments_meet};
 use crate::step::wall_mass::{Gamma, MAX_SEGMENTS, WallMass};
 use crate::world::particles::Particles;
 use crate::world::walls::Walls;
@@ -367,14 +367,8 @@ impl WallView {
     /// nearer than `clearance` (m).
     pub fn slide(&self, p: [f64; 2], mut s: [f64; 2], clearance: f64) -> [f64; 2] {
         for &[a, b] in &self.occluders[..self.n_occluders as usize] {
-            let (ex, ey) = (b[0] - a[0], b[1] - a[1]);
-            let len2 = ex * ex + ey * ey;
-            let t = if len2 > 0.0 {
-                (((p[0] - a[0]) * ex + (p[1] - a[1]) * ey) / len2).clamp(0.0, 1.0)
-            } else {
-                0.0
-            };
-            let (nx, ny) = (p[0] - a[0] - t * ex, p[1] - a[1] - t * ey);
+            let q = nearest_on_segment(p, a, b);
+            let (nx, ny) = (p[0] - q[0], p[1] - q[1]);
             let d = nx.hypot(ny);
             if d > 0.0 && d < clearance {
                 let (nx, ny) = (nx / d, ny / d);

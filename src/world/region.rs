@@ -323,22 +323,7 @@ fn polygon(ring: &[[f64; 2]]) -> Polygon<f64> {
 }
 
 fn bounds(r: &[[f64; 2]]) -> [f64; 4] {
-    r.iter().fold(
-        [
-            f64::INFINITY,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            f64::NEG_INFINITY,
-        ],
-        |b, p| {
-            [
-                b[0].min(p[0]),
-                b[1].min(p[1]),
-                b[2].max(p[0]),
-                b[3].max(p[1]),
-            ]
-        },
-    )
+    crate::geometry::bounds(r)
 }
 
 /// Whether ring `a` lies inside ring `b`: judged by the first vertex of `a` strictly inside

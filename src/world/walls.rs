@@ -984,22 +984,7 @@ fn read_spec(s: &WallSpec, base: &Path, scene: &Path, place: &str) -> Result<Vec
 /// wall file in metres smaller than 2 m is not a domain anyone simulates.
 fn looks_like_degrees(raw: &[RawWall]) -> bool {
     let pts = || raw.iter().flat_map(|w| w.0.iter());
-    let b = pts().fold(
-        [
-            f64::INFINITY,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            f64::NEG_INFINITY,
-        ],
-        |b, p| {
-            [
-                b[0].min(p[0]),
-                b[1].min(p[1]),
-                b[2].max(p[0]),
-                b[3].max(p[1]),
-            ]
-        },
-    );
+    let b = crate::geometry::bounds(pts());
     pts().next().is_some()
         && b[0] >= -180.0
         && b[2] <= 180.0
