@@ -346,33 +346,46 @@ pub fn particle_energy(
 pub fn energy(grid: &CellGrid, around: &Around, p: &Particles) -> Energy {
     let (g, t, rest, rep) = (around.g, around.terrain, around.rest, around.repulsion);
     let n = p.len();
-    // Per particle, then summed in order so that the result does not depend on threads.
-    let parts: Vec<[f64; 4]> = (0..n)
+    // Summed in fixed chunks of particles, then the chunks in order, so that the result does
+    // not depend on the thread count, without a per-particle buffer (32 B a particle, which
+    // the peak memory of a 10⁶-particle run showed).
+    let one = |i: usize| {
+        let (x, y, v, h) = (p.x[i], p.y[i], p.vol[i], p.h[i]);
+        let b = t.elevation(x, y);
+        let kinetic = 0.5 * v * (p.u[i] * p.u[i] + p.v[i] * p.v[i]);
+        let potential = v * g * (0.5 * h + b);
+        let (eta0, big_h) = match rest.level_at(x, y) {
+            Some(level) => (level, (level - b).max(0.0)),
+            None => (0.0, 0.0),
+        };
+        let mut internal = v * g * (0.5 * h + b - eta0 + 0.5 * big_h * big_h / h);
+        let mut repulsion = 0.0;
+        if rep.strength > 0.0 {
+            // Each pair once: half to each.
+            grid.for_each_neighbour(x, y, rep.pair_range, p, |j, _, _, r2| {
+                if j != i {
+                    repulsion += 0.5 * rep.pair(g, v, p.vol[j], r2.sqrt()).0;
+                }
+            });
+            if let Some(w) = around.walls {
+                repulsion += rep.wall(w, g, v, [x, y]).0;
+            }
+        }
+        internal += repulsion;
+        [kinetic, potential, internal, repulsion]
+    };
+    const CHUNK: usize = 1024;
+    let parts: Vec<[f64; 4]> = (0..n.div_ceil(CHUNK))
         .into_par_iter()
-        .map(|i| {
-            let (x, y, v, h) = (p.x[i], p.y[i], p.vol[i], p.h[i]);
-            let b = t.elevation(x, y);
-            let kinetic = 0.5 * v * (p.u[i] * p.u[i] + p.v[i] * p.v[i]);
-            let potential = v * g * (0.5 * h + b);
-            let (eta0, big_h) = match rest.level_at(x, y) {
-                Some(level) => (level, (level - b).max(0.0)),
-                None => (0.0, 0.0),
-            };
-            let mut internal = v * g * (0.5 * h + b - eta0 + 0.5 * big_h * big_h / h);
-            let mut repulsion = 0.0;
-            if rep.strength > 0.0 {
-                // Each pair once: half to each.
-                grid.for_each_neighbour(x, y, rep.pair_range, p, |j, _, _, r2| {
-                    if j != i {
-                        repulsion += 0.5 * rep.pair(g, v, p.vol[j], r2.sqrt()).0;
-                    }
-                });
-                if let Some(w) = around.walls {
-                    repulsion += rep.wall(w, g, v, [x, y]).0;
+        .map(|c| {
+            let mut e = [0.0f64; 4];
+            for i in c * CHUNK..n.min((c + 1) * CHUNK) {
+                let q = one(i);
+                for k in 0..4 {
+                    e[k] += q[k];
                 }
             }
-            internal += repulsion;
-            [kinetic, potential, internal, repulsion]
+            e
         })
         .collect();
     let mut e = [0.0f64; 4];
