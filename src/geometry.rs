@@ -43,7 +43,7 @@ pub fn segment_distance(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
 
 /// The bounding box [x_min, y_min, x_max, y_max] of some points (infinite bounds, inverted,
 /// for none).
-pub fn bounds<'a>(points: impl IntoIterator<Item = &'a [f64; 2]>) -> [f64; 4] {
+pub fn bounds(points: impl IntoIterator<Item = [f64; 2]>) -> [f64; 4] {
     points.into_iter().fold(
         [
             f64::INFINITY,

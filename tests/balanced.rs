@@ -94,18 +94,6 @@ fn hostile_basin() -> String {
     )
 }
 
-/// max |u| / c₀ and max |η − η₀| / h₀ over the particles (c₀ = √(g h₀), h₀ the deepest).
-fn stillness(sim: &Simulation, level: f64, h0: f64) -> (f64, f64) {
-    let p = sim.particles();
-    let (mut u, mut e) = (0.0f64, 0.0f64);
-    for i in 0..p.len() {
-        u = u.max(p.u[i].hypot(p.v[i]));
-        let eta = sim.terrain().elevation(p.x[i], p.y[i]) + p.h[i];
-        e = e.max((eta - level).abs());
-    }
-    (u / (G * h0).sqrt(), e / h0)
-}
-
 /// Runs every still scene for `steps` (all but the finest Faroe one when `all` is false),
 /// checking max |u|/c₀ and max |η − η₀|/h₀ every `steps / 20` steps against `bound`, and
 /// that the worst of the second half is no worse than a hundred times the first's (no

@@ -83,10 +83,7 @@ fn a_snapshot_taken_up_again_continues_bitwise() {
 }
 
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("shallows-ckpt-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    tmp_dir(&format!("ckpt-{name}"))
 }
 
 /// A walled dam break long enough (a few seconds) to be killed part way.

@@ -4,13 +4,7 @@ mod common;
 use common::*;
 use shallows::Simulation;
 use shallows::world::region::water_area;
-use std::path::{Path, PathBuf};
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("shallows_gis_{name}_{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
+use std::path::Path;
 
 /// Two buildings sharing a wall and a shed: (the `type` attribute, the footprint).
 fn footprints() -> Vec<(&'static str, Vec<[f64; 2]>)> {
@@ -89,7 +83,7 @@ fn scene_with(file: &Path, filter: &str) -> String {
 /// without it (96 − 9 − 0.25 m²).
 #[test]
 fn a_shapefile_and_a_geojson_of_the_same_polygons_give_the_same_walls() {
-    let dir = tmp("same");
+    let dir = tmp_dir("gis-same");
     let (shp, json) = (dir.join("fp.shp"), dir.join("fp.geojson"));
     write_shapefile(
         &shp,
@@ -126,7 +120,7 @@ fn a_shapefile_and_a_geojson_of_the_same_polygons_give_the_same_walls() {
 /// A filter nothing matches is an error naming the filter, not an empty wall set.
 #[test]
 fn a_filter_that_matches_nothing_is_refused() {
-    let dir = tmp("nomatch");
+    let dir = tmp_dir("gis-nomatch");
     let json = dir.join("fp.geojson");
     write_geojson(&json, None);
     let e = Simulation::from_scene(&scene(&scene_with(
@@ -148,7 +142,7 @@ fn a_filter_that_matches_nothing_is_refused() {
 /// RFC 7946) whose coordinates are plausible degrees spanning less than 2 units.
 #[test]
 fn files_in_degrees_are_refused_with_the_reprojection_command() {
-    let dir = tmp("degrees");
+    let dir = tmp_dir("gis-degrees");
     let shp = dir.join("geo.shp");
     write_shapefile(&shp, Some(r#"GEOGCS["GCS_WGS_1984",DATUM["D_WGS_1984"]]"#));
     let named = dir.join("named.geojson");

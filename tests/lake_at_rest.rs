@@ -30,14 +30,7 @@ pub fn lake(
     for _ in 0..steps {
         sim.step(f64::INFINITY).map_err(|e| e.to_string())?;
     }
-    let p = sim.particles();
-    let (mut umax, mut emax) = (0.0f64, 0.0f64);
-    for i in 0..p.len() {
-        umax = umax.max(p.u[i].hypot(p.v[i]));
-        let eta = sim.terrain().elevation(p.x[i], p.y[i]) + p.h[i];
-        emax = emax.max((eta - level).abs());
-    }
-    Ok(((umax / (G * hmax).sqrt()), emax / hmax))
+    Ok(stillness(&sim, level, hmax))
 }
 
 /// Runs both lakes in each of `modes` for 2000 steps and prints the stillness left; asserts

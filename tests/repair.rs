@@ -57,11 +57,7 @@ fn run_scene(name: &str, text: &str, area: f64) -> shallows::world::region::Repa
     let n0 = sim.particles().len();
     for step in 0..=200 {
         if step % 30 == 0 {
-            let p = sim.particles();
-            let w = sim.walls().unwrap();
-            let on_land = (0..p.len())
-                .filter(|&i| !w.contains([p.x[i], p.y[i]]))
-                .count();
+            let on_land = particles_on_land(&sim);
             assert_eq!(
                 on_land, 0,
                 "{name}: {on_land} particles on land at step {step}"
@@ -214,8 +210,7 @@ fn valid_walls_are_used_as_written() {
 /// − (1.5 · 4 − 2/8) m² = 46.25 m².
 #[test]
 fn a_nodata_hole_crossing_the_shoreline_ring_is_cut_out() {
-    let dir = std::env::temp_dir().join(format!("shallows_repair_nodata_{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = tmp_dir("repair-nodata");
     let mut dem = "ncols 10\nnrows 10\nxllcorner 0\nyllcorner 0\ncellsize 1\nNODATA_value -9999\n"
         .to_string();
     for r in 0..10 {
@@ -271,11 +266,7 @@ fn terrain_walls_on_a_real_dem_that_touch_are_repaired() {
         sim.step(f64::INFINITY).unwrap();
     }
     let p = sim.particles();
-    let w = sim.walls().unwrap();
-    let on_land = (0..p.len())
-        .filter(|&i| !w.contains([p.x[i], p.y[i]]))
-        .count();
-    assert_eq!(on_land, 0);
+    assert_eq!(particles_on_land(&sim), 0);
     let balance = (p.total_volume() - sim.volume_expected()).abs() / sim.volume_start();
     assert!(balance < 1e-12, "{balance}");
     println!(

@@ -174,10 +174,7 @@ fn hostile_basin_leaks_nothing_over_ten_thousand_steps() {
             }
         }
         if step % 100 == 0 || step == 9_999 {
-            let w = sim.walls().unwrap();
-            let outside = (0..p.len())
-                .filter(|&i| !w.contains([p.x[i], p.y[i]]))
-                .count();
+            let outside = particles_on_land(&sim);
             assert_eq!(
                 outside, 0,
                 "step {step}: {outside} particles outside the basin"

@@ -645,22 +645,7 @@ fn render_region(scene: &Scene, sim: &Simulation) -> [f64; 4] {
             .iter()
             .flat_map(|w| w.points.iter().copied())
             .chain((0..p.len()).map(|i| [p.x[i], p.y[i]]));
-        let b = pts.fold(
-            [
-                f64::INFINITY,
-                f64::INFINITY,
-                f64::NEG_INFINITY,
-                f64::NEG_INFINITY,
-            ],
-            |b, q| {
-                [
-                    b[0].min(q[0]),
-                    b[1].min(q[1]),
-                    b[2].max(q[0]),
-                    b[3].max(q[1]),
-                ]
-            },
-        );
+        let b = crate::geometry::bounds(pts);
         let g = 0.05 * (b[2] - b[0]).max(b[3] - b[1]);
         return [b[0] - g, b[1] - g, b[2] + g, b[3] + g];
     }

@@ -14,8 +14,9 @@
 //! `summary.json` report; loops that already bound a valid region never come here, so a valid
 //! scene's walls are used exactly as written.
 
+use super::walls::xy;
 use super::walls::{Interior, Wall, clean};
-use crate::geometry::{point_in_ring_strictly, signed_area};
+use crate::geometry::{bounds, point_in_ring_strictly, signed_area};
 use geo::{BooleanOps, Coord, LineString, MultiLineString, MultiPolygon, Polygon};
 use serde::{Deserialize, Serialize};
 
@@ -156,11 +157,11 @@ pub fn repair(
 
     // Nesting: a loop's depth is the number of other loops around it.
     let rings: Vec<&[[f64; 2]]> = loops.iter().map(|&k| walls[k].points.as_slice()).collect();
-    let boxes: Vec<[f64; 4]> = rings.iter().map(|r| bounds(r)).collect();
+    let boxes: Vec<[f64; 4]> = rings.iter().map(|r| bounds(r.iter().copied())).collect();
     let depth: Vec<usize> = (0..rings.len())
         .map(|i| {
             (0..rings.len())
-                .filter(|&j| j != i && inside(rings[i], rings[j], &boxes[j]))
+                .filter(|&j| j != i && inside((rings[i], &boxes[i]), (rings[j], &boxes[j])))
                 .count()
         })
         .collect();
@@ -169,22 +170,7 @@ pub fn repair(
         (0..rings.len()).any(|i| depth[i] == 0 && interior[loops[i]] == Interior::Water);
     // With no outline the water is everywhere but on land: start from a box around it all,
     // whose own boundary is dropped at the end.
-    let all = boxes.iter().fold(
-        [
-            f64::INFINITY,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            f64::NEG_INFINITY,
-        ],
-        |b, r| {
-            [
-                b[0].min(r[0]),
-                b[1].min(r[1]),
-                b[2].max(r[2]),
-                b[3].max(r[3]),
-            ]
-        },
-    );
+    let all = bounds(rings.iter().flat_map(|r| r.iter().copied()));
     let pad = 0.1 * (all[2] - all[0]).max(all[3] - all[1]) + 1.0;
     let frame = [all[0] - pad, all[1] - pad, all[2] + pad, all[3] + pad];
     let mut region = if water_at_top {
@@ -322,14 +308,9 @@ fn polygon(ring: &[[f64; 2]]) -> Polygon<f64> {
     Polygon::new(LineString::from(pts), Vec::new())
 }
 
-fn bounds(r: &[[f64; 2]]) -> [f64; 4] {
-    crate::geometry::bounds(r)
-}
-
 /// Whether ring `a` lies inside ring `b`: judged by the first vertex of `a` strictly inside
 /// or outside `b` (vertices on b's boundary, where touching rings meet, say nothing).
-fn inside(a: &[[f64; 2]], b: &[[f64; 2]], bb: &[f64; 4]) -> bool {
-    let ba = bounds(a);
+fn inside((a, ba): (&[[f64; 2]], &[f64; 4]), (b, bb): (&[[f64; 2]], &[f64; 4])) -> bool {
     if ba[0] < bb[0] || ba[1] < bb[1] || ba[2] > bb[2] || ba[3] > bb[3] {
         return false;
     }
@@ -344,11 +325,7 @@ fn inside(a: &[[f64; 2]], b: &[[f64; 2]], bb: &[f64; 4]) -> bool {
 }
 
 fn is_frame(pts: &[[f64; 2]], frame: &[f64; 4]) -> bool {
-    let b = bounds(pts);
+    let b = bounds(pts.iter().copied());
     let tol = 1e-9 * (frame[2] - frame[0]).max(frame[3] - frame[1]);
     (0..4).all(|k| (b[k] - frame[k]).abs() <= tol)
-}
-
-fn xy(p: [f64; 2]) -> String {
-    format!("({}, {})", p[0], p[1])
 }

@@ -695,7 +695,7 @@ fn crossing_error(walls: &[Wall], origins: &[Origin], c: Crossing) -> Error {
 }
 
 /// A point as `(x, y)`, each in its shortest form.
-fn xy(p: [f64; 2]) -> String {
+pub(crate) fn xy(p: [f64; 2]) -> String {
     format!("({}, {})", p[0], p[1])
 }
 
@@ -984,7 +984,7 @@ fn read_spec(s: &WallSpec, base: &Path, scene: &Path, place: &str) -> Result<Vec
 /// wall file in metres smaller than 2 m is not a domain anyone simulates.
 fn looks_like_degrees(raw: &[RawWall]) -> bool {
     let pts = || raw.iter().flat_map(|w| w.0.iter());
-    let b = crate::geometry::bounds(pts());
+    let b = crate::geometry::bounds(pts().copied());
     pts().next().is_some()
         && b[0] >= -180.0
         && b[2] <= 180.0

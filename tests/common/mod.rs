@@ -121,3 +121,31 @@ pub fn bumpy_bowl() -> (Terrain, f64, [f64; 4]) {
     let hm = Heightmap::new(n, n, [-0.5 * cell, -0.5 * cell], cell, z);
     (Terrain::Grid(hm), 0.45, [0.0, 0.0, 10.0, 10.0])
 }
+
+/// How many particles stand outside the water the walls bound (on land, or through a wall).
+pub fn particles_on_land(sim: &Simulation) -> usize {
+    let (p, w) = (sim.particles(), sim.walls().expect("walls"));
+    (0..p.len())
+        .filter(|&i| !w.contains([p.x[i], p.y[i]]))
+        .count()
+}
+
+/// max |u| / c₀ and max |η − η₀| / h₀ over the particles of still water at `level` (c₀ = √(g h₀), h₀ the deepest).
+pub fn stillness(sim: &Simulation, level: f64, h0: f64) -> (f64, f64) {
+    let p = sim.particles();
+    let (mut u, mut e) = (0.0f64, 0.0f64);
+    for i in 0..p.len() {
+        u = u.max(p.u[i].hypot(p.v[i]));
+        let eta = sim.terrain().elevation(p.x[i], p.y[i]) + p.h[i];
+        e = e.max((eta - level).abs());
+    }
+    (u / (G * h0).sqrt(), e / h0)
+}
+
+/// A fresh, empty scratch folder for one test: `<tmp>/shallows-<name>-<pid>`.
+pub fn tmp_dir(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("shallows-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
