@@ -203,7 +203,7 @@ pub struct Flood {
 /// 3 km body 5 m deep released in the hills, with the scene defaults (adaptive support,
 /// corrected difference form). Times `steps` steps after two warm-up steps.
 pub fn flood(dem: &std::path::Path, n: usize, threads: usize, steps: u64) -> crate::Result<Flood> {
-    let terrain = Terrain::Grid(crate::world::terrain::Heightmap::from_asc(dem)?);
+    let terrain = Terrain::Grid(crate::world::heightmap::Heightmap::from_asc(dem)?);
     let dx = 3000.0 / (n as f64).sqrt();
     let text = format!(
         "[terrain]\nkind = \"flat\"\n[model]\ndx = {dx}\nviscosity = 5.0\n[time]\nend = 600.0\n[[fluid]]\nrectangle = {{ min = [1500.0, 4500.0], max = [4500.0, 7500.0] }}\ndepth = 5.0\n"

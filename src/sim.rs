@@ -392,7 +392,7 @@ fn scene_friction(scene: &Scene, origin: [f64; 2]) -> Result<crate::step::fricti
             } else {
                 scene.base_dir.join(file)
             };
-            let mut hm = crate::world::terrain::Heightmap::from_asc(&path)?;
+            let mut hm = crate::world::heightmap::Heightmap::from_asc(&path)?;
             let g = hm.origin();
             hm.set_origin([g[0] - origin[0], g[1] - origin[1]]);
             Friction::ManningRaster(hm)

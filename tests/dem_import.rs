@@ -1,6 +1,7 @@
 //! Imported real terrains (issue 8): a GeoTIFF in UTM coordinates, and NODATA cells that a
 //! scene makes walls or dry land.
-use shallows::world::terrain::{Heightmap, Terrain};
+use shallows::world::heightmap::Heightmap;
+use shallows::world::terrain::Terrain;
 use shallows::world::terrain_walls::nodata_walls;
 use shallows::world::walls::Walls;
 use shallows::{Scene, Simulation};

@@ -3,7 +3,8 @@
 mod common;
 use common::*;
 use shallows::Simulation;
-use shallows::world::terrain::{Heightmap, Terrain};
+use shallows::world::heightmap::Heightmap;
+use shallows::world::terrain::Terrain;
 
 fn run(text: &str, t: f64) -> Simulation {
     let mut sim = Simulation::from_scene(&scene(text)).expect("builds");

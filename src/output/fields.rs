@@ -150,7 +150,7 @@ pub fn obj(surface: &Surface) -> Vec<u8> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::world::terrain::Heightmap;
+    use crate::world::heightmap::Heightmap;
 
     fn field() -> Field {
         let mut f = Field::new(7, 5, [100.0, -20.0], 2.5, 0.0);

@@ -8,7 +8,7 @@
 //! reverses it), and takes a film's velocity to 0 as h → 0, as friction should.
 
 use crate::world::particles::Particles;
-use crate::world::terrain::Heightmap;
+use crate::world::heightmap::Heightmap;
 use rayon::prelude::*;
 
 /// Manning's roughness n (s/m^{1/3}) over the domain.

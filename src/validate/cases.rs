@@ -7,7 +7,8 @@ use crate::scene::{ModelSpec, Scene};
 use crate::sim::Simulation;
 use crate::world::particles::Particles;
 use crate::world::rest::RestLevel;
-use crate::world::terrain::{Heightmap, Terrain};
+use crate::world::heightmap::Heightmap;
+use crate::world::terrain::Terrain;
 use std::f64::consts::PI;
 use std::path::Path;
 

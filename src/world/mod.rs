@@ -1,7 +1,9 @@
 //! The world a step acts on: the terrain, the particles, and how a scene's fluid bodies
 //! become particles.
 
+pub mod dem;
 pub mod fluid;
+pub mod heightmap;
 pub mod openings;
 pub mod particles;
 pub mod region;

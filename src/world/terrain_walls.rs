@@ -16,7 +16,8 @@
 use crate::error::{Error, Result};
 use crate::geometry::signed_area as ring_area;
 use crate::scene::Rect;
-use crate::world::terrain::{Nodata, Terrain};
+use crate::world::heightmap::Nodata;
+use crate::world::terrain::Terrain;
 use crate::world::walls::{Interior, Wall, clean};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -423,7 +424,7 @@ mod tests {
         }
         let p = dir.join("dem.asc");
         std::fs::write(&p, text).unwrap();
-        let h = crate::world::terrain::Heightmap::from_asc_with(&p, Some(policy)).unwrap();
+        let h = crate::world::heightmap::Heightmap::from_asc_with(&p, Some(policy)).unwrap();
         let _ = std::fs::remove_dir_all(&dir);
         Terrain::Grid(h)
     }

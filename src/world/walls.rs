@@ -939,7 +939,7 @@ fn read_spec(s: &WallSpec, base: &Path, scene: &Path, place: &str) -> Result<Vec
                 format!(
                     "wall file `{}` not found (tried {})",
                     s.file.as_ref().expect("one of three").display(),
-                    crate::world::terrain::tried(&path).display()
+                    crate::error::tried(&path).display()
                 ),
                 "check the `file` key: a relative path is resolved against the scene file's folder",
             )

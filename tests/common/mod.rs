@@ -2,7 +2,8 @@
 #![allow(dead_code)]
 
 use shallows::analytic::{ritter_depth, ritter_front, ritter_valid_from};
-use shallows::world::terrain::{Heightmap, Terrain};
+use shallows::world::heightmap::Heightmap;
+use shallows::world::terrain::Terrain;
 use shallows::{Scene, Simulation};
 use std::path::Path;
 
