@@ -4,7 +4,9 @@
 
 use shallows::output::render::{TopDown, render_top_down};
 use shallows::output::surface;
-use shallows::scene::{FluidSpec, ModelSpec, OutputSpec, Rect, Scene, TimeSpec};
+use shallows::geometry::Rect;
+use shallows::scene::{ModelSpec, OutputSpec, Scene, TimeSpec};
+use shallows::world::fluid::FluidSpec;
 use shallows::world::terrain::TerrainSpec;
 use shallows::{Result, Simulation};
 

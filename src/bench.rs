@@ -2,7 +2,9 @@
 //! lake with a swirling velocity field, so neighbour lists change every step as in a real
 //! flow. Timing lives here, never in tests.
 
-use crate::scene::{FluidSpec, ModelSpec, Rect};
+use crate::geometry::Rect;
+use crate::scene::ModelSpec;
+use crate::world::fluid::FluidSpec;
 use crate::sim::Simulation;
 use crate::step::correction::Corrections;
 use crate::step::{Model, Smoothing, StageTimes, WallModel};

@@ -4,6 +4,16 @@
 //! same everywhere it should. Exact where the inputs are (no tolerance unless one is given):
 //! walls that share a vertex share it bit for bit.
 
+/// An axis-aligned rectangle (m).
+#[derive(Debug, Clone, Copy, serde::Serialize, serde::Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Rect {
+    /// South-west corner.
+    pub min: [f64; 2],
+    /// North-east corner.
+    pub max: [f64; 2],
+}
+
 /// Twice the signed area of triangle (o, a, b): positive when o → a → b turns left.
 #[inline]
 pub fn orient(o: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {

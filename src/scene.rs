@@ -7,7 +7,10 @@
 use crate::error::{Error, Result};
 use crate::kernel::{Kernel, KernelKind};
 use crate::step::correction::Corrections;
+use crate::step::friction::ManningSpec;
 use crate::step::{Model, Smoothing, WallModel};
+use crate::world::fluid::FluidSpec;
+use crate::world::openings::{InflowSpec, OutflowSpec, SourceSpec};
 use crate::world::terrain::TerrainSpec;
 use crate::world::terrain_walls::TerrainWallSpec;
 use crate::world::walls::WallSpec;
@@ -135,63 +138,6 @@ pub struct ModelSpec {
     pub manning: Option<ManningSpec>,
 }
 
-/// `[model] manning`: one roughness, or a raster of them.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-#[serde(untagged)]
-pub enum ManningSpec {
-    /// n everywhere (s/m^{1/3}); 0.03 is a natural channel, 0.1 a floodplain with brush.
-    Uniform(f64),
-    /// n per cell from an ESRI ASCII grid, relative to the scene file.
-    Raster {
-        /// The raster file.
-        file: PathBuf,
-    },
-}
-
-/// `[[inflow]]`: an inlet. Each segment of `chain` is an inlet of its own width and is also a
-/// wall; water enters on the left walking along the chain (from its first vertex to its
-/// last), at `depth`, with the discharge `discharge` (m³/s, through the whole chain, shared
-/// by width) or the velocity `velocity` (m/s, normal to the chain).
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct InflowSpec {
-    /// Vertices (m), at least 2.
-    pub chain: Vec<[f64; 2]>,
-    /// Depth of the entering water (m).
-    pub depth: f64,
-    /// Q (m³/s): a number, or a hydrograph `[[t, Q], ...]` (s, m³/s), linear between points.
-    #[serde(default)]
-    pub discharge: Option<crate::world::openings::Hydrograph>,
-    /// Or a velocity normal to the inlet (m/s).
-    #[serde(default)]
-    pub velocity: Option<f64>,
-}
-
-/// `[[outflow]]`: particles crossing `chain` leave the domain, and their volume is counted.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct OutflowSpec {
-    /// Vertices (m), at least 2.
-    pub chain: Vec<[f64; 2]>,
-}
-
-/// `[[source]]`: a discharge released at a point.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct SourceSpec {
-    /// Where (m).
-    pub at: [f64; 2],
-    /// Q (m³/s): a number or a hydrograph `[[t, Q], ...]`.
-    pub discharge: crate::world::openings::Hydrograph,
-    /// Each particle carries the lattice volume of this depth, depth · Δx² (m; default 0.1).
-    #[serde(default = "default_source_depth")]
-    pub depth: f64,
-}
-
-fn default_source_depth() -> f64 {
-    0.1
-}
-
 impl Default for ModelSpec {
     fn default() -> Self {
         ModelSpec {
@@ -284,66 +230,6 @@ pub struct TimeSpec {
 
 fn default_frames() -> u32 {
     10
-}
-
-/// `[[fluid]]`: one initial water body.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct FluidSpec {
-    /// An axis-aligned rectangle.
-    #[serde(default)]
-    pub rectangle: Option<Rect>,
-    /// A simple polygon, vertices `[x, y]` in metres, either winding.
-    #[serde(default)]
-    pub polygon: Option<Vec<[f64; 2]>>,
-    /// Water depth h (m), uniform.
-    #[serde(default)]
-    pub depth: Option<f64>,
-    /// Water surface elevation η = b + h (m): fills wherever the bed is lower.
-    #[serde(default)]
-    pub level: Option<f64>,
-    /// Initial velocity (m/s).
-    #[serde(default)]
-    pub velocity: [f64; 2],
-    /// Whether the body starts at rest at its level, so that the balanced pressure form
-    /// measures pressure against it (`world::rest`). Default: decided from the body's outline
-    /// (at rest when nothing but walls, dry terrain or water at the same level holds it in).
-    #[serde(default)]
-    pub rest: Option<bool>,
-    /// A Gaussian hump on the surface of a body filled to a `level`, for waves from rest:
-    /// η = level + height · exp(−(r / radius)²).
-    #[serde(default)]
-    pub hump: Option<Hump>,
-}
-
-/// `hump = { at = [x, y], radius = r, height = a }` (m).
-#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct Hump {
-    /// Centre (m).
-    pub at: [f64; 2],
-    /// e-folding radius (m).
-    pub radius: f64,
-    /// Height above the level at the centre (m); negative for a trough.
-    pub height: f64,
-}
-
-impl Hump {
-    /// The hump's height at `p` (m).
-    pub fn at(&self, p: [f64; 2]) -> f64 {
-        let r2 = (p[0] - self.at[0]).powi(2) + (p[1] - self.at[1]).powi(2);
-        self.height * (-r2 / (self.radius * self.radius)).exp()
-    }
-}
-
-/// An axis-aligned rectangle (m).
-#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct Rect {
-    /// South-west corner.
-    pub min: [f64; 2],
-    /// North-east corner.
-    pub max: [f64; 2],
 }
 
 /// `[output]`.

@@ -331,7 +331,7 @@ fn a_runaway_stops_the_run_and_keeps_what_was_written() {
     let s = scene(text);
     let out = std::env::temp_dir().join(format!("shallows-blowup-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&out);
-    let err = shallows::output::run::run(&s, &out, &mut ()).unwrap_err();
+    let err = shallows::run::run(&s, &out, &mut ()).unwrap_err();
     let msg = err.to_string();
     println!("{msg}");
     assert!(matches!(err, shallows::Error::Numerical(_)), "{msg}");

@@ -3,7 +3,7 @@
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use shallows::Scene;
-use shallows::output::run::{self, Progress};
+use shallows::run::{self, Progress};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -507,7 +507,7 @@ fn main() -> ExitCode {
             Ok(())
         })(),
         Command::Render { dir } => (|| {
-            let files = shallows::output::run::rerender(&dir)?;
+            let files = shallows::run::rerender(&dir)?;
             println!("{}: {} files re-rendered", dir.display(), files.len());
             Ok(())
         })(),

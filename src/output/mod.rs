@@ -7,7 +7,6 @@ pub mod checkpoint;
 pub mod fields;
 pub mod oblique;
 pub mod render;
-pub mod run;
 pub mod surface;
 
 use crate::error::{Error, Result};

@@ -7,9 +7,23 @@
 //! arbitrarily small; the implicit one is stable at any step, only slows a particle (never
 //! reverses it), and takes a film's velocity to 0 as h → 0, as friction should.
 
-use crate::world::particles::Particles;
 use crate::world::heightmap::Heightmap;
+use crate::world::particles::Particles;
 use rayon::prelude::*;
+use std::path::PathBuf;
+
+/// `[model] manning`: one roughness, or a raster of them.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize, PartialEq)]
+#[serde(untagged)]
+pub enum ManningSpec {
+    /// n everywhere (s/m^{1/3}); 0.03 is a natural channel, 0.1 a floodplain with brush.
+    Uniform(f64),
+    /// n per cell from an ESRI ASCII grid, relative to the scene file.
+    Raster {
+        /// The raster file.
+        file: PathBuf,
+    },
+}
 
 /// Manning's roughness n (s/m^{1/3}) over the domain.
 #[derive(Debug, Clone, PartialEq, Default)]

@@ -10,11 +10,63 @@
 //! V_i = (depth at p_i) · A_cell, so the total volume is exactly the body's volume on the
 //! lattice. (Generation to a flat level with iterated volumes, F1, refines this.)
 
-use crate::geometry::point_in_ring;
-use crate::scene::FluidSpec;
+use serde::{Deserialize, Serialize};
+
+use crate::geometry::{Rect, point_in_ring};
 use crate::world::particles::Particles;
 use crate::world::terrain::Terrain;
 use crate::world::walls::Walls;
+
+/// `[[fluid]]`: one initial water body.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct FluidSpec {
+    /// An axis-aligned rectangle.
+    #[serde(default)]
+    pub rectangle: Option<Rect>,
+    /// A simple polygon, vertices `[x, y]` in metres, either winding.
+    #[serde(default)]
+    pub polygon: Option<Vec<[f64; 2]>>,
+    /// Water depth h (m), uniform.
+    #[serde(default)]
+    pub depth: Option<f64>,
+    /// Water surface elevation η = b + h (m): fills wherever the bed is lower.
+    #[serde(default)]
+    pub level: Option<f64>,
+    /// Initial velocity (m/s).
+    #[serde(default)]
+    pub velocity: [f64; 2],
+    /// Whether the body starts at rest at its level, so that the balanced pressure form
+    /// measures pressure against it (`world::rest`). Default: decided from the body's outline
+    /// (at rest when nothing but walls, dry terrain or water at the same level holds it in).
+    #[serde(default)]
+    pub rest: Option<bool>,
+    /// A Gaussian hump on the surface of a body filled to a `level`, for waves from rest:
+    /// η = level + height · exp(−(r / radius)²).
+    #[serde(default)]
+    pub hump: Option<Hump>,
+}
+
+/// `hump = { at = [x, y], radius = r, height = a }` (m).
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Hump {
+    /// Centre (m).
+    pub at: [f64; 2],
+    /// e-folding radius (m).
+    pub radius: f64,
+    /// Height above the level at the centre (m); negative for a trough.
+    pub height: f64,
+}
+
+impl Hump {
+    /// The hump's height at `p` (m).
+    pub fn at(&self, p: [f64; 2]) -> f64 {
+        let r2 = (p[0] - self.at[0]).powi(2) + (p[1] - self.at[1]).powi(2);
+        self.height * (-r2 / (self.radius * self.radius)).exp()
+    }
+}
+
 
 /// Lattice particles keep this many Δx from a wall; the wall layer fills the strip between.
 const LATTICE_CLEARANCE: f64 = 1.0;
@@ -288,7 +340,6 @@ fn bbox(poly: &[[f64; 2]]) -> ([f64; 2], [f64; 2]) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::scene::Rect;
 
     fn body(
         rect: Option<Rect>,

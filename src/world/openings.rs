@@ -22,6 +22,50 @@ use crate::world::particles::Particles;
 use crate::world::walls::Wall;
 use serde::{Deserialize, Serialize};
 
+/// `[[inflow]]`: an inlet. Each segment of `chain` is an inlet of its own width and is also a
+/// wall; water enters on the left walking along the chain (from its first vertex to its
+/// last), at `depth`, with the discharge `discharge` (m³/s, through the whole chain, shared
+/// by width) or the velocity `velocity` (m/s, normal to the chain).
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct InflowSpec {
+    /// Vertices (m), at least 2.
+    pub chain: Vec<[f64; 2]>,
+    /// Depth of the entering water (m).
+    pub depth: f64,
+    /// Q (m³/s): a number, or a hydrograph `[[t, Q], ...]` (s, m³/s), linear between points.
+    #[serde(default)]
+    pub discharge: Option<Hydrograph>,
+    /// Or a velocity normal to the inlet (m/s).
+    #[serde(default)]
+    pub velocity: Option<f64>,
+}
+
+/// `[[outflow]]`: particles crossing `chain` leave the domain, and their volume is counted.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct OutflowSpec {
+    /// Vertices (m), at least 2.
+    pub chain: Vec<[f64; 2]>,
+}
+
+/// `[[source]]`: a discharge released at a point.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SourceSpec {
+    /// Where (m).
+    pub at: [f64; 2],
+    /// Q (m³/s): a number or a hydrograph `[[t, Q], ...]`.
+    pub discharge: Hydrograph,
+    /// Each particle carries the lattice volume of this depth, depth · Δx² (m; default 0.1).
+    #[serde(default = "default_source_depth")]
+    pub depth: f64,
+}
+
+fn default_source_depth() -> f64 {
+    0.1
+}
+
 /// A discharge (m³/s) in time: constant, or piecewise linear through `[t (s), Q (m³/s)]`
 /// points in increasing t, held constant before the first and after the last.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

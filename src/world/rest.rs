@@ -13,7 +13,7 @@
 //! measuring it against its starting level would be wrong everywhere it drains, so it gets no
 //! rest level ([`RestBody::at_rest`] is false, with the reason).
 
-use crate::scene::FluidSpec;
+use crate::world::fluid::FluidSpec;
 use crate::world::fluid;
 use crate::world::terrain::Terrain;
 use crate::world::walls::Walls;
@@ -335,7 +335,7 @@ fn body_contains(b: &FluidSpec, q: [f64; 2], dx: f64) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::scene::Rect;
+    use crate::geometry::Rect;
 
     fn body(min: [f64; 2], max: [f64; 2], level: Option<f64>, depth: Option<f64>) -> FluidSpec {
         FluidSpec {

@@ -15,7 +15,7 @@
 
 use crate::error::{Error, Result};
 use crate::geometry::signed_area as ring_area;
-use crate::scene::Rect;
+use crate::geometry::Rect;
 use crate::world::heightmap::Nodata;
 use crate::world::terrain::Terrain;
 use crate::world::walls::{Interior, Wall, clean};

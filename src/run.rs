@@ -1,10 +1,10 @@
 //! Running a scene from start to end and writing its outputs: the job behind
 //! `shallows run`.
 
-use super::checkpoint::{self, Checkpoint};
-use super::render::{TopDown, render_top_down};
-use super::surface::{self, Surface};
-use super::{fields, oblique, particles_csv, write_atomic};
+use crate::output::checkpoint::{self, Checkpoint};
+use crate::output::render::{TopDown, render_top_down};
+use crate::output::surface::{self, Surface};
+use crate::output::{fields, oblique, particles_csv, write_atomic};
 use crate::error::{Error, Result};
 use crate::scene::Scene;
 use crate::sim::{DtStats, Simulation};
@@ -264,7 +264,7 @@ struct Job {
 /// may change; a value may not), so scenes built in code have one too, and of the files it
 /// reads (the DEM, wall files, a Manning raster), so a resume refuses a changed world.
 fn scene_digest(scene: &Scene) -> u64 {
-    use crate::scene::ManningSpec;
+    use crate::step::friction::ManningSpec;
     use crate::world::terrain::TerrainSpec;
     let mut bytes = serde_json::to_vec(scene).expect("a scene serialises");
     let mut files: Vec<&Path> = Vec::new();
