@@ -11,7 +11,8 @@ use shallows::bench::lake;
 use shallows::step::correction::{self, Corrections};
 use shallows::step::neighbours::CellGrid;
 use shallows::step::{Smoothing, boundary, forces, height, integrate};
-use shallows::world::walls::{Interior, Walls, clean};
+use shallows::world::outline::{Interior, clean};
+use shallows::world::walls::Walls;
 use std::hint::black_box;
 
 const N: usize = 20_000;

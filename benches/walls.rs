@@ -7,7 +7,8 @@
 //! nesting, the boolean union and the ring clean-up. The same ring alone is the valid case.
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use shallows::world::walls::{Interior, WallSpec, Walls};
+use shallows::world::outline::Interior;
+use shallows::world::walls::{WallSpec, Walls};
 use std::hint::black_box;
 use std::path::Path;
 

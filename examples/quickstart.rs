@@ -2,9 +2,9 @@
 //!
 //! Run with `cargo run --release --example quickstart`; writes `quickstart.png`.
 
+use shallows::geometry::Rect;
 use shallows::output::render::{TopDown, render_top_down};
 use shallows::output::surface;
-use shallows::geometry::Rect;
 use shallows::scene::{ModelSpec, OutputSpec, Scene, TimeSpec};
 use shallows::world::fluid::FluidSpec;
 use shallows::world::terrain::TerrainSpec;

@@ -4,10 +4,10 @@
 
 use crate::geometry::Rect;
 use crate::scene::ModelSpec;
-use crate::world::fluid::FluidSpec;
 use crate::sim::Simulation;
 use crate::step::correction::Corrections;
 use crate::step::{Model, Smoothing, StageTimes, WallModel};
+use crate::world::fluid::FluidSpec;
 use crate::world::{fluid, particles::Particles, terrain::Terrain};
 use serde::Serialize;
 use std::time::Instant;
@@ -120,7 +120,8 @@ pub fn wall_overhead(
     threads: usize,
     steps: u64,
 ) -> (f64, Vec<(WallModel, f64)>) {
-    use crate::world::walls::{Interior, Walls, clean};
+    use crate::world::outline::{Interior, clean};
+    use crate::world::walls::Walls;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
@@ -204,7 +205,12 @@ pub struct Flood {
 /// A flood of about `n` particles over the DEM at `dem` (the shipped Olinda DEM): a 3 km ×
 /// 3 km body 5 m deep released in the hills, with the scene defaults (adaptive support,
 /// corrected difference form). Times `steps` steps after two warm-up steps.
-pub fn flood(dem: &std::path::Path, n: usize, threads: usize, steps: u64) -> crate::Result<Flood> {
+pub fn flood(
+    dem: &std::path::Path,
+    n: usize,
+    threads: usize,
+    steps: u64,
+) -> crate::error::Result<Flood> {
     let terrain = Terrain::Grid(crate::world::heightmap::Heightmap::from_asc(dem)?);
     let dx = 3000.0 / (n as f64).sqrt();
     let text = format!(

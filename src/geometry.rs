@@ -140,6 +140,86 @@ pub fn point_in_ring_strictly(ring: &[[f64; 2]], p: [f64; 2], tol: f64) -> Optio
         .then(|| point_in_ring(ring, p))
 }
 
+/// A point as `(x, y)`, each in its shortest form.
+pub fn xy(p: [f64; 2]) -> String {
+    format!("({}, {})", p[0], p[1])
+}
+
+/// Douglas–Peucker on a closed ring (a repeated closing vertex is dropped): split at the
+/// vertex farthest from the first, simplify both halves as open chains.
+pub fn simplify_ring(ring: &[[f64; 2]], tol: f64) -> Vec<[f64; 2]> {
+    let mut p = ring.to_vec();
+    if p.len() > 1 && p[0] == p[p.len() - 1] {
+        p.pop();
+    }
+    if p.len() < 4 || tol <= 0.0 {
+        return p;
+    }
+    let far = (1..p.len())
+        .max_by(|&a, &b| dist2(p[0], p[a]).total_cmp(&dist2(p[0], p[b])))
+        .unwrap_or(p.len() / 2);
+    let mut keep = vec![false; p.len() + 1];
+    keep[0] = true;
+    keep[far] = true;
+    keep[p.len()] = true;
+    let closed: Vec<[f64; 2]> = p.iter().copied().chain(std::iter::once(p[0])).collect();
+    mark(&closed, 0, far, tol, &mut keep);
+    mark(&closed, far, p.len(), tol, &mut keep);
+    (0..p.len()).filter(|&i| keep[i]).map(|i| p[i]).collect()
+}
+
+/// Douglas–Peucker on an open chain: its ends are kept.
+pub fn simplify_chain(chain: &[[f64; 2]], tol: f64) -> Vec<[f64; 2]> {
+    if chain.len() < 3 || tol <= 0.0 {
+        return chain.to_vec();
+    }
+    let mut keep = vec![false; chain.len()];
+    keep[0] = true;
+    keep[chain.len() - 1] = true;
+    mark(chain, 0, chain.len() - 1, tol, &mut keep);
+    (0..chain.len())
+        .filter(|&i| keep[i])
+        .map(|i| chain[i])
+        .collect()
+}
+
+fn dist2(a: [f64; 2], b: [f64; 2]) -> f64 {
+    (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)
+}
+
+/// Marks the vertices of `p[a..=b]` that Douglas–Peucker keeps (iteratively: a contour of a
+/// large DEM has rings of 10⁵ vertices, too deep to recurse over safely).
+fn mark(p: &[[f64; 2]], a: usize, b: usize, tol: f64, keep: &mut [bool]) {
+    let mut stack = vec![(a, b)];
+    while let Some((a, b)) = stack.pop() {
+        if b <= a + 1 {
+            continue;
+        }
+        let (pa, pb) = (p[a], p[b]);
+        let (ex, ey) = (pb[0] - pa[0], pb[1] - pa[1]);
+        let len2 = ex * ex + ey * ey;
+        let (mut worst, mut k) = (0.0f64, a);
+        for (i, &q) in p.iter().enumerate().take(b).skip(a + 1) {
+            let (qx, qy) = (q[0] - pa[0], q[1] - pa[1]);
+            let d2 = if len2 > 0.0 {
+                let t = ((qx * ex + qy * ey) / len2).clamp(0.0, 1.0);
+                (qx - t * ex).powi(2) + (qy - t * ey).powi(2)
+            } else {
+                qx * qx + qy * qy
+            };
+            if d2 > worst {
+                worst = d2;
+                k = i;
+            }
+        }
+        if worst > tol * tol {
+            keep[k] = true;
+            stack.push((a, k));
+            stack.push((k, b));
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -1,11 +1,11 @@
 //! Running a scene from start to end and writing its outputs: the job behind
 //! `shallows run`.
 
+use crate::error::{Error, Result};
 use crate::output::checkpoint::{self, Checkpoint};
 use crate::output::render::{TopDown, render_top_down};
 use crate::output::surface::{self, Surface};
 use crate::output::{fields, oblique, particles_csv, write_atomic};
-use crate::error::{Error, Result};
 use crate::scene::Scene;
 use crate::sim::{DtStats, Simulation};
 use crate::step::{StageTimes, Terms};

@@ -210,8 +210,8 @@ fn check_openings_inside(scene: &Scene, o: &Openings, walls: Option<&Walls>) -> 
 /// Bed friction from `[model] manning`; a raster is read relative to the scene file and
 /// moved to the simulation's `origin`.
 fn scene_friction(scene: &Scene, origin: [f64; 2]) -> Result<crate::step::friction::Friction> {
-    use crate::step::friction::ManningSpec;
     use crate::step::friction::Friction;
+    use crate::step::friction::ManningSpec;
     Ok(match &scene.model.manning {
         None => Friction::None,
         Some(ManningSpec::Uniform(n)) if *n == 0.0 => Friction::None,

@@ -408,7 +408,8 @@ mod tests {
     use crate::kernel::KernelKind;
     use crate::step::correction::Corrections;
     use crate::step::{Domain, Model, Smoothing, Stepper, WallModel};
-    use crate::world::walls::{Wall, Walls};
+    use crate::world::outline::Wall;
+    use crate::world::walls::Walls;
 
     /// A jittered hexagonal patch of ~400 particles with uneven volumes, in a box whose left
     /// wall is cut at an angle and with a square island, over a tilted bowl, with a rest level

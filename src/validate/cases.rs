@@ -1,8 +1,8 @@
 //! The reference cases (design.md §7): each builds its scene, runs it and fills a [`Row`].
 
 use super::{Mode, Row, advance, with_mode};
-use crate::Result;
 use crate::analytic::{Stoker, ritter_depth, ritter_front, ritter_valid_from};
+use crate::error::Result;
 use crate::scene::{ModelSpec, Scene};
 use crate::sim::Simulation;
 use crate::world::heightmap::Heightmap;

@@ -9,14 +9,17 @@ mod cases;
 mod plot;
 pub mod report;
 
+use crate::error::{Error, Result};
+use crate::output::write_atomic;
 use crate::scene::{ModelSpec, Scene};
 use crate::sim::Simulation;
 use crate::step::WallModel;
 use crate::step::correction::Corrections;
 use serde::Serialize;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-pub use report::{Order, orders, write_all};
+pub use report::{Order, orders};
 
 /// A model mode: the corrected-kernel choices, the wall variant and the bore viscosity.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -338,7 +341,7 @@ fn with_mode(mut scene: Scene, mode: &Mode) -> Scene {
 }
 
 /// Steps `sim` to `end` (s), timing the stepping alone into the row.
-fn advance(sim: &mut Simulation, end: f64, row: &mut Row) -> crate::Result<()> {
+fn advance(sim: &mut Simulation, end: f64, row: &mut Row) -> crate::error::Result<()> {
     let t0 = Instant::now();
     let steps0 = sim.steps();
     let result = sim.advance_to(end);
@@ -350,4 +353,18 @@ fn advance(sim: &mut Simulation, end: f64, row: &mut Row) -> crate::Result<()> {
     let v0 = sim.volume_start();
     row.volume_error = (sim.particles().total_volume() - v0).abs() / v0;
     result
+}
+
+/// Writes validation.csv, validation.md and the PNG plots into `dir`; returns the paths.
+pub fn write_all(rows: &[Row], quick: bool, dir: &Path) -> Result<Vec<PathBuf>> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    let mut written = Vec::new();
+    let csv_path = dir.join("validation.csv");
+    write_atomic(&csv_path, report::csv(rows).as_bytes())?;
+    written.push(csv_path);
+    let md_path = dir.join("validation.md");
+    write_atomic(&md_path, report::markdown(rows, quick).as_bytes())?;
+    written.push(md_path);
+    written.extend(plot::all(rows, &orders(rows), dir)?);
+    Ok(written)
 }

@@ -4,7 +4,7 @@
 //! observed orders, and the Pareto front of error against wall time.
 
 use super::{Case, Row, report::Order};
-use crate::{Error, Result};
+use crate::error::{Error, Result};
 use plotters::prelude::*;
 use plotters::style::{FontStyle, register_font};
 use std::path::{Path, PathBuf};

@@ -1,10 +1,8 @@
 //! What a validation run writes: `validation.csv`, `validation.md` and the plots, each
 //! written to a temporary name and renamed, so an interrupted run leaves no half file.
 
-use super::{Case, Row, plot};
-use crate::{Error, Result};
+use super::{Case, Row};
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
 
 /// The observed order of convergence of one case in one mode: the least-squares slope of
 /// log L1 against log Δx over its resolutions.
@@ -349,25 +347,4 @@ pub fn markdown(rows: &[Row], quick: bool) -> String {
         }
     }
     s
-}
-
-fn atomic_write(path: &Path, bytes: &[u8]) -> Result<()> {
-    let tmp = path.with_extension("partial");
-    std::fs::write(&tmp, bytes)
-        .and_then(|_| std::fs::rename(&tmp, path))
-        .map_err(|e| Error::io(path, e))
-}
-
-/// Writes validation.csv, validation.md and the PNG plots into `dir`; returns the paths.
-pub fn write_all(rows: &[Row], quick: bool, dir: &Path) -> Result<Vec<PathBuf>> {
-    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    let mut written = Vec::new();
-    let csv_path = dir.join("validation.csv");
-    atomic_write(&csv_path, csv(rows).as_bytes())?;
-    written.push(csv_path);
-    let md_path = dir.join("validation.md");
-    atomic_write(&md_path, markdown(rows, quick).as_bytes())?;
-    written.push(md_path);
-    written.extend(plot::all(rows, &orders(rows), dir)?);
-    Ok(written)
 }

@@ -67,7 +67,6 @@ impl Hump {
     }
 }
 
-
 /// Lattice particles keep this many Δx from a wall; the wall layer fills the strip between.
 const LATTICE_CLEARANCE: f64 = 1.0;
 /// The wall layer runs this many Δx from its wall, a particle every Δx along it ...

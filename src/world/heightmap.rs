@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use crate::{Error, Result};
+use crate::error::{Error, Result};
 
 /// What a scene makes of the NODATA cells of a DEM (`[terrain] nodata`).
 ///

@@ -5,6 +5,7 @@ pub mod dem;
 pub mod fluid;
 pub mod heightmap;
 pub mod openings;
+pub mod outline;
 pub mod particles;
 pub mod region;
 pub mod rest;

@@ -18,8 +18,8 @@
 //!   particles leaving the terrain's extent are removed and counted, so no lookup ever leaves
 //!   the grid.
 
+use crate::world::outline::Wall;
 use crate::world::particles::Particles;
-use crate::world::walls::Wall;
 use serde::{Deserialize, Serialize};
 
 /// `[[inflow]]`: an inlet. Each segment of `chain` is an inlet of its own width and is also a

@@ -14,8 +14,8 @@
 //! `summary.json` report; loops that already bound a valid region never come here, so a valid
 //! scene's walls are used exactly as written.
 
-use super::walls::xy;
-use super::walls::{Interior, Wall, clean};
+use super::outline::{Interior, Wall, clean};
+use crate::geometry::xy;
 use crate::geometry::{bounds, point_in_ring_strictly, signed_area};
 use geo::{BooleanOps, Coord, LineString, MultiLineString, MultiPolygon, Polygon};
 use serde::{Deserialize, Serialize};

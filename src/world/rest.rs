@@ -13,8 +13,8 @@
 //! measuring it against its starting level would be wrong everywhere it drains, so it gets no
 //! rest level ([`RestBody::at_rest`] is false, with the reason).
 
-use crate::world::fluid::FluidSpec;
 use crate::world::fluid;
+use crate::world::fluid::FluidSpec;
 use crate::world::terrain::Terrain;
 use crate::world::walls::Walls;
 use serde::Serialize;
@@ -375,7 +375,7 @@ mod tests {
         let flat = Terrain::Flat(0.0);
         let a = body([0.0, 0.0], [1.0, 1.0], Some(0.3), None);
         let b = body([1.0, 0.0], [2.0, 1.0], Some(0.3), None);
-        let outline = crate::world::walls::Wall {
+        let outline = crate::world::outline::Wall {
             points: vec![[0.0, 0.0], [2.0, 0.0], [2.0, 1.0], [0.0, 1.0]],
             closed: true,
         };

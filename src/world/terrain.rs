@@ -22,10 +22,10 @@ use std::io::ErrorKind;
 use std::path::{Path, PathBuf};
 
 use crate::error::tried;
+use crate::error::{Error, Result};
 use crate::world::dem::not_found;
 use crate::world::dem::png::check_png_scale;
 use crate::world::heightmap::{Heightmap, Nodata};
-use crate::{Error, Result};
 
 /// How a scene describes its terrain (TOML table `[terrain]`, selected by `kind`).
 ///

@@ -6,8 +6,8 @@ use std::io::ErrorKind;
 use std::path::Path;
 
 use super::{holes_refused, not_found};
+use crate::error::{Error, Result};
 use crate::world::heightmap::{Heightmap, Nodata};
-use crate::{Error, Result};
 
 impl Heightmap {
     /// Reads an ESRI ASCII grid (`.asc`).

@@ -14,7 +14,7 @@ pub mod png;
 
 use std::path::Path;
 
-use crate::Error;
+use crate::error::Error;
 use crate::error::tried;
 #[cfg(doc)]
 use crate::world::heightmap::{Heightmap, Nodata};
@@ -46,7 +46,7 @@ pub(crate) mod fixtures {
     use std::fs;
     use std::path::{Path, PathBuf};
 
-    use crate::{Error, Result};
+    use crate::error::{Error, Result};
 
     /// A fresh, empty folder under the system temp dir for one test.
     pub(crate) fn temp_dir(name: &str) -> PathBuf {

@@ -9,8 +9,8 @@ use image::codecs::png::PngDecoder;
 use image::{ColorType, DynamicImage, ImageDecoder};
 
 use super::not_found;
+use crate::error::{Error, Result};
 use crate::world::heightmap::Heightmap;
-use crate::{Error, Result};
 
 impl Heightmap {
     /// Reads an 8- or 16-bit greyscale PNG: pixel `p` becomes `z_min + p * (z_max - z_min) / maxval`
