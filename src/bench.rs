@@ -174,8 +174,7 @@ pub fn wall_overhead(
         };
         let wall =
             clean(&ring(radius + 0.6 * dx, segments), true, Interior::Water).expect("circle");
-        let with = [WallModel::Mirror, WallModel::Tables, WallModel::Penalty]
-            .map(|m| (m, time(Some(Walls::new(vec![wall.clone()])), m)));
+        let with = WallModel::ALL.map(|(_, m)| (m, time(Some(Walls::new(vec![wall.clone()])), m)));
         (time(None, WallModel::Mirror), with.to_vec())
     })
 }

@@ -139,6 +139,14 @@ impl Corrections {
         ),
     ];
 
+    /// The mode of [`Corrections::NAMED`] called `name`.
+    pub fn named(name: &str) -> Option<Corrections> {
+        Corrections::NAMED
+            .iter()
+            .find(|(n, _)| *n == name)
+            .map(|&(_, c)| c)
+    }
+
     /// True for the balanced variational form.
     pub fn balanced(&self) -> bool {
         self.pressure == PressureForm::Balanced

@@ -117,6 +117,24 @@ pub enum WallModel {
     Penalty,
 }
 
+impl WallModel {
+    /// Every wall model by its scene name (`[model] walls`), for the validation, the CLI's
+    /// benchmarks and the tests.
+    pub const ALL: [(&'static str, WallModel); 3] = [
+        ("mirror", WallModel::Mirror),
+        ("tables", WallModel::Tables),
+        ("penalty", WallModel::Penalty),
+    ];
+
+    /// The model's scene name.
+    pub fn name(self) -> &'static str {
+        WallModel::ALL
+            .iter()
+            .find(|(_, m)| *m == self)
+            .map_or("", |(n, _)| n)
+    }
+}
+
 /// What the fluid moves over and between, and the state it rests in: the bed, the walls and
 /// the rest level.
 #[derive(Clone, Copy)]
@@ -676,4 +694,20 @@ pub struct StepLimit {
     pub worst: usize,
     /// False if any position, velocity, height or acceleration is NaN or infinite.
     pub finite: bool,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// [`WallModel::ALL`]'s names are the ones a scene file uses, so validation and the CLI
+    /// name each model as the user writes it.
+    #[test]
+    fn wall_model_names_are_the_scene_names() {
+        for (name, model) in WallModel::ALL {
+            let parsed: WallModel = serde_json::from_str(&format!("\"{name}\"")).unwrap();
+            assert_eq!(parsed, model, "{name}");
+            assert_eq!(model.name(), name);
+        }
+    }
 }

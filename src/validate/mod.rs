@@ -46,13 +46,7 @@ pub fn modes() -> Vec<Mode> {
         walls,
         bore_viscosity: bore,
     };
-    let by = |n: &str| {
-        Corrections::NAMED
-            .iter()
-            .find(|(k, _)| *k == n)
-            .expect("a named mode")
-            .1
-    };
+    let by = |n: &str| Corrections::named(n).expect("a named mode");
     let mirror = Some(WallModel::Mirror);
     vec![
         mode("default", Corrections::BALANCED, None, None),
@@ -70,21 +64,36 @@ pub fn modes() -> Vec<Mode> {
     ]
 }
 
-/// The wall variants the cases with walls also run with: the balanced form with mirror and
-/// penalty walls (its default is the variational `tables`).
+/// The wall variants the cases with walls also run with: the default mode with each wall
+/// model of [`WallModel::ALL`] but its own (the variational `tables`), named
+/// `default_<model>`.
 pub fn wall_variants() -> Vec<Mode> {
-    [
-        ("default_mirror", WallModel::Mirror),
-        ("default_penalty", WallModel::Penalty),
-    ]
-    .into_iter()
-    .map(|(name, walls)| Mode {
-        name,
-        corrections: Corrections::BALANCED,
-        walls: Some(walls),
-        bore_viscosity: None,
-    })
-    .collect()
+    let default = ModelSpec::default().wall_model();
+    WallModel::ALL
+        .into_iter()
+        .filter(|&(_, walls)| walls != default)
+        .map(|(name, walls)| Mode {
+            name: variant_name(name),
+            corrections: Corrections::BALANCED,
+            walls: Some(walls),
+            bore_viscosity: None,
+        })
+        .collect()
+}
+
+/// `default_<wall model>`: the name of a wall variant, made once per model for the life of
+/// the program (rows and orders carry mode names as `&'static str`).
+fn variant_name(model: &'static str) -> &'static str {
+    use std::collections::HashMap;
+    use std::sync::{Mutex, OnceLock};
+    static NAMES: OnceLock<Mutex<HashMap<&'static str, &'static str>>> = OnceLock::new();
+    let mut names = NAMES
+        .get_or_init(Default::default)
+        .lock()
+        .expect("not poisoned");
+    names
+        .entry(model)
+        .or_insert_with(|| Box::leak(format!("default_{model}").into_boxed_str()))
 }
 
 /// The reference cases.
