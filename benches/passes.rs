@@ -38,7 +38,10 @@ fn passes(c: &mut Criterion) {
                 &grid,
                 &kernel,
                 Corrections::default(),
-                (true, false),
+                correction::Want {
+                    gradient: true,
+                    divergence: false,
+                },
                 correction::Around::default(),
                 &mut p,
                 &mut grad,
@@ -48,7 +51,12 @@ fn passes(c: &mut Criterion) {
     g.bench_function("forces", |b| {
         b.iter(|| {
             forces::pressure_and_slope(9.81, &grad, None, &mut p);
-            forces::viscosity(&grid, &kernel, (0.0, 0.005, 9.81), None, None, &mut p);
+            let visc = forces::Viscosity {
+                mu: 0.0,
+                alpha: 0.005,
+                g: 9.81,
+            };
+            forces::viscosity(&grid, &kernel, visc, None, None, &mut p);
         })
     });
     // A circular wall of 10⁴ segments just inside the lake's square: most particles are far
@@ -66,15 +74,16 @@ fn passes(c: &mut Criterion) {
     let mut walls = Walls::new(vec![clean(&ring, true, Interior::Water).expect("ring")]);
     walls.set_reach(kernel.support());
     let mut views = boundary::WallViews::default();
+    let options = |mirrors| boundary::ViewOptions { mirrors, dx: 0.05 };
     g.bench_function("walls", |b| {
-        b.iter(|| boundary::wall_views(&walls, &p, (true, 0.05), None, &mut views))
+        b.iter(|| boundary::wall_views(&walls, &p, options(true), None, &mut views))
     });
     // The variational walls: the same views with the kernel mass Γ and its gradient, over
     // the ring simplified as scenes simplify their walls (Δx/20).
     let simple = walls.simplified(0.05 * 0.05);
     let mass = shallows::step::wall_mass::WallMass::new(&kernel);
     g.bench_function("walls_tables", |b| {
-        b.iter(|| boundary::wall_views(&simple, &p, (false, 0.05), Some(&mass), &mut views))
+        b.iter(|| boundary::wall_views(&simple, &p, options(false), Some(&mass), &mut views))
     });
     g.bench_function("integrate", |b| {
         b.iter(|| {

@@ -485,18 +485,31 @@ impl WallViews {
     }
 }
 
+/// What [`wall_views`] builds.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ViewOptions {
+    /// Mirror particles behind the walls (the mirror wall model), besides the occluders.
+    pub mirrors: bool,
+    /// The particle spacing Δx (m): views reach [`FADE_PAST`] Δx past the support.
+    pub dx: f64,
+}
+
 /// Each particle's [`WallView`]: the segments within its support as occluders, and, when
-/// `images` (the mirror-particle variant, Vacondio-style, generated on the fly from parry's
+/// `options.mirrors` (the mirror-particle variant, Vacondio-style, generated on the fly from parry's
 /// nearest points and normals), the mirrors of its neighbourhood behind the walls within its
 /// support. Walls are the segments near the particle grouped by normal. Only particles the
 /// walls' near mask cannot rule out get a view (see [`WallViews`]).
 pub fn wall_views(
     walls: &Walls,
     p: &Particles,
-    (images, dx): (bool, f64),
+    options: ViewOptions,
     mass: Option<&WallMass>,
     out: &mut WallViews,
 ) {
+    let ViewOptions {
+        mirrors: images,
+        dx,
+    } = options;
     let n = p.len();
     out.slot.resize(n, u32::MAX);
     out.slot.par_iter_mut().enumerate().for_each(|(i, s)| {

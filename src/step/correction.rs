@@ -199,17 +199,25 @@ pub struct Around<'a> {
     pub views: Option<&'a WallViews>,
 }
 
-/// The corrected or difference-form height gradient, into `grad` when `want_grad` (the first
-/// of the two flags); with
+/// What [`gradient`] computes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Want {
+    /// The corrected or difference-form height gradient.
+    pub gradient: bool,
+    /// The (uncorrected) velocity divergence ∇·u, for the continuity-evolved areas of E7.
+    pub divergence: bool,
+}
+
+/// The corrected or difference-form height gradient, into `grad` when `want.gradient`; with
 /// `bed` (b at each particle) the difference form differentiates η = b + h. Also ∇·u
-/// (uncorrected) into `p.div` when `want_div`, for the continuity-evolved areas of E7.
+/// (uncorrected) into `p.div` when `want.divergence`, for the continuity-evolved areas of E7.
 /// Returns how many particles fell back to the uncorrected kernel because their M was
 /// singular.
 pub fn gradient(
     grid: &CellGrid,
     kernel: &Kernel,
     c: Corrections,
-    (want_grad, want_div): (bool, bool),
+    want: Want,
     around: Around,
     p: &mut Particles,
     grad: &mut [[f64; 2]],
@@ -249,7 +257,7 @@ pub fn gradient(
                     };
                     gx += s * wx;
                     gy += s * wy;
-                    if want_div {
+                    if want.divergence {
                         // ∇·u_i = Σ A_j (u_j − u_i)·∇W_ij.
                         d += a * ((uj - u[i]) * wx + (vj - v[i]) * wy);
                     }
@@ -276,7 +284,7 @@ pub fn gradient(
                 }
             }
             let mut fell_back = 0;
-            if correct && want_grad {
+            if correct && want.gradient {
                 if one_d {
                     m[1] = 0.0;
                     m[2] = 0.0;
@@ -287,10 +295,10 @@ pub fn gradient(
                     None => fell_back = 1,
                 }
             }
-            if want_grad {
+            if want.gradient {
                 *g = [gx, gy];
             }
-            if want_div {
+            if want.divergence {
                 *div = d;
             }
             fell_back
@@ -392,7 +400,10 @@ mod tests {
             &grid,
             &kernel,
             c,
-            (true, false),
+            Want {
+                gradient: true,
+                divergence: false,
+            },
             Around::default(),
             &mut p,
             &mut g,

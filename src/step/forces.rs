@@ -74,6 +74,17 @@ pub fn bore_sensor(
     });
 }
 
+/// The coefficients of the viscous term (E5).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Viscosity {
+    /// Kinematic viscosity μ (m²/s).
+    pub mu: f64,
+    /// Numerical viscosity α (dimensionless): μ_ij = α l̄_ij √(g h̄_ij) on top of μ.
+    pub alpha: f64,
+    /// Gravity (m/s²), for the wave speed in α's term.
+    pub g: f64,
+}
+
 /// Adds the viscous acceleration (E5), with the Laplacian in Brookshaw's form,
 /// ∇²u_i ≈ Σ_j A_ij (u_j − u_i) · (−2 W'(r)/r), symmetrised with A_ij = 2V_j/(h_i + h_j)
 /// so that the pair forces cancel (Σ_i V_i f_i = 0) and momentum is conserved.
@@ -92,11 +103,12 @@ pub fn bore_sensor(
 pub fn viscosity(
     grid: &CellGrid,
     kernel: &Kernel,
-    (mu, alpha, g): (f64, f64, f64),
+    c: Viscosity,
     bore: Option<(f64, &[f64])>,
     views: Option<&WallViews>,
     p: &mut Particles,
 ) {
+    let Viscosity { mu, alpha, g } = c;
     let (x, y, u, v, h, vol, l) = (&p.x, &p.y, &p.u, &p.v, &p.h, &p.vol, &p.l);
     p.ax.par_iter_mut()
         .zip(p.ay.par_iter_mut())

@@ -348,7 +348,11 @@ impl Stepper {
         };
         let mirror = self.model.wall_model == WallModel::Mirror;
         let dx = self.model.dx;
-        boundary::wall_views(w, p, (mirror, dx), self.wall_mass.as_ref(), &mut self.views);
+        let options = boundary::ViewOptions {
+            mirrors: mirror,
+            dx,
+        };
+        boundary::wall_views(w, p, options, self.wall_mass.as_ref(), &mut self.views);
     }
 
     /// Heights (and, with a fixed support, the raw gradient Σ V ∇W): with the variational
@@ -442,7 +446,10 @@ impl Stepper {
                 &self.grid,
                 kernel,
                 c,
-                (!plain, shepard),
+                correction::Want {
+                    gradient: !plain,
+                    divergence: shepard,
+                },
                 correction::Around {
                     bed,
                     views: self.terms.walls.then_some(&self.views),
@@ -566,7 +573,11 @@ impl Stepper {
             forces::viscosity(
                 &self.grid,
                 &m.kernel,
-                (m.viscosity, m.artificial_viscosity, m.g),
+                forces::Viscosity {
+                    mu: m.viscosity,
+                    alpha: m.artificial_viscosity,
+                    g: m.g,
+                },
                 (m.bore_viscosity > 0.0).then_some((m.bore_viscosity, &self.bore[..])),
                 self.terms.walls.then_some(&self.views),
                 p,
@@ -577,7 +588,10 @@ impl Stepper {
                 &self.grid,
                 &self.model.kernel,
                 self.terms.walls.then_some(&self.views),
-                (self.model.shifting, SHIFT_CLEARANCE * self.model.dx),
+                shifting::Shift {
+                    coefficient: self.model.shifting,
+                    clearance: SHIFT_CLEARANCE * self.model.dx,
+                },
                 p,
                 &mut self.shift,
             );

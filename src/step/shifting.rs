@@ -12,6 +12,15 @@ use crate::step::neighbours::CellGrid;
 use crate::world::particles::Particles;
 use rayon::prelude::*;
 
+/// How strongly particles are shifted, and where walls restrict it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Shift {
+    /// The shifting coefficient D (dimensionless).
+    pub coefficient: f64,
+    /// Within this distance of a wall (m) a shift keeps only its component along the wall.
+    pub clearance: f64,
+}
+
 /// δr_i = −D l_i² ∇C_i for particles with a complete neighbourhood, capped at 0.05 l_i.
 ///
 /// Within `clearance` (m) of a wall a shift keeps only its component along the wall: where
@@ -22,10 +31,14 @@ pub fn compute(
     grid: &CellGrid,
     kernel: &Kernel,
     views: Option<&WallViews>,
-    (coefficient, clearance): (f64, f64),
+    shift: Shift,
     p: &Particles,
     out: &mut Vec<[f64; 2]>,
 ) {
+    let Shift {
+        coefficient,
+        clearance,
+    } = shift;
     let (x, y, vol, h, l) = (&p.x, &p.y, &p.vol, &p.h, &p.l);
     out.resize(p.len(), [0.0; 2]);
     out.par_iter_mut().enumerate().for_each(|(i, s)| {
