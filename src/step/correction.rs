@@ -21,6 +21,7 @@ use crate::kernel::Kernel;
 use crate::step::boundary::{WallViews, for_each_ghost};
 use crate::step::neighbours::CellGrid;
 use crate::world::particles::Particles;
+use nalgebra::{Matrix2, Vector2};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -235,7 +236,7 @@ pub fn gradient(
             let eta = |j: usize| h[j] + bed.map_or(0.0, |b| b[j]);
             let (xi, yi, eta_i) = (x[i], y[i], eta(i));
             let view = views.and_then(|v| v.get(i));
-            let mut m = [0.0f64; 4];
+            let mut m = Matrix2::<f64>::zeros();
             let (mut gx, mut gy, mut d) = (0.0, 0.0, 0.0);
             let mut pair =
                 |j: usize, dx: f64, dy: f64, r2: f64, (uj, vj): (f64, f64), seen: f64| {
@@ -245,10 +246,10 @@ pub fn gradient(
                     let a = vol[j] / h[j];
                     if correct {
                         // M += A_j ∇W_ij ⊗ (p_j − p_i), and p_j − p_i = −(dx, dy).
-                        m[0] -= a * wx * dx;
-                        m[1] -= a * wx * dy;
-                        m[2] -= a * wy * dx;
-                        m[3] -= a * wy * dy;
+                        m.m11 -= a * wx * dx;
+                        m.m12 -= a * wx * dy;
+                        m.m21 -= a * wy * dx;
+                        m.m22 -= a * wy * dy;
                     }
                     let s = if difference {
                         a * (eta(j) - eta_i)
@@ -286,12 +287,15 @@ pub fn gradient(
             let mut fell_back = 0;
             if correct && want.gradient {
                 if one_d {
-                    m[1] = 0.0;
-                    m[2] = 0.0;
-                    m[3] = 1.0;
+                    m.m12 = 0.0;
+                    m.m21 = 0.0;
+                    m.m22 = 1.0;
                 }
-                match invert(m) {
-                    Some(mi) => (gx, gy) = (mi[0] * gx + mi[1] * gy, mi[2] * gx + mi[3] * gy),
+                match invert(&m) {
+                    Some(mi) => {
+                        let corrected = mi * Vector2::new(gx, gy);
+                        (gx, gy) = (corrected.x, corrected.y);
+                    }
                     None => fell_back = 1,
                 }
             }
@@ -306,27 +310,28 @@ pub fn gradient(
         .sum()
 }
 
-/// The correction matrix M_i of particle `i` (row-major), for tests and diagnostics.
-pub fn matrix(grid: &CellGrid, kernel: &Kernel, p: &Particles, i: usize) -> [f64; 4] {
+/// The correction matrix M_i of particle `i`, for tests and diagnostics.
+pub fn matrix(grid: &CellGrid, kernel: &Kernel, p: &Particles, i: usize) -> Matrix2<f64> {
     let k = kernel.with_support(p.l[i]);
-    let mut m = [0.0; 4];
+    let mut m = Matrix2::zeros();
     grid.for_each_neighbour(p.x[i], p.y[i], p.l[i], p, |j, dx, dy, r2| {
         if j != i && r2 < p.l[i] * p.l[i] {
             let f = k.dw_over_r(r2.sqrt()) * p.vol[j] / p.h[j];
-            m[0] -= f * dx * dx;
-            m[1] -= f * dx * dy;
-            m[2] -= f * dy * dx;
-            m[3] -= f * dy * dy;
+            m.m11 -= f * dx * dx;
+            m.m12 -= f * dx * dy;
+            m.m21 -= f * dy * dx;
+            m.m22 -= f * dy * dy;
         }
     });
     m
 }
 
-/// Inverse of a 2×2 matrix [a b; c d] stored row-major, or `None` when it is
-/// ill-conditioned: det / (tr/2)² < [`MIN_CONDITION`], or a trace that is not positive.
-pub fn invert(m: [f64; 4]) -> Option<[f64; 4]> {
-    let det = m[0] * m[3] - m[1] * m[2];
-    let half_tr = 0.5 * (m[0] + m[3]);
+/// Inverse of the correction matrix M, or `None` when it is ill-conditioned:
+/// det / (tr/2)² < [`MIN_CONDITION`], or a trace that is not positive. (nalgebra's own
+/// `try_inverse` refuses only an exactly singular matrix; M needs the conditioning test.)
+pub fn invert(m: &Matrix2<f64>) -> Option<Matrix2<f64>> {
+    let det = m.m11 * m.m22 - m.m12 * m.m21;
+    let half_tr = 0.5 * (m.m11 + m.m22);
     if half_tr.is_nan()
         || half_tr <= 0.0
         || det < MIN_CONDITION * half_tr * half_tr
@@ -335,7 +340,12 @@ pub fn invert(m: [f64; 4]) -> Option<[f64; 4]> {
         return None;
     }
     let inv = 1.0 / det;
-    Some([m[3] * inv, -m[1] * inv, -m[2] * inv, m[0] * inv])
+    Some(Matrix2::new(
+        m.m22 * inv,
+        -m.m12 * inv,
+        -m.m21 * inv,
+        m.m11 * inv,
+    ))
 }
 
 /// Advances the areas by continuity over a step of `dt`: A_i ← A_i exp(dt ∇·u_i).
@@ -431,7 +441,7 @@ mod tests {
                 if p.x[i] < 0.3 || p.x[i] > 3.6 || p.y[i] < 0.3 || p.y[i] > 3.1 {
                     continue; // the lattice's own outer boundary
                 }
-                if invert(matrix_of(&p, i)).is_none() {
+                if invert(&matrix_of(&p, i)).is_none() {
                     continue; // fell back by design
                 }
                 worst = worst.max((g[i][0] - 0.3).abs()).max((g[i][1] + 0.7).abs());
@@ -443,7 +453,7 @@ mod tests {
         }
     }
 
-    fn matrix_of(p: &Particles, i: usize) -> [f64; 4] {
+    fn matrix_of(p: &Particles, i: usize) -> Matrix2<f64> {
         let kernel = Kernel::new(KernelKind::Wendland, 0.13);
         let mut q = p.clone();
         let mut grid = CellGrid::new(kernel.support(), [None, None]);
@@ -483,27 +493,19 @@ mod tests {
         println!("M = {m:?}");
         // The lattice sum approximates ∫ −W'/r d⊗d dA = I to the kernel's discretisation error.
         assert!(
-            (m[0] - 1.0).abs() < 0.02 && (m[3] - 1.0).abs() < 0.02,
+            (m.m11 - 1.0).abs() < 0.02 && (m.m22 - 1.0).abs() < 0.02,
             "{m:?}"
         );
-        assert!(m[1].abs() < 1e-3 && m[2].abs() < 1e-3, "{m:?}");
+        assert!(m.m12.abs() < 1e-3 && m.m21.abs() < 1e-3, "{m:?}");
     }
 
     #[test]
     fn invert_detects_singular_and_inverts_regular() {
-        assert!(invert([1.0, 0.0, 0.0, 1e-3]).is_none());
-        assert!(invert([0.0; 4]).is_none());
-        assert!(invert([-1.0, 0.0, 0.0, -1.0]).is_none());
-        let m = [2.0, 0.5, 0.3, 1.5];
-        let mi = invert(m).unwrap();
-        let id = [
-            m[0] * mi[0] + m[1] * mi[2],
-            m[0] * mi[1] + m[1] * mi[3],
-            m[2] * mi[0] + m[3] * mi[2],
-            m[2] * mi[1] + m[3] * mi[3],
-        ];
-        for (a, b) in id.iter().zip([1.0, 0.0, 0.0, 1.0]) {
-            assert!((a - b).abs() < 1e-15);
-        }
+        assert!(invert(&Matrix2::new(1.0, 0.0, 0.0, 1e-3)).is_none());
+        assert!(invert(&Matrix2::zeros()).is_none());
+        assert!(invert(&-Matrix2::identity()).is_none());
+        let m = Matrix2::new(2.0, 0.5, 0.3, 1.5);
+        let mi = invert(&m).unwrap();
+        assert!((m * mi - Matrix2::identity()).amax() < 1e-15);
     }
 }
