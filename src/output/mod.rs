@@ -3,6 +3,7 @@
 //! Every file is written atomically (to a temporary name, then renamed), so a run that is
 //! stopped leaves only whole files behind.
 
+pub mod bitmap;
 pub mod checkpoint;
 pub mod fields;
 pub mod oblique;
