@@ -274,6 +274,8 @@ impl CellGrid {
         // `dims` cells, so no cell is visited twice (which would count its particles twice)
         // and none is left out when `dims` is even (two cells: offsets 0 and +1).
         let mut rings = [[0i64; 2]; 2];
+        let at = [px, py];
+        let home = [ix, iy];
         for (axis, r) in rings.iter_mut().enumerate() {
             let reach = (far * self.inv_cell[axis]).ceil() as i64;
             *r = [reach, reach];
@@ -281,6 +283,12 @@ impl CellGrid {
                 let lo = reach.min((self.dims[axis] - 1) / 2);
                 *r = [lo, reach.min(self.dims[axis] - 1 - lo)];
             }
+            // Only the cells that [p − far, p + far] overlaps can pass the gap test below:
+            // with supports just above the cell side, `reach` is 2 and would walk 25 cells
+            // to find the 9 that matter. Same cells, same order, so the sums are unchanged.
+            let cell_of = |c: f64| ((c - self.origin[axis]) * self.inv_cell[axis]).floor() as i64;
+            r[0] = r[0].min(home[axis] - cell_of(at[axis] - far));
+            r[1] = r[1].min(cell_of(at[axis] + far) - home[axis]);
         }
         for dr in -rings[1][0]..=rings[1][1] {
             let row_u = iy + dr;
