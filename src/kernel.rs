@@ -193,19 +193,10 @@ impl Kernel {
     /// it vectorise and need no distance test.
     #[inline(always)]
     pub fn w_and_dw_over_r(&self, r: f64) -> (f64, f64) {
-        let q = r * self.inv_h;
-        match self.kind {
-            KernelKind::Wendland => {
-                let s2 = self.sigma * self.inv_h * self.inv_h;
-                let t = (1.0 - 0.5 * q).max(0.0);
-                let t2 = t * t;
-                if self.dim == 1 {
-                    (self.sigma * t2 * t * (1.5 * q + 1.0), -3.0 * s2 * t2)
-                } else {
-                    (self.sigma * t2 * t2 * (2.0 * q + 1.0), -5.0 * s2 * t2 * t)
-                }
-            }
-            KernelKind::CubicSpline => (self.w(r), self.dw_over_r(r)),
+        match self.shape() {
+            ShapeKind::Wendland2 => Wendland2::w_dw(self.factors(), r),
+            ShapeKind::Wendland1 => Wendland1::w_dw(self.factors(), r),
+            ShapeKind::Cubic => Cubic::w_dw(self.factors(), r),
         }
     }
 
@@ -213,33 +204,175 @@ impl Kernel {
     /// This is what a gradient needs: ∇_i W_ij = (dW/dr / r) (p_i − p_j).
     #[inline]
     pub fn dw_over_r(&self, r: f64) -> f64 {
-        let q = r * self.inv_h;
-        let s = self.sigma * self.inv_h * self.inv_h;
-        match self.kind {
-            KernelKind::CubicSpline => {
-                if q < 1.0 {
-                    s * (-3.0 + 2.25 * q)
-                } else if q < 2.0 {
-                    let t = 2.0 - q;
-                    -0.75 * s * t * t / q
-                } else {
-                    0.0
-                }
-            }
-            KernelKind::Wendland => {
-                if q < 2.0 {
-                    let t = 1.0 - 0.5 * q;
-                    if self.dim == 1 {
-                        -3.0 * s * t * t
-                    } else {
-                        -5.0 * s * t * t * t
-                    }
-                } else {
-                    0.0
-                }
-            }
+        match self.shape() {
+            ShapeKind::Wendland2 => Wendland2::dw(self.factors(), r),
+            ShapeKind::Wendland1 => Wendland1::dw(self.factors(), r),
+            ShapeKind::Cubic => Cubic::dw(self.factors(), r),
         }
     }
+}
+
+/// The factors that fix a kernel's support: σ (the normalisation, with any lattice factor)
+/// and 1/h. Hot loops keep one per particle instead of rebuilding a [`Kernel`] per pair.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Factors {
+    /// σ, W's constant factor (1/m², or 1/m in 1D).
+    pub sigma: f64,
+    /// 1/h (1/m).
+    pub inv_h: f64,
+}
+
+impl Kernel {
+    /// This kernel's [`Factors`].
+    #[inline]
+    pub fn factors(&self) -> Factors {
+        Factors {
+            sigma: self.sigma,
+            inv_h: self.inv_h,
+        }
+    }
+
+    /// The [`Factors`] of the kernel with support `l`: bit for bit those of
+    /// [`Kernel::with_support`]`(l)`.
+    #[inline]
+    pub fn factors_at(&self, l: f64) -> Factors {
+        self.with_support(l).factors()
+    }
+
+    /// The kernel function as a type ([`Shape`]), for [`with_shape!`].
+    pub fn shape(&self) -> ShapeKind {
+        match (self.kind, self.dim) {
+            (KernelKind::Wendland, 1) => ShapeKind::Wendland1,
+            (KernelKind::Wendland, _) => ShapeKind::Wendland2,
+            (KernelKind::CubicSpline, _) => ShapeKind::Cubic,
+        }
+    }
+}
+
+/// Which [`Shape`] a kernel is (the cubic spline is one formula in 1D and 2D: only σ differs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ShapeKind {
+    /// [`Wendland2`].
+    Wendland2,
+    /// [`Wendland1`].
+    Wendland1,
+    /// [`Cubic`].
+    Cubic,
+}
+
+/// A kernel function as a type, so that a pair loop is compiled once per kernel with no
+/// match on the kind or dimension inside it. The arithmetic is [`Kernel`]'s, operation for
+/// operation (its methods call these), so a loop written over a shape sums the same bits.
+pub trait Shape: Copy + Send + Sync {
+    /// W(r) and W'(r)/r, 0 beyond the support ([`Kernel::w_and_dw_over_r`]).
+    fn w_dw(f: Factors, r: f64) -> (f64, f64);
+    /// W'(r)/r ([`Kernel::dw_over_r`]).
+    fn dw(f: Factors, r: f64) -> f64;
+}
+
+/// Wendland C2 in 2D: W = σ (1 − q/2)⁴ (2q + 1).
+#[derive(Debug, Clone, Copy)]
+pub struct Wendland2;
+/// Wendland C2 in 1D: W = σ (1 − q/2)³ (1.5q + 1).
+#[derive(Debug, Clone, Copy)]
+pub struct Wendland1;
+/// Monaghan's M4 cubic spline (1D or 2D).
+#[derive(Debug, Clone, Copy)]
+pub struct Cubic;
+
+impl Shape for Wendland2 {
+    #[inline(always)]
+    fn w_dw(f: Factors, r: f64) -> (f64, f64) {
+        let q = r * f.inv_h;
+        let s2 = f.sigma * f.inv_h * f.inv_h;
+        let t = (1.0 - 0.5 * q).max(0.0);
+        let t2 = t * t;
+        (f.sigma * t2 * t2 * (2.0 * q + 1.0), -5.0 * s2 * t2 * t)
+    }
+    #[inline(always)]
+    fn dw(f: Factors, r: f64) -> f64 {
+        let q = r * f.inv_h;
+        let s = f.sigma * f.inv_h * f.inv_h;
+        if q < 2.0 {
+            let t = 1.0 - 0.5 * q;
+            -5.0 * s * t * t * t
+        } else {
+            0.0
+        }
+    }
+}
+
+impl Shape for Wendland1 {
+    #[inline(always)]
+    fn w_dw(f: Factors, r: f64) -> (f64, f64) {
+        let q = r * f.inv_h;
+        let s2 = f.sigma * f.inv_h * f.inv_h;
+        let t = (1.0 - 0.5 * q).max(0.0);
+        let t2 = t * t;
+        (f.sigma * t2 * t * (1.5 * q + 1.0), -3.0 * s2 * t2)
+    }
+    #[inline(always)]
+    fn dw(f: Factors, r: f64) -> f64 {
+        let q = r * f.inv_h;
+        let s = f.sigma * f.inv_h * f.inv_h;
+        if q < 2.0 {
+            let t = 1.0 - 0.5 * q;
+            -3.0 * s * t * t
+        } else {
+            0.0
+        }
+    }
+}
+
+impl Shape for Cubic {
+    #[inline(always)]
+    fn w_dw(f: Factors, r: f64) -> (f64, f64) {
+        let q = r * f.inv_h;
+        let w = if q < 1.0 {
+            f.sigma * (1.0 - 1.5 * q * q + 0.75 * q * q * q)
+        } else if q < 2.0 {
+            let t = 2.0 - q;
+            f.sigma * 0.25 * t * t * t
+        } else {
+            0.0
+        };
+        (w, Self::dw(f, r))
+    }
+    #[inline(always)]
+    fn dw(f: Factors, r: f64) -> f64 {
+        let q = r * f.inv_h;
+        let s = f.sigma * f.inv_h * f.inv_h;
+        if q < 1.0 {
+            s * (-3.0 + 2.25 * q)
+        } else if q < 2.0 {
+            let t = 2.0 - q;
+            -0.75 * s * t * t / q
+        } else {
+            0.0
+        }
+    }
+}
+
+/// Runs `$body` with the type `$S` bound to `$kernel`'s [`Shape`]: the match on the kernel
+/// happens here, once, outside the loops that `$body` compiles for each shape.
+#[macro_export]
+macro_rules! with_shape {
+    ($kernel:expr, $S:ident => $body:expr) => {
+        match $kernel.shape() {
+            $crate::kernel::ShapeKind::Wendland2 => {
+                type $S = $crate::kernel::Wendland2;
+                $body
+            }
+            $crate::kernel::ShapeKind::Wendland1 => {
+                type $S = $crate::kernel::Wendland1;
+                $body
+            }
+            $crate::kernel::ShapeKind::Cubic => {
+                type $S = $crate::kernel::Cubic;
+                $body
+            }
+        }
+    };
 }
 
 #[cfg(test)]

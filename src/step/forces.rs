@@ -1,7 +1,7 @@
 //! Force pass: the acceleration of each particle (m/s²) from pressure (E4), the bed slope
 //! (E4b) and viscosity (E5). Only the terms the scene needs are evaluated.
 
-use crate::kernel::Kernel;
+use crate::kernel::{Kernel, Shape};
 use crate::step::boundary::{WallViews, for_each_ghost};
 use crate::step::neighbours::CellGrid;
 use crate::world::particles::Particles;
@@ -46,26 +46,40 @@ pub fn bore_sensor(
     p: &Particles,
     out: &mut Vec<f64>,
 ) {
+    crate::with_shape!(kernel, S => bore_sensor_with::<S>(grid, kernel, g, views, p, out))
+}
+
+fn bore_sensor_with<S: Shape>(
+    grid: &CellGrid,
+    kernel: &Kernel,
+    g: f64,
+    views: Option<&WallViews>,
+    p: &Particles,
+    out: &mut Vec<f64>,
+) {
     let (x, y, u, v, h, vol, l) = (&p.x, &p.y, &p.u, &p.v, &p.h, &p.vol, &p.l);
     out.resize(p.len(), 0.0);
     out.par_iter_mut().enumerate().for_each(|(i, s)| {
         let view = views.and_then(|v| v.get(i));
-        let k = kernel.with_support(l[i]);
+        let k = kernel.factors_at(l[i]);
+        let (xi, yi, ui, vi) = (x[i], y[i], u[i], v[i]);
         let mut div = 0.0;
-        grid.for_each_run(x[i], y[i], l[i], |lo, hi| {
-            grid.scan(x[i], y[i], x, y, lo, hi, l[i] * l[i], |j, dx, dy, r2| {
-                let seen = view.map_or(1.0, |w| w.visibility([x[i], y[i]], [x[i] - dx, y[i] - dy]));
-                let dw = seen * k.dw_over_r(r2.sqrt());
-                div += vol[j] / h[j] * dw * ((u[j] - u[i]) * dx + (v[j] - v[i]) * dy);
+        grid.for_each_run(xi, yi, l[i], |lo, hi| {
+            let mut d = div;
+            grid.scan(xi, yi, x, y, lo, hi, l[i] * l[i], |j, dx, dy, r2| {
+                let seen = view.map_or(1.0, |w| w.visibility([xi, yi], [xi - dx, yi - dy]));
+                let dw = seen * S::dw(k, r2.sqrt());
+                d += vol[j] / h[j] * dw * ((u[j] - ui) * dx + (v[j] - vi) * dy);
             });
+            div = d;
         });
         if let Some(w) = view {
             for m in w.images() {
-                let at = [x[i], y[i]];
+                let at = [xi, yi];
                 for_each_ghost(grid, w, m, at, l[i], (x, y), |j, dx, dy, r2| {
                     let (ug, vg) = m.reflect(u[j], v[j]);
-                    let dw = k.dw_over_r(r2.sqrt());
-                    div += vol[j] / h[j] * dw * ((ug - u[i]) * dx + (vg - v[i]) * dy);
+                    let dw = S::dw(k, r2.sqrt());
+                    div += vol[j] / h[j] * dw * ((ug - ui) * dx + (vg - vi) * dy);
                 });
             }
         }
@@ -108,20 +122,41 @@ pub fn viscosity(
     views: Option<&WallViews>,
     p: &mut Particles,
 ) {
-    let Viscosity { mu, alpha, g } = c;
-    let (x, y, u, v, h, vol, l) = (&p.x, &p.y, &p.u, &p.v, &p.h, &p.vol, &p.l);
+    let pairs = ViscousPairs {
+        c,
+        bore,
+        kernel: *kernel,
+    };
+    crate::with_shape!(kernel, S => viscosity_with::<S>(grid, &pairs, views, p))
+}
+
+fn viscosity_with<S: Shape>(
+    grid: &CellGrid,
+    pairs: &ViscousPairs,
+    views: Option<&WallViews>,
+    p: &mut Particles,
+) {
+    let flow = Flow {
+        u: &p.u,
+        v: &p.v,
+        h: &p.h,
+        vol: &p.vol,
+        l: &p.l,
+    };
+    let (x, y, u, v) = (&p.x, &p.y, &p.u, &p.v);
     p.ax.par_iter_mut()
         .zip(p.ay.par_iter_mut())
         .enumerate()
         .for_each(|(i, (ax, ay))| {
             let view = views.and_then(|v| v.get(i));
             let (mut sx, mut sy) = (0.0, 0.0);
-            grid.for_each_run(x[i], y[i], l[i], |lo, hi| {
+            grid.for_each_run(x[i], y[i], flow.l[i], |lo, hi| {
+                // Local sums: the closure's captures live in memory, these in registers.
+                let (mut ax_, mut ay_) = (sx, sy);
                 for j in lo..hi {
                     let (dx, dy) = grid.min_image(x[i] - x[j], y[i] - y[j]);
                     let r2 = dx * dx + dy * dy;
-                    let lij = 0.5 * (l[i] + l[j]);
-                    if j == i || r2 >= lij * lij {
+                    if j == i || !pairs.reaches(&flow, i, j, r2) {
                         continue;
                     }
                     let seen =
@@ -129,21 +164,75 @@ pub fn viscosity(
                     if seen == 0.0 {
                         continue;
                     }
-                    let k = kernel.with_support(lij);
-                    let mut a = alpha;
-                    if let Some((coefficient, s)) = bore
-                        && (u[i] - u[j]) * dx + (v[i] - v[j]) * dy < 0.0
-                    {
-                        a += coefficient * s[i].max(s[j]);
-                    }
-                    let nu = mu + a * lij * (0.5 * g * (h[i] + h[j])).sqrt();
-                    let f =
-                        -2.0 * nu * seen * k.dw_over_r(r2.sqrt()) * 2.0 * vol[j] / (h[i] + h[j]);
-                    sx += f * (u[j] - u[i]);
-                    sy += f * (v[j] - v[i]);
+                    let f = pairs.factor::<S>(&flow, i, j, dx, dy, r2, seen);
+                    ax_ += f * (u[j] - u[i]);
+                    ay_ += f * (v[j] - v[i]);
                 }
+                (sx, sy) = (ax_, ay_);
             });
             *ax += sx;
             *ay += sy;
         });
+}
+
+/// The particle fields a pair term reads (borrowed apart from the accelerations it writes).
+#[derive(Clone, Copy)]
+pub struct Flow<'a> {
+    /// Velocity (m/s).
+    pub u: &'a [f64],
+    /// Velocity (m/s).
+    pub v: &'a [f64],
+    /// Height (m).
+    pub h: &'a [f64],
+    /// Volume (m³).
+    pub vol: &'a [f64],
+    /// Support (m).
+    pub l: &'a [f64],
+}
+
+/// E5's pair term, shared by [`viscosity`] and the balanced force pass that carries it.
+#[derive(Clone, Copy)]
+pub struct ViscousPairs<'a> {
+    /// The coefficients.
+    pub c: Viscosity,
+    /// The bore coefficient and sensor, if on.
+    pub bore: Option<(f64, &'a [f64])>,
+    /// The scene's kernel (the pair uses it at the mean support).
+    pub kernel: Kernel,
+}
+
+impl ViscousPairs<'_> {
+    /// True if j is within the pair's mean support (l_i + l_j)/2 of i.
+    #[inline(always)]
+    pub fn reaches(&self, f: &Flow, i: usize, j: usize, r2: f64) -> bool {
+        let lij = 0.5 * (f.l[i] + f.l[j]);
+        r2 < lij * lij
+    }
+
+    /// The factor F with a_i += F (u_j − u_i) for a pair within reach, of visibility `seen`.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    pub fn factor<S: Shape>(
+        &self,
+        f: &Flow,
+        i: usize,
+        j: usize,
+        dx: f64,
+        dy: f64,
+        r2: f64,
+        seen: f64,
+    ) -> f64 {
+        let Viscosity { mu, alpha, g } = self.c;
+        let (u, v, h, vol, l) = (f.u, f.v, f.h, f.vol, f.l);
+        let lij = 0.5 * (l[i] + l[j]);
+        let k = self.kernel.factors_at(lij);
+        let mut a = alpha;
+        if let Some((coefficient, s)) = self.bore
+            && (u[i] - u[j]) * dx + (v[i] - v[j]) * dy < 0.0
+        {
+            a += coefficient * s[i].max(s[j]);
+        }
+        let nu = mu + a * lij * (0.5 * g * (h[i] + h[j])).sqrt();
+        -2.0 * nu * seen * S::dw(k, r2.sqrt()) * 2.0 * vol[j] / (h[i] + h[j])
+    }
 }

@@ -6,7 +6,7 @@
 //! Newton step on l_i from its previous value and computes the grad-h factor Ω_i; the
 //! gradient then needs the neighbours' new l_j and Ω_j, so it moves to the force pass.
 
-use crate::kernel::Kernel;
+use crate::kernel::{Kernel, Shape};
 use crate::step::boundary::{WallViews, for_each_ghost};
 use crate::step::neighbours::CellGrid;
 use crate::world::particles::Particles;
@@ -153,27 +153,42 @@ pub fn support_sums(
     (x, y, vol): (&[f64], &[f64], &[f64]),
     i: usize,
 ) -> (f64, f64) {
+    crate::with_shape!(k, S => support_sums_with::<S>(grid, k, view, (x, y, vol), i))
+}
+
+#[inline(always)]
+fn support_sums_with<S: Shape>(
+    grid: &CellGrid,
+    k: &Kernel,
+    view: Option<&crate::step::boundary::WallView>,
+    (x, y, vol): (&[f64], &[f64], &[f64]),
+    i: usize,
+) -> (f64, f64) {
     let l0 = k.support();
+    let f = k.factors();
     let dim = k.dim() as f64;
     let (xi, yi) = (x[i], y[i]);
     let (mut s, mut d) = (0.0, 0.0);
     grid.for_each_run(xi, yi, l0, |lo, hi| {
+        // Local sums: the closure's captures live in memory, these in registers.
+        let (mut s_, mut d_) = (s, d);
         grid.scan(xi, yi, x, y, lo, hi, l0 * l0, |j, dx, dy, r2| {
             // Each neighbour weighted by how visible it is through the walls (1 in open water).
             let seen = view.map_or(1.0, |v| v.visibility([xi, yi], [xi - dx, yi - dy]));
             if seen == 0.0 {
                 return;
             }
-            let (w, dw_r) = k.w_and_dw_over_r(r2.sqrt());
+            let (w, dw_r) = S::w_dw(f, r2.sqrt());
             let vj = vol[j] * seen;
-            s += vj * w;
-            d += vj * (dim * w + r2 * dw_r);
+            s_ += vj * w;
+            d_ += vj * (dim * w + r2 * dw_r);
         });
+        (s, d) = (s_, d_);
     });
     if let Some(v) = view {
         for mi in v.images() {
             for_each_ghost(grid, v, mi, [xi, yi], l0, (x, y), |j, _, _, r2| {
-                let (w, dw_r) = k.w_and_dw_over_r(r2.sqrt());
+                let (w, dw_r) = S::w_dw(f, r2.sqrt());
                 s += vol[j] * w;
                 d += vol[j] * (dim * w + r2 * dw_r);
             });

@@ -216,6 +216,8 @@ pub struct Stepper {
     shift: Vec<[f64; 2]>,
     /// Per particle: the bore sensor of the numerical viscosity.
     bore: Vec<f64>,
+    /// Each particle's kernel factors at its support, for the force sweep.
+    kf: Vec<crate::kernel::Factors>,
     /// Positions before the drift, for the wall-crossing test.
     old: Vec<[f64; 2]>,
     /// Particle-steps in which non-penetration moved a particle, summed over the run.
@@ -257,6 +259,7 @@ impl Stepper {
             old: Vec::new(),
             shift: Vec::new(),
             bore: Vec::new(),
+            kf: Vec::new(),
             wall_corrections: 0,
             times: StageTimes::default(),
             singular_fallbacks: 0,
@@ -283,6 +286,7 @@ impl Stepper {
             + self.coef.capacity() * 8
             + self.shift.capacity() * 16
             + self.bore.capacity() * 8
+            + self.kf.capacity() * 16
             + self.old.capacity() * 16
     }
 
@@ -495,15 +499,34 @@ impl Stepper {
         };
         pressure::coefficients(&around, p, &mut self.href, &mut self.coef);
         let t2 = Instant::now();
+        let kernel = self.model.kernel;
+        self.kf.resize(p.len(), Default::default());
+        self.kf
+            .par_iter_mut()
+            .zip(p.l.par_iter())
+            .for_each(|(f, &l)| *f = kernel.factors_at(l));
+        // The bore sensor first: the viscosity that rides in the force sweep reads it.
+        let (visc, bore) = (self.viscosity(), self.model.bore_viscosity);
+        if self.terms.viscosity && bore > 0.0 {
+            let g = self.model.g;
+            forces::bore_sensor(&self.grid, &kernel, g, around.views, p, &mut self.bore);
+        }
+        let viscous = self.terms.viscosity.then(|| forces::ViscousPairs {
+            c: visc,
+            bore: (bore > 0.0).then_some((bore, &self.bore[..])),
+            kernel,
+        });
         pressure::accelerations(
             &self.grid,
-            &self.model.kernel,
+            &kernel,
             &around,
             &self.href,
             &self.coef,
+            &self.kf,
+            viscous.as_ref(),
             p,
         );
-        self.viscosity_and_shifting(p);
+        self.shifting(p);
         let t3 = Instant::now();
         self.times.neighbours += (t1 - t0).as_secs_f64();
         self.times.height += (t2 - t1).as_secs_f64();
@@ -556,6 +579,16 @@ impl Stepper {
         }
     }
 
+    /// E5's coefficients.
+    fn viscosity(&self) -> forces::Viscosity {
+        let m = &self.model;
+        forces::Viscosity {
+            mu: m.viscosity,
+            alpha: m.artificial_viscosity,
+            g: m.g,
+        }
+    }
+
     /// E5 (and the bore sensor), then particle shifting, each when the scene asks for it.
     fn viscosity_and_shifting(&mut self, p: &mut Particles) {
         if self.terms.viscosity {
@@ -573,16 +606,17 @@ impl Stepper {
             forces::viscosity(
                 &self.grid,
                 &m.kernel,
-                forces::Viscosity {
-                    mu: m.viscosity,
-                    alpha: m.artificial_viscosity,
-                    g: m.g,
-                },
+                self.viscosity(),
                 (m.bore_viscosity > 0.0).then_some((m.bore_viscosity, &self.bore[..])),
                 self.terms.walls.then_some(&self.views),
                 p,
             );
         }
+        self.shifting(p);
+    }
+
+    /// Particle shifting, when the scene asks for it.
+    fn shifting(&mut self, p: &mut Particles) {
         if self.model.shifting > 0.0 {
             shifting::compute(
                 &self.grid,

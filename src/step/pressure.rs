@@ -32,8 +32,9 @@
 //! (`tables`); mirror walls keep the exact balance at rest but are not variational.
 
 use crate::dual::Dual;
-use crate::kernel::Kernel;
+use crate::kernel::{Factors, Kernel, Shape};
 use crate::step::boundary::{WallViews, for_each_ghost};
+use crate::step::forces::{Flow, ViscousPairs};
 use crate::step::neighbours::CellGrid;
 use crate::world::particles::Particles;
 use crate::world::rest::RestLevel;
@@ -186,116 +187,178 @@ pub fn coefficients(around: &Around, p: &Particles, href: &mut Vec<f64>, coef: &
 }
 
 /// The balanced accelerations (module docs) into `p.ax`, `p.ay`, replacing what was there.
-/// `href` and `coef` are from [`coefficients`].
+/// `href` and `coef` are from [`coefficients`], `kf` holds each particle's kernel factors at
+/// its support ([`Kernel::factors_at`]). With `viscous`, the same sweep adds E5's viscous
+/// acceleration ([`forces::viscosity`], summed apart and added last, so the result is that
+/// pass's bit for bit) instead of walking the neighbourhood again.
+#[allow(clippy::too_many_arguments)]
 pub fn accelerations(
     grid: &CellGrid,
     kernel: &Kernel,
     around: &Around,
     href: &[f64],
     coef: &[f64],
+    kf: &[Factors],
+    viscous: Option<&ViscousPairs>,
     p: &mut Particles,
 ) {
-    let (x, y, vol, l, h) = (&p.x, &p.y, &p.vol, &p.l, &p.h);
-    let (g, views, rep) = (around.g, around.views, around.repulsion);
-    let flat = around.terrain.is_flat();
-    p.ax.par_iter_mut()
-        .zip(p.ay.par_iter_mut())
-        .enumerate()
-        .for_each(|(i, (ax, ay))| {
-            let (xi, yi) = (x[i], y[i]);
-            let view = views.and_then(|v| v.get(i));
-            let ki = kernel.with_support(l[i]);
-            let ci = coef[i];
-            let (mut fx, mut fy) = (0.0, 0.0);
-            let reach = l[i];
-            grid.for_each_run(xi, yi, reach, |lo, hi| {
-                for j in lo..hi {
-                    if j == i {
-                        continue;
-                    }
-                    let (dx, dy) = grid.min_image(xi - x[j], yi - y[j]);
-                    let r2 = dx * dx + dy * dy;
-                    let lmax = l[i].max(l[j]);
-                    if r2 >= lmax * lmax || r2 == 0.0 {
-                        continue;
-                    }
-                    let r = r2.sqrt();
-                    let pj = [xi - dx, yi - dy];
-                    if r < rep.pair_range {
-                        // −∂E_rep/∂r pushes i away from j: a_i += f/V_i (p_i − p_j)/r. (No
-                        // two particles are this close across a wall: both keep 0.25 Δx.)
-                        let (_, f) = rep.pair(g, vol[i], vol[j], r);
-                        fx += f / (vol[i] * r) * dx;
-                        fy += f / (vol[i] * r) * dy;
-                    }
-                    // i's sum holds j weighted by σ_ij (i's view), j's holds i by σ_ji (j's):
-                    // a_i −= V_j c_i ∂(W_ij σ_ij)/∂p_i + V_j c_j ∂(W_ji σ_ji)/∂p_i.
-                    if r < l[i] {
-                        let (w, dw) = ki.w_and_dw_over_r(r);
-                        match view {
-                            None => {
-                                fx -= vol[j] * ci * dw * dx;
-                                fy -= vol[j] * ci * dw * dy;
-                            }
-                            Some(v) => {
-                                let (sg, ga, _) = v.visibility_grad([xi, yi], pj);
-                                fx -= vol[j] * ci * (dw * dx * sg + w * ga[0]);
-                                fy -= vol[j] * ci * (dw * dy * sg + w * ga[1]);
+    let pass = Pass {
+        grid,
+        around,
+        href,
+        coef,
+        kf,
+        viscous,
+    };
+    crate::with_shape!(kernel, S => pass.run::<S>(p))
+}
+
+/// [`accelerations`]' inputs.
+struct Pass<'a> {
+    grid: &'a CellGrid,
+    around: &'a Around<'a>,
+    href: &'a [f64],
+    coef: &'a [f64],
+    kf: &'a [Factors],
+    viscous: Option<&'a ViscousPairs<'a>>,
+}
+
+impl Pass<'_> {
+    fn run<S: Shape>(&self, p: &mut Particles) {
+        let Pass {
+            grid,
+            around,
+            href,
+            coef,
+            kf,
+            viscous,
+        } = *self;
+        let flow = Flow {
+            u: &p.u,
+            v: &p.v,
+            h: &p.h,
+            vol: &p.vol,
+            l: &p.l,
+        };
+        let (x, y, u, v, vol, l, h) = (&p.x, &p.y, &p.u, &p.v, &p.vol, &p.l, &p.h);
+        let (g, views, rep) = (around.g, around.views, around.repulsion);
+        let flat = around.terrain.is_flat();
+        p.ax.par_iter_mut()
+            .zip(p.ay.par_iter_mut())
+            .enumerate()
+            .for_each(|(i, (ax, ay))| {
+                let (xi, yi) = (x[i], y[i]);
+                let view = views.and_then(|v| v.get(i));
+                let ki = kf[i];
+                let ci = coef[i];
+                let (mut fx, mut fy) = (0.0, 0.0);
+                let (mut sx, mut sy) = (0.0, 0.0);
+                let reach = l[i];
+                grid.for_each_run(xi, yi, reach, |lo, hi| {
+                    // Local sums: the closure's captures live in memory, these in registers.
+                    let (mut fx_, mut fy_, mut sx_, mut sy_) = (fx, fy, sx, sy);
+                    for j in lo..hi {
+                        if j == i {
+                            continue;
+                        }
+                        let (dx, dy) = grid.min_image(xi - x[j], yi - y[j]);
+                        let r2 = dx * dx + dy * dy;
+                        let pj = [xi - dx, yi - dy];
+                        if let Some(vp) = viscous
+                            && vp.reaches(&flow, i, j, r2)
+                        {
+                            let seen = view.map_or(1.0, |w| w.visibility([xi, yi], pj));
+                            if seen != 0.0 {
+                                let f = vp.factor::<S>(&flow, i, j, dx, dy, r2, seen);
+                                sx_ += f * (u[j] - u[i]);
+                                sy_ += f * (v[j] - v[i]);
                             }
                         }
-                    }
-                    if r < l[j] {
-                        let (w, dw) = kernel.with_support(l[j]).w_and_dw_over_r(r);
-                        let cj = coef[j];
-                        match views.and_then(|v| v.get(j)) {
-                            None => {
-                                fx -= vol[j] * cj * dw * dx;
-                                fy -= vol[j] * cj * dw * dy;
-                            }
-                            Some(v) => {
-                                let (sg, _, gb) = v.visibility_grad(pj, [xi, yi]);
-                                fx -= vol[j] * cj * (dw * dx * sg + w * gb[0]);
-                                fy -= vol[j] * cj * (dw * dy * sg + w * gb[1]);
-                            }
-                        }
-                    }
-                }
-            });
-            if let Some(v) = view {
-                // Mirror ghosts carry their source's volume, support and coefficient. They
-                // keep the exact balance (every term ∝ c) but are not variational.
-                for m in v.images() {
-                    for_each_ghost(grid, v, m, [xi, yi], reach, (x, y), |j, dx, dy, r2| {
-                        if r2 == 0.0 {
-                            return;
+                        let lmax = l[i].max(l[j]);
+                        if r2 >= lmax * lmax || r2 == 0.0 {
+                            continue;
                         }
                         let r = r2.sqrt();
-                        let s =
-                            ci * ki.dw_over_r(r) + coef[j] * kernel.with_support(l[j]).dw_over_r(r);
-                        fx -= vol[j] * s * dx;
-                        fy -= vol[j] * s * dy;
-                    });
+                        if r < rep.pair_range {
+                            // −∂E_rep/∂r pushes i away from j: a_i += f/V_i (p_i − p_j)/r. (No
+                            // two particles are this close across a wall: both keep 0.25 Δx.)
+                            let (_, f) = rep.pair(g, vol[i], vol[j], r);
+                            fx_ += f / (vol[i] * r) * dx;
+                            fy_ += f / (vol[i] * r) * dy;
+                        }
+                        // i's sum holds j weighted by σ_ij (i's view), j's holds i by σ_ji
+                        // (j's): a_i −= V_j c_i ∂(W_ij σ_ij)/∂p_i + V_j c_j ∂(W_ji σ_ji)/∂p_i.
+                        if r < l[i] {
+                            let (w, dw) = S::w_dw(ki, r);
+                            match view {
+                                None => {
+                                    fx_ -= vol[j] * ci * dw * dx;
+                                    fy_ -= vol[j] * ci * dw * dy;
+                                }
+                                Some(v) => {
+                                    let (sg, ga, _) = v.visibility_grad([xi, yi], pj);
+                                    fx_ -= vol[j] * ci * (dw * dx * sg + w * ga[0]);
+                                    fy_ -= vol[j] * ci * (dw * dy * sg + w * ga[1]);
+                                }
+                            }
+                        }
+                        if r < l[j] {
+                            let (w, dw) = S::w_dw(kf[j], r);
+                            let cj = coef[j];
+                            match views.and_then(|v| v.get(j)) {
+                                None => {
+                                    fx_ -= vol[j] * cj * dw * dx;
+                                    fy_ -= vol[j] * cj * dw * dy;
+                                }
+                                Some(v) => {
+                                    let (sg, _, gb) = v.visibility_grad(pj, [xi, yi]);
+                                    fx_ -= vol[j] * cj * (dw * dx * sg + w * gb[0]);
+                                    fy_ -= vol[j] * cj * (dw * dy * sg + w * gb[1]);
+                                }
+                            }
+                        }
+                    }
+                    (fx, fy, sx, sy) = (fx_, fy_, sx_, sy_);
+                });
+                if let Some(v) = view {
+                    // Mirror ghosts carry their source's volume, support and coefficient. They
+                    // keep the exact balance (every term ∝ c) but are not variational.
+                    for m in v.images() {
+                        for_each_ghost(grid, v, m, [xi, yi], reach, (x, y), |j, dx, dy, r2| {
+                            if r2 == 0.0 {
+                                return;
+                            }
+                            let r = r2.sqrt();
+                            let s = ci * S::dw(ki, r) + coef[j] * S::dw(kf[j], r);
+                            fx -= vol[j] * s * dx;
+                            fy -= vol[j] * s * dy;
+                        });
+                    }
+                    if let Some(gm) = views.and_then(|vs| vs.gamma(i)) {
+                        // ∂h_i/∂x_i holds −(h_i/γ_i) ∇γ_i, and ∇γ = −∇Γ.
+                        fx -= ci * h[i] * gm.grad[0];
+                        fy -= ci * h[i] * gm.grad[1];
+                    }
+                    if let Some(w) = around.walls {
+                        let (_, grad) = rep.wall(w, g, vol[i], [xi, yi]);
+                        fx -= grad[0] / vol[i];
+                        fy -= grad[1] / vol[i];
+                    }
                 }
-                if let Some(gm) = views.and_then(|vs| vs.gamma(i)) {
-                    // ∂h_i/∂x_i holds −(h_i/γ_i) ∇γ_i, and ∇γ = −∇Γ.
-                    fx -= ci * h[i] * gm.grad[0];
-                    fy -= ci * h[i] * gm.grad[1];
+                if !flat {
+                    let [bx, by] = around.terrain.gradient(xi, yi);
+                    let s = g * (1.0 - href[i] / h[i]);
+                    fx -= s * bx;
+                    fy -= s * by;
                 }
-                if let Some(w) = around.walls {
-                    let (_, grad) = rep.wall(w, g, vol[i], [xi, yi]);
-                    fx -= grad[0] / vol[i];
-                    fy -= grad[1] / vol[i];
+                *ax = fx;
+                *ay = fy;
+                if viscous.is_some() {
+                    *ax += sx;
+                    *ay += sy;
                 }
-            }
-            if !flat {
-                let [bx, by] = around.terrain.gradient(xi, yi);
-                let s = g * (1.0 - href[i] / h[i]);
-                fx -= s * bx;
-                fy -= s * by;
-            }
-            *ax = fx;
-            *ay = fy;
-        });
+            });
+    }
 }
 
 /// The energies of a state, each summed in particle order (J per unit density, m⁵/s²).
