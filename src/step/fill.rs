@@ -145,7 +145,7 @@ impl Stepper {
                 if adaptive && others {
                     // The particles without a target adapt to the new heights around them.
                     for _ in 0..2 {
-                        self.adapt(p, walls);
+                        self.adapt(p, walls, 1);
                     }
                     for (k, &i) in unknown.iter().enumerate() {
                         p.l[i] = frozen[k];

@@ -7,9 +7,11 @@
 //! gradient then needs the neighbours' new l_j and Ω_j, so it moves to the force pass.
 
 use crate::kernel::{Kernel, Shape};
-use crate::step::boundary::{WallViews, for_each_ghost};
+use crate::step::boundary::{WallViews, for_each_ghost, gamma_at};
 use crate::step::neighbours::CellGrid;
+use crate::step::wall_mass::WallMass;
 use crate::world::particles::Particles;
+use crate::world::walls::Walls;
 use rayon::prelude::*;
 
 /// Fixed support: computes `p.h` (m) by E3 and stores ∇h (dimensionless) in `grad`.
@@ -72,22 +74,65 @@ pub struct SupportBounds {
     pub max: f64,
 }
 
-/// Adaptive support: one damped Newton step on F(l) = h(l) l^D − d_i l₀^D = 0 per particle
-/// from its previous l_i (D = 1 or 2 dimensions; d_i its reference depth `depth0`, l₀ the
-/// base support), then h_i = d_i l₀^D / l_i^D (the relation the step solves) and the grad-h
-/// factor Ω_i = 1 + (l_i / D h_i) ∂h_i/∂l_i. For a particle of the lattice (V = d Δx²) the
-/// relation is Vacondio et al.'s l = η √(V/h), η = l₀/Δx.
+/// How [`adapt_support`] sees the walls: the views, and with the variational walls their
+/// kernel mass, which it integrates again at each new support between sweeps.
+#[derive(Clone, Copy, Default)]
+pub struct AdaptWalls<'a> {
+    /// The wall views (occluders, mirrors, Γ), if the scene has walls.
+    pub views: Option<&'a WallViews>,
+    /// The variational walls' mass tables and the walls, if that model is on.
+    pub mass: Option<(&'a WallMass, &'a Walls)>,
+}
+
+/// Adaptive support: `sweeps` damped Newton steps on F(l) = h(l) l^D − d_i l₀^D = 0 per
+/// particle from its previous l_i (D = 1 or 2 dimensions; d_i its reference depth `depth0`,
+/// l₀ the base support), then h_i = d_i l₀^D / l_i^D (the relation the step solves) and the
+/// grad-h factor Ω_i = 1 + (l_i / D h_i) ∂h_i/∂l_i. For a particle of the lattice (V = d Δx²)
+/// the relation is Vacondio et al.'s l = η √(V/h), η = l₀/Δx.
 ///
-/// With `mass` (the variational walls), h(l) = S(l)/γ(l) for the particles near a wall, with
+/// Each sweep needs only the particle's own support, so the sweeps run one after another
+/// per particle over one walk of the cells: the neighbours within the largest support the
+/// sweeps can reach (×1.25 a sweep) are kept in a per-thread list with their distances and
+/// visibility, and each sweep sums over the list in the walk's order (the sums are those of
+/// separate sweeps bit for bit).
+///
+/// With the variational walls, h(l) = S(l)/γ(l) for the particles near a wall, with
 /// γ = 1 − Γ and ∂γ/∂l from the views' Γ ([`crate::step::wall_mass::Gamma::at_support`]), so
-/// that the relation, Ω and the energy all see the same renormalised height.
+/// that the relation, Ω and the energy all see the same renormalised height; between sweeps
+/// Γ is integrated again at the new support. The views' Γ itself is left as it was: the
+/// caller updates it at the final supports ([`crate::step::boundary::update_wall_mass`]).
+#[allow(clippy::too_many_arguments)]
 pub fn adapt_support(
     grid: &CellGrid,
     kernel: &Kernel,
     base: f64,
     bounds: SupportBounds,
-    views: Option<&WallViews>,
-    mass: bool,
+    walls: AdaptWalls,
+    sweeps: usize,
+    p: &mut Particles,
+) {
+    crate::with_shape!(kernel, S => adapt_with::<S>(grid, kernel, base, bounds, walls, sweeps, p))
+}
+
+/// One neighbour (or mirror ghost) kept for the sweeps: r², r and its volume times its
+/// visibility.
+type Seen = (f64, f64, f64);
+
+thread_local! {
+    /// The adapt sweeps' neighbour list, one per worker thread, reused from step to step.
+    static SEEN: std::cell::RefCell<(Vec<Seen>, Vec<Seen>)> = const {
+        std::cell::RefCell::new((Vec::new(), Vec::new()))
+    };
+}
+
+#[allow(clippy::too_many_arguments)]
+fn adapt_with<S: Shape>(
+    grid: &CellGrid,
+    kernel: &Kernel,
+    base: f64,
+    bounds: SupportBounds,
+    walls: AdaptWalls,
+    sweeps: usize,
     p: &mut Particles,
 ) {
     let (x, y, vol) = (&p.x, &p.y, &p.vol);
@@ -95,50 +140,112 @@ pub fn adapt_support(
     let base_d = base.powi(kernel.dim() as i32);
     let depth0 = &p.depth0;
     let pow_d = |l: f64| if kernel.dim() == 1 { l } else { l * l };
+    let views = walls.views;
     p.h.par_iter_mut()
         .zip(p.l.par_iter_mut())
         .zip(p.omega.par_iter_mut())
         .enumerate()
         .for_each(|(i, ((h, l), omega))| {
-            let l0 = *l;
             let view = views.and_then(|v| v.get(i));
-            let (s, d) = support_sums(grid, &kernel.with_support(l0), view, (x, y, vol), i);
-            // h = s/γ near a wall: ∂h/∂l = −d/(l γ) − s γ_l/γ², with γ_l = −∂Γ/∂l.
-            let (gamma, gamma_l) = match views.and_then(|v| v.gamma(i)).filter(|_| mass) {
-                Some(g) => (g.at_support(l0).gamma(), -g.dl),
-                None => (1.0, 0.0),
-            };
-            let hs = s / gamma;
-            let dh_dl = -d / (l0 * gamma) - s * gamma_l / (gamma * gamma);
-            let f = hs * pow_d(l0) - base_d * depth0[i];
-            let df = pow_d(l0) * (dh_dl + dim * hs / l0);
-            // Newton where it is well posed; damped to ±25 % a step so a particle that lost
-            // its neighbours grows its support gradually instead of jumping.
-            let step = if df > 0.0 {
-                -f / df
-            } else if f < 0.0 {
-                0.25 * l0
-            } else {
-                -0.2 * l0
-            };
-            let ln = (l0 + step)
-                .clamp(0.8 * l0, 1.25 * l0)
-                .clamp(bounds.min, bounds.max);
-            *l = ln;
-            if ln == l0 && (ln == bounds.min || ln == bounds.max) {
-                // Held at a bound (a small particle among deep water, a lone one at a front):
-                // the support is fixed there, so the height is the sum itself and Ω = 1. The
-                // relation's h would disagree with the sum the forces differentiate, and
-                // energy would not be conserved (a stirred beach gained 9× its energy).
-                *h = hs;
-                *omega = 1.0;
-            } else {
-                *h = base_d * depth0[i] / pow_d(ln);
-                // Ω → 0 for a lone particle (its h is scale free); bounded so forces stay
-                // finite.
-                *omega = (1.0 + l0 * dh_dl / (dim * hs)).clamp(OMEGA_MIN, 2.0);
-            }
+            let (xi, yi) = (x[i], y[i]);
+            SEEN.with_borrow_mut(|(real, ghosts)| {
+                // The neighbours within `reach`, in the walk's order.
+                let gather = |reach: f64, real: &mut Vec<Seen>, ghosts: &mut Vec<Seen>| {
+                    real.clear();
+                    ghosts.clear();
+                    grid.for_each_run(xi, yi, reach, |lo, hi| {
+                        grid.scan(xi, yi, x, y, lo, hi, reach * reach, |j, dx, dy, r2| {
+                            let seen =
+                                view.map_or(1.0, |v| v.visibility([xi, yi], [xi - dx, yi - dy]));
+                            if seen != 0.0 {
+                                real.push((r2, r2.sqrt(), vol[j] * seen));
+                            }
+                        });
+                    });
+                    if let Some(v) = view {
+                        for mi in v.images() {
+                            for_each_ghost(grid, v, mi, [xi, yi], reach, (x, y), |j, _, _, r2| {
+                                ghosts.push((r2, r2.sqrt(), vol[j]));
+                            });
+                        }
+                    }
+                    reach
+                };
+                // A support moves by a fraction of a per cent a step, so a list a little wider
+                // than l serves every sweep; one that outgrows it is gathered again.
+                let mut gathered = gather(*l * GATHER_MARGIN, real, ghosts);
+                let mut gamma_now = views.and_then(|v| v.gamma(i)).copied();
+                for sweep in 0..sweeps {
+                    let l0 = *l;
+                    if l0 > gathered {
+                        gathered = gather(l0 * GATHER_MARGIN, real, ghosts);
+                    }
+                    let f = kernel.factors_at(l0);
+                    let lim = f_support(l0);
+                    let (mut s, mut d) = (0.0, 0.0);
+                    for &(r2, r, vj) in real.iter().chain(ghosts.iter()) {
+                        if r2 < lim {
+                            let (w, dw_r) = S::w_dw(f, r);
+                            s += vj * w;
+                            d += vj * (dim * w + r2 * dw_r);
+                        }
+                    }
+                    // h = s/γ near a wall: ∂h/∂l = −d/(l γ) − s γ_l/γ², with γ_l = −∂Γ/∂l.
+                    let (gamma, gamma_l) = match gamma_now.filter(|_| walls.mass.is_some()) {
+                        Some(g) => (g.at_support(l0).gamma(), -g.dl),
+                        None => (1.0, 0.0),
+                    };
+                    let hs = s / gamma;
+                    let dh_dl = -d / (l0 * gamma) - s * gamma_l / (gamma * gamma);
+                    let fl = hs * pow_d(l0) - base_d * depth0[i];
+                    let df = pow_d(l0) * (dh_dl + dim * hs / l0);
+                    // Newton where it is well posed; damped to ±25 % a step so a particle that
+                    // lost its neighbours grows its support gradually instead of jumping.
+                    let step = if df > 0.0 {
+                        -fl / df
+                    } else if fl < 0.0 {
+                        0.25 * l0
+                    } else {
+                        -0.2 * l0
+                    };
+                    let ln = (l0 + step)
+                        .clamp(0.8 * l0, 1.25 * l0)
+                        .clamp(bounds.min, bounds.max);
+                    *l = ln;
+                    if ln == l0 && (ln == bounds.min || ln == bounds.max) {
+                        // Held at a bound (a small particle among deep water, a lone one at a
+                        // front): the support is fixed there, so the height is the sum itself
+                        // and Ω = 1. The relation's h would disagree with the sum the forces
+                        // differentiate, and energy would not be conserved (a stirred beach
+                        // gained 9× its energy).
+                        *h = hs;
+                        *omega = 1.0;
+                    } else {
+                        *h = base_d * depth0[i] / pow_d(ln);
+                        // Ω → 0 for a lone particle (its h is scale free); bounded so forces
+                        // stay finite.
+                        *omega = (1.0 + l0 * dh_dl / (dim * hs)).clamp(OMEGA_MIN, 2.0);
+                    }
+                    // Γ at the new support for the next sweep (exact, not first order: carrying
+                    // it left the energy drifting 1.5e-3 in 1500 steps of a wave among islands).
+                    if let (Some((wm, w)), true) = (walls.mass, sweep + 1 < sweeps)
+                        && view.is_some()
+                    {
+                        let g = gamma_at(wm, w, [xi, yi], ln);
+                        gamma_now = (g.value > 0.0).then_some(g);
+                    }
+                }
+            });
         });
+}
+
+/// How much wider than the support the adapt sweeps' neighbour list is gathered.
+const GATHER_MARGIN: f64 = 1.02;
+
+/// r² below which a pair is inside support `l`: the test the sweeps always used (r² < l²).
+#[inline(always)]
+fn f_support(l: f64) -> f64 {
+    l * l
 }
 
 /// For particle `i` with the kernel `k` at its support l: s = Σ_j V_j W(r_ij, l) over the

@@ -327,7 +327,7 @@ impl Stepper {
             // are seen again at each support (a step's sweeps carry Γ to first order only).
             for _ in 0..30 {
                 self.wall_pass(p, walls);
-                self.adapt(p, walls);
+                self.adapt(p, walls, 1);
             }
         }
         self.evaluate(p, domain);
@@ -372,29 +372,29 @@ impl Stepper {
                 }
             }
             Smoothing::Adaptive { .. } => {
-                for _ in 0..ADAPT_SWEEPS {
-                    self.adapt(p, walls);
-                    // Γ at the new supports, so the next sweep's relation and the forces see
-                    // the walls' exact mass (carrying it to first order left the energy drifting
-                    // 1.5e-3 in 1500 steps of a wave among islands).
-                    if let (Some(w), Some(wm)) = (walls, &self.wall_mass) {
-                        boundary::update_wall_mass(wm, w, p, &mut self.views);
-                    }
+                self.adapt(p, walls, ADAPT_SWEEPS);
+                // Γ at the final supports, so the forces see the walls' exact mass.
+                if let (Some(w), Some(wm)) = (walls, &self.wall_mass) {
+                    boundary::update_wall_mass(wm, w, p, &mut self.views);
                 }
             }
         }
     }
 
-    fn adapt(&mut self, p: &mut Particles, walls: Option<&Walls>) {
+    /// `sweeps` Newton sweeps on the adaptive supports ([`height::adapt_support`]).
+    fn adapt(&mut self, p: &mut Particles, walls: Option<&Walls>, sweeps: usize) {
         if let Smoothing::Adaptive { max_ratio } = self.model.smoothing {
             let l0 = self.model.kernel.support();
             let bounds = height::SupportBounds {
                 min: 0.5 * l0,
                 max: max_ratio * l0,
             };
-            let v = self.terms.walls.then_some(&self.views);
-            let mass = walls.is_some() && self.wall_mass.is_some();
-            height::adapt_support(&self.grid, &self.model.kernel, l0, bounds, v, mass, p);
+            let around = height::AdaptWalls {
+                views: self.terms.walls.then_some(&self.views),
+                mass: walls.zip(self.wall_mass.as_ref()).map(|(w, m)| (m, w)),
+            };
+            let kernel = &self.model.kernel;
+            height::adapt_support(&self.grid, kernel, l0, bounds, around, sweeps, p);
             self.grid.set_reach(&p.l);
         }
     }
