@@ -42,10 +42,10 @@ impl Kernel {
     /// Wendland kernel is the 1D C2 function (1 − q/2)³ (1.5 q + 1), σ = 5/(8h).
     pub fn with_dim(kind: KernelKind, h: f64, dim: u8) -> Self {
         let sigma = match (kind, dim) {
-            (KernelKind::CubicSpline, 1) => 2.0 / (3.0 * h),
-            (KernelKind::Wendland, 1) => 5.0 / (8.0 * h),
-            (KernelKind::CubicSpline, _) => 10.0 / (7.0 * PI * h * h),
-            (KernelKind::Wendland, _) => 7.0 / (4.0 * PI * h * h),
+            (KernelKind::CubicSpline, 1) => Cubic1::sigma(h),
+            (KernelKind::Wendland, 1) => Wendland1::sigma(h),
+            (KernelKind::CubicSpline, _) => Cubic2::sigma(h),
+            (KernelKind::Wendland, _) => Wendland2::sigma(h),
         };
         Kernel {
             kind,
@@ -196,7 +196,8 @@ impl Kernel {
         match self.shape() {
             ShapeKind::Wendland2 => Wendland2::w_dw(self.factors(), r),
             ShapeKind::Wendland1 => Wendland1::w_dw(self.factors(), r),
-            ShapeKind::Cubic => Cubic::w_dw(self.factors(), r),
+            ShapeKind::Cubic2 => Cubic2::w_dw(self.factors(), r),
+            ShapeKind::Cubic1 => Cubic1::w_dw(self.factors(), r),
         }
     }
 
@@ -207,7 +208,8 @@ impl Kernel {
         match self.shape() {
             ShapeKind::Wendland2 => Wendland2::dw(self.factors(), r),
             ShapeKind::Wendland1 => Wendland1::dw(self.factors(), r),
-            ShapeKind::Cubic => Cubic::dw(self.factors(), r),
+            ShapeKind::Cubic2 => Cubic2::dw(self.factors(), r),
+            ShapeKind::Cubic1 => Cubic1::dw(self.factors(), r),
         }
     }
 }
@@ -244,26 +246,43 @@ impl Kernel {
         match (self.kind, self.dim) {
             (KernelKind::Wendland, 1) => ShapeKind::Wendland1,
             (KernelKind::Wendland, _) => ShapeKind::Wendland2,
-            (KernelKind::CubicSpline, _) => ShapeKind::Cubic,
+            (KernelKind::CubicSpline, 1) => ShapeKind::Cubic1,
+            (KernelKind::CubicSpline, _) => ShapeKind::Cubic2,
         }
     }
 }
 
-/// Which [`Shape`] a kernel is (the cubic spline is one formula in 1D and 2D: only σ differs).
+/// Which [`Shape`] a kernel is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ShapeKind {
     /// [`Wendland2`].
     Wendland2,
     /// [`Wendland1`].
     Wendland1,
-    /// [`Cubic`].
-    Cubic,
+    /// [`Cubic2`].
+    Cubic2,
+    /// [`Cubic1`].
+    Cubic1,
 }
 
 /// A kernel function as a type, so that a pair loop is compiled once per kernel with no
 /// match on the kind or dimension inside it. The arithmetic is [`Kernel`]'s, operation for
 /// operation (its methods call these), so a loop written over a shape sums the same bits.
 pub trait Shape: Copy + Send + Sync {
+    /// σ at smoothing length `h` (m), before any lattice factor.
+    fn sigma(h: f64) -> f64;
+
+    /// The factors of `k` at support `l`: bit for bit [`Kernel::factors_at`], without its
+    /// match on the kernel.
+    #[inline(always)]
+    fn factors(k: &Kernel, l: f64) -> Factors {
+        let h = 0.5 * l;
+        Factors {
+            sigma: Self::sigma(h) * k.norm,
+            inv_h: 1.0 / h,
+        }
+    }
+
     /// W(r) and W'(r)/r, 0 beyond the support ([`Kernel::w_and_dw_over_r`]).
     fn w_dw(f: Factors, r: f64) -> (f64, f64);
     /// W'(r)/r ([`Kernel::dw_over_r`]).
@@ -276,11 +295,18 @@ pub struct Wendland2;
 /// Wendland C2 in 1D: W = σ (1 − q/2)³ (1.5q + 1).
 #[derive(Debug, Clone, Copy)]
 pub struct Wendland1;
-/// Monaghan's M4 cubic spline (1D or 2D).
+/// Monaghan's M4 cubic spline in 2D, σ = 10/(7π h²).
 #[derive(Debug, Clone, Copy)]
-pub struct Cubic;
+pub struct Cubic2;
+/// Monaghan's M4 cubic spline in 1D, σ = 2/(3h).
+#[derive(Debug, Clone, Copy)]
+pub struct Cubic1;
 
 impl Shape for Wendland2 {
+    #[inline(always)]
+    fn sigma(h: f64) -> f64 {
+        7.0 / (4.0 * PI * h * h)
+    }
     #[inline(always)]
     fn w_dw(f: Factors, r: f64) -> (f64, f64) {
         let q = r * f.inv_h;
@@ -304,6 +330,10 @@ impl Shape for Wendland2 {
 
 impl Shape for Wendland1 {
     #[inline(always)]
+    fn sigma(h: f64) -> f64 {
+        5.0 / (8.0 * h)
+    }
+    #[inline(always)]
     fn w_dw(f: Factors, r: f64) -> (f64, f64) {
         let q = r * f.inv_h;
         let s2 = f.sigma * f.inv_h * f.inv_h;
@@ -324,32 +354,62 @@ impl Shape for Wendland1 {
     }
 }
 
-impl Shape for Cubic {
+/// The cubic spline's W and W'/r, one formula in 1D and 2D (only σ differs).
+#[inline(always)]
+fn cubic_w_dw(f: Factors, r: f64) -> (f64, f64) {
+    let q = r * f.inv_h;
+    let w = if q < 1.0 {
+        f.sigma * (1.0 - 1.5 * q * q + 0.75 * q * q * q)
+    } else if q < 2.0 {
+        let t = 2.0 - q;
+        f.sigma * 0.25 * t * t * t
+    } else {
+        0.0
+    };
+    (w, cubic_dw(f, r))
+}
+
+#[inline(always)]
+fn cubic_dw(f: Factors, r: f64) -> f64 {
+    let q = r * f.inv_h;
+    let s = f.sigma * f.inv_h * f.inv_h;
+    if q < 1.0 {
+        s * (-3.0 + 2.25 * q)
+    } else if q < 2.0 {
+        let t = 2.0 - q;
+        -0.75 * s * t * t / q
+    } else {
+        0.0
+    }
+}
+
+impl Shape for Cubic2 {
+    #[inline(always)]
+    fn sigma(h: f64) -> f64 {
+        10.0 / (7.0 * PI * h * h)
+    }
     #[inline(always)]
     fn w_dw(f: Factors, r: f64) -> (f64, f64) {
-        let q = r * f.inv_h;
-        let w = if q < 1.0 {
-            f.sigma * (1.0 - 1.5 * q * q + 0.75 * q * q * q)
-        } else if q < 2.0 {
-            let t = 2.0 - q;
-            f.sigma * 0.25 * t * t * t
-        } else {
-            0.0
-        };
-        (w, Self::dw(f, r))
+        cubic_w_dw(f, r)
     }
     #[inline(always)]
     fn dw(f: Factors, r: f64) -> f64 {
-        let q = r * f.inv_h;
-        let s = f.sigma * f.inv_h * f.inv_h;
-        if q < 1.0 {
-            s * (-3.0 + 2.25 * q)
-        } else if q < 2.0 {
-            let t = 2.0 - q;
-            -0.75 * s * t * t / q
-        } else {
-            0.0
-        }
+        cubic_dw(f, r)
+    }
+}
+
+impl Shape for Cubic1 {
+    #[inline(always)]
+    fn sigma(h: f64) -> f64 {
+        2.0 / (3.0 * h)
+    }
+    #[inline(always)]
+    fn w_dw(f: Factors, r: f64) -> (f64, f64) {
+        cubic_w_dw(f, r)
+    }
+    #[inline(always)]
+    fn dw(f: Factors, r: f64) -> f64 {
+        cubic_dw(f, r)
     }
 }
 
@@ -367,8 +427,12 @@ macro_rules! with_shape {
                 type $S = $crate::kernel::Wendland1;
                 $body
             }
-            $crate::kernel::ShapeKind::Cubic => {
-                type $S = $crate::kernel::Cubic;
+            $crate::kernel::ShapeKind::Cubic2 => {
+                type $S = $crate::kernel::Cubic2;
+                $body
+            }
+            $crate::kernel::ShapeKind::Cubic1 => {
+                type $S = $crate::kernel::Cubic1;
                 $body
             }
         }
@@ -481,6 +545,36 @@ mod tests {
             proptest::prop_assert!((w - k.w(r)).abs() <= 1e-13 * k.w(0.0));
             if r > 0.0 {
                 proptest::prop_assert!((d * r - k.dw(r)).abs() <= 1e-12 * unit.dw(1.0).abs() / (h * scale));
+            }
+        }
+    }
+
+    /// The pair loops build each pair's kernel through its shape ([`Shape::factors`]); the
+    /// factors must be [`Kernel::with_support`]'s bit for bit, or the fused passes would
+    /// not sum what the separate ones did.
+    #[test]
+    fn shape_factors_are_the_kernels_bits() {
+        for (kind, dim) in [(KINDS[0], 1), (KINDS[1], 1), (KINDS[0], 2), (KINDS[1], 2)] {
+            let k = Kernel::with_dim(kind, 0.065, dim).normalised_on_lattice(0.05);
+            for l in [0.013, 0.1, 0.13, 0.1337, 0.52, 7.0] {
+                let f = crate::with_shape!(k, S => S::factors(&k, l));
+                let g = k.factors_at(l);
+                assert_eq!(
+                    f.sigma.to_bits(),
+                    g.sigma.to_bits(),
+                    "{kind:?} {dim}D l={l}"
+                );
+                assert_eq!(
+                    f.inv_h.to_bits(),
+                    g.inv_h.to_bits(),
+                    "{kind:?} {dim}D l={l}"
+                );
+                let kl = k.with_support(l);
+                assert_relative_eq!(
+                    kl.w(0.3 * l),
+                    k.w(0.3 * k.support()) * k.h().powi(dim as i32) / (0.5 * l).powi(dim as i32),
+                    max_relative = 1e-12
+                );
             }
         }
     }

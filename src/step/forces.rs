@@ -164,7 +164,7 @@ fn viscosity_with<S: Shape>(
                     if seen == 0.0 {
                         continue;
                     }
-                    let f = pairs.factor::<S>(&flow, i, j, dx, dy, r2, seen);
+                    let f = pairs.factor::<S>(&flow, i, j, dx, dy, r2.sqrt(), seen);
                     ax_ += f * (u[j] - u[i]);
                     ay_ += f * (v[j] - v[i]);
                 }
@@ -209,7 +209,8 @@ impl ViscousPairs<'_> {
         r2 < lij * lij
     }
 
-    /// The factor F with a_i += F (u_j − u_i) for a pair within reach, of visibility `seen`.
+    /// The factor F with a_i += F (u_j − u_i) for a pair at distance `r` within reach, of
+    /// visibility `seen`.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
     pub fn factor<S: Shape>(
@@ -219,13 +220,13 @@ impl ViscousPairs<'_> {
         j: usize,
         dx: f64,
         dy: f64,
-        r2: f64,
+        r: f64,
         seen: f64,
     ) -> f64 {
         let Viscosity { mu, alpha, g } = self.c;
         let (u, v, h, vol, l) = (f.u, f.v, f.h, f.vol, f.l);
         let lij = 0.5 * (l[i] + l[j]);
-        let k = self.kernel.factors_at(lij);
+        let k = S::factors(&self.kernel, lij);
         let mut a = alpha;
         if let Some((coefficient, s)) = self.bore
             && (u[i] - u[j]) * dx + (v[i] - v[j]) * dy < 0.0
@@ -233,6 +234,6 @@ impl ViscousPairs<'_> {
             a += coefficient * s[i].max(s[j]);
         }
         let nu = mu + a * lij * (0.5 * g * (h[i] + h[j])).sqrt();
-        -2.0 * nu * seen * S::dw(k, r2.sqrt()) * 2.0 * vol[j] / (h[i] + h[j])
+        -2.0 * nu * seen * S::dw(k, r) * 2.0 * vol[j] / (h[i] + h[j])
     }
 }

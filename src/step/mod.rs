@@ -362,9 +362,9 @@ impl Stepper {
     /// Heights (and, with a fixed support, the raw gradient Σ V ∇W): with the variational
     /// walls, h = S/γ, and Γ is left at the final supports for the forces.
     fn raw_height(&mut self, p: &mut Particles, walls: Option<&Walls>) {
-        self.grad_h.resize(p.len(), [0.0; 2]);
         match self.model.smoothing {
             Smoothing::Fixed => {
+                self.grad_h.resize(p.len(), [0.0; 2]);
                 let v = self.terms.walls.then_some(&self.views);
                 height::height_and_gradient(&self.grid, &self.model.kernel, v, p, &mut self.grad_h);
                 if walls.is_some() && self.wall_mass.is_some() {
@@ -414,6 +414,8 @@ impl Stepper {
             self.balanced(p, domain, walls, t0, t1);
             return;
         }
+        // Only the other forms read ∇h (the balanced adaptive step holds no such buffer).
+        self.grad_h.resize(p.len(), [0.0; 2]);
         let kernel = &self.model.kernel;
         let shepard = c.height == HeightModel::Shepard;
         if shepard {

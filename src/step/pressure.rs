@@ -263,22 +263,26 @@ impl Pass<'_> {
                         }
                         let (dx, dy) = grid.min_image(xi - x[j], yi - y[j]);
                         let r2 = dx * dx + dy * dy;
+                        let lmax = l[i].max(l[j]);
+                        if r2 >= lmax * lmax {
+                            // Beyond both supports, so beyond the viscosity's mean one too.
+                            continue;
+                        }
+                        let r = r2.sqrt();
                         let pj = [xi - dx, yi - dy];
                         if let Some(vp) = viscous
                             && vp.reaches(&flow, i, j, r2)
                         {
                             let seen = view.map_or(1.0, |w| w.visibility([xi, yi], pj));
                             if seen != 0.0 {
-                                let f = vp.factor::<S>(&flow, i, j, dx, dy, r2, seen);
+                                let f = vp.factor::<S>(&flow, i, j, dx, dy, r, seen);
                                 sx_ += f * (u[j] - u[i]);
                                 sy_ += f * (v[j] - v[i]);
                             }
                         }
-                        let lmax = l[i].max(l[j]);
-                        if r2 >= lmax * lmax || r2 == 0.0 {
+                        if r2 == 0.0 {
                             continue;
                         }
-                        let r = r2.sqrt();
                         if r < rep.pair_range {
                             // −∂E_rep/∂r pushes i away from j: a_i += f/V_i (p_i − p_j)/r. (No
                             // two particles are this close across a wall: both keep 0.25 Δx.)
