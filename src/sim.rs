@@ -188,8 +188,9 @@ pub struct BodyVolume {
 }
 
 /// How far from a particle walls can matter: the largest support a particle can have, and the
-/// visibility fade past it.
-pub(crate) fn wall_reach(model: &Model) -> f64 {
+/// visibility fade past it; with adaptive supports also the typical one (1.5 l₀), so that the
+/// near-wall masks answer for the water that is not thinning (`Walls::set_reaches`).
+pub(crate) fn wall_reaches(model: &Model) -> Vec<f64> {
     let ratio = match model.smoothing {
         crate::step::Smoothing::Adaptive { max_ratio } => max_ratio.max(1.0),
         crate::step::Smoothing::Fixed => 1.0,
@@ -197,7 +198,9 @@ pub(crate) fn wall_reach(model: &Model) -> f64 {
     // Views look past the support by the visibility's fade, so that a segment whose end is
     // just beyond it already hides part of it: the near mask must answer for that radius, or
     // it answers "may be near" for every particle.
-    ratio * model.kernel.support() + crate::step::boundary::FADE_PAST * model.dx
+    let fade = crate::step::boundary::FADE_PAST * model.dx;
+    let l0 = model.kernel.support();
+    vec![ratio.min(1.5) * l0 + fade, ratio * l0 + fade]
 }
 
 /// A step that would leave more than this many steps to the next output time is a stall:
@@ -237,7 +240,7 @@ impl Simulation {
         let mut particles = particles;
         let mut walls = walls;
         if let Some(w) = &mut walls {
-            w.set_reach(wall_reach(&model));
+            w.set_reaches(&wall_reaches(&model));
         }
         if let Some(w) = &walls {
             let keep: Vec<bool> = (0..particles.len())

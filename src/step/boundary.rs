@@ -512,8 +512,13 @@ pub fn wall_views(
     } = options;
     let n = p.len();
     out.slot.resize(n, u32::MAX);
+    // A view only where a wall is within the support and the fade past it, for certain: the
+    // near mask is conservative (on the Faroe coast at Δx = 500 m it let 87 % of the sea
+    // through, where 44 % has a wall that close), and a view is 844 B and a Γ integral.
+    // Particles without one would see no wall through it, so leaving it out changes nothing.
     out.slot.par_iter_mut().enumerate().for_each(|(i, s)| {
-        *s = if walls.may_be_near([p.x[i], p.y[i]], p.l[i] + FADE_PAST * dx) {
+        let (pi, r) = ([p.x[i], p.y[i]], p.l[i] + FADE_PAST * dx);
+        *s = if walls.may_be_near(pi, r) && walls.nearest(pi, r).is_some() {
             0
         } else {
             u32::MAX
@@ -526,10 +531,19 @@ pub fn wall_views(
             out.owner.push(i as u32);
         }
     }
-    out.near.resize(out.owner.len(), WallView::default());
+    // An eighth of headroom when the views outgrow their buffers: growing by doubling, a
+    // coast whose near band gained a few particles held twice the memory it needed.
+    let views = out.owner.len();
+    if out.near.capacity() < views {
+        out.near.reserve_exact(views + views / 8 - out.near.len());
+    }
+    if out.gamma.capacity() < views {
+        out.gamma.reserve_exact(views + views / 8 - out.gamma.len());
+    }
+    out.near.resize(views, WallView::default());
     // Γ stays zero (no view reports one) unless the `tables` model computes it.
     out.gamma.clear();
-    out.gamma.resize(out.owner.len(), Gamma::default());
+    out.gamma.resize(views, Gamma::default());
     let owner = &out.owner;
     let gammas = out.gamma.par_iter_mut();
     out.near

@@ -502,11 +502,17 @@ impl Stepper {
         pressure::coefficients(&around, p, &mut self.href, &mut self.coef);
         let t2 = Instant::now();
         let kernel = self.model.kernel;
-        self.kf.resize(p.len(), Default::default());
-        self.kf
-            .par_iter_mut()
-            .zip(p.l.par_iter())
-            .for_each(|(f, &l)| *f = kernel.factors_at(l));
+        if matches!(self.model.smoothing, Smoothing::Fixed) {
+            // One support for all: one set of factors (16 B/particle saved).
+            self.kf.clear();
+            self.kf.push(kernel.factors_at(kernel.support()));
+        } else {
+            self.kf.resize(p.len(), Default::default());
+            self.kf
+                .par_iter_mut()
+                .zip(p.l.par_iter())
+                .for_each(|(f, &l)| *f = kernel.factors_at(l));
+        }
         // The bore sensor first: the viscosity that rides in the force sweep reads it.
         let (visc, bore) = (self.viscosity(), self.model.bore_viscosity);
         if self.terms.viscosity && bore > 0.0 {

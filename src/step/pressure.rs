@@ -188,7 +188,7 @@ pub fn coefficients(around: &Around, p: &Particles, href: &mut Vec<f64>, coef: &
 
 /// The balanced accelerations (module docs) into `p.ax`, `p.ay`, replacing what was there.
 /// `href` and `coef` are from [`coefficients`], `kf` holds each particle's kernel factors at
-/// its support ([`Kernel::factors_at`]). With `viscous`, the same sweep adds E5's viscous
+/// its support ([`Kernel::factors_at`]), or one set for all when the support is fixed. With `viscous`, the same sweep adds E5's viscous
 /// acceleration ([`forces::viscosity`], summed apart and added last, so the result is that
 /// pass's bit for bit) instead of walking the neighbourhood again.
 #[allow(clippy::too_many_arguments)]
@@ -249,7 +249,9 @@ impl Pass<'_> {
             .for_each(|(i, (ax, ay))| {
                 let (xi, yi) = (x[i], y[i]);
                 let view = views.and_then(|v| v.get(i));
-                let ki = kf[i];
+                let uniform = kf.len() == 1;
+                let factors = |j: usize| if uniform { kf[0] } else { kf[j] };
+                let ki = factors(i);
                 let ci = coef[i];
                 let (mut fx, mut fy) = (0.0, 0.0);
                 let (mut sx, mut sy) = (0.0, 0.0);
@@ -307,7 +309,7 @@ impl Pass<'_> {
                             }
                         }
                         if r < l[j] {
-                            let (w, dw) = S::w_dw(kf[j], r);
+                            let (w, dw) = S::w_dw(factors(j), r);
                             let cj = coef[j];
                             match views.and_then(|v| v.get(j)) {
                                 None => {
@@ -333,7 +335,7 @@ impl Pass<'_> {
                                 return;
                             }
                             let r = r2.sqrt();
-                            let s = ci * S::dw(ki, r) + coef[j] * S::dw(kf[j], r);
+                            let s = ci * S::dw(ki, r) + coef[j] * S::dw(factors(j), r);
                             fx -= vol[j] * s * dx;
                             fy -= vol[j] * s * dy;
                         });

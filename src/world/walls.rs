@@ -76,7 +76,8 @@ pub struct Walls {
     loops: Option<Polyline>,
     chains: Option<Polyline>,
     segments: usize,
-    near: Option<NearMask>,
+    /// Near-wall masks, finest first: each answers for radii up to 3/4 of its cell.
+    near: Vec<NearMask>,
     /// What was repaired to build these walls, if their loops touched, overlapped or crossed.
     repair: Option<Repair>,
 }
@@ -208,7 +209,7 @@ impl Walls {
             loops,
             chains,
             segments,
-            near: None,
+            near: Vec::new(),
             repair: None,
         }
     }
@@ -222,12 +223,30 @@ impl Walls {
     /// largest support a particle can have. Queries of larger radius still work, through the
     /// BVH alone.
     pub fn set_reach(&mut self, reach: f64) {
-        self.near = NearMask::new(&self.walls, reach);
+        self.set_reaches(&[reach]);
+    }
+
+    /// [`Walls::set_reach`] with a mask for each radius in `reaches`: a query is answered by
+    /// the finest mask made for its radius. A mask made only for the largest support marks a
+    /// band of about four of its cells round every wall, so with adaptive supports up to 4 l₀
+    /// the water within 16 l₀ of a coast looked near it (and built wall views every step);
+    /// the typical support's mask keeps that band to a few supports.
+    pub fn set_reaches(&mut self, reaches: &[f64]) {
+        let mut r: Vec<f64> = reaches.to_vec();
+        r.sort_by(f64::total_cmp);
+        r.dedup();
+        self.near = r
+            .into_iter()
+            .filter_map(|reach| NearMask::new(&self.walls, reach))
+            .collect();
     }
 
     #[inline]
     fn far(&self, p: [f64; 2], r: f64) -> bool {
-        self.near.as_ref().is_some_and(|m| m.far(p, r))
+        self.near
+            .iter()
+            .find(|m| r <= 0.75 * m.cell)
+            .is_some_and(|m| m.far(p, r))
     }
 
     /// False only when no wall is within `r` of `p` for certain (the near mask's answer);
@@ -1098,7 +1117,8 @@ mod tests {
         ];
         let mut w = Walls::new(walls.clone());
         let reach = 0.4;
-        w.set_reach(reach);
+        // A finer mask for the small radii as well: each query must stay conservative.
+        w.set_reaches(&[0.1, reach]);
         let cell = reach / 0.75;
         for i in 0..300 {
             for j in 0..300 {
@@ -1115,13 +1135,20 @@ mod tests {
                     })
                     .map(|(a, b)| segment_distance(p, a, b))
                     .fold(f64::INFINITY, f64::min);
-                for r in [0.05, 0.2, reach] {
+                for r in [0.05, 0.075, 0.2, reach] {
                     if w.far(p, r) {
                         assert!(d >= r, "{p:?}: called far for r = {r}, wall at {d}");
                     }
                 }
                 if d > 2.0 * 2f64.sqrt() * cell {
                     assert!(w.far(p, reach), "{p:?}: {d} from the walls, not called far");
+                }
+                // The fine mask is what keeps the band of "near" points narrow.
+                if d > 2.0 * 2f64.sqrt() * 0.1 / 0.75 {
+                    assert!(
+                        w.far(p, 0.1),
+                        "{p:?}: {d} from the walls, not far for r = 0.1"
+                    );
                 }
             }
         }
