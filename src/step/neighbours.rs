@@ -286,9 +286,14 @@ impl CellGrid {
             // Only the cells that [p − far, p + far] overlaps can pass the gap test below:
             // with supports just above the cell side, `reach` is 2 and would walk 25 cells
             // to find the 9 that matter. Same cells, same order, so the sums are unchanged.
-            let cell_of = |c: f64| ((c - self.origin[axis]) * self.inv_cell[axis]).floor() as i64;
-            r[0] = r[0].min(home[axis] - cell_of(at[axis] - far));
-            r[1] = r[1].min(cell_of(at[axis] + far) - home[axis]);
+            // Not where a periodic axis is shorter than the window: there one offset stands
+            // for a cell on both sides (the brute-force test's two-cell period).
+            if self.period[axis].is_none() || 2 * reach < self.dims[axis] {
+                let cell_of =
+                    |c: f64| ((c - self.origin[axis]) * self.inv_cell[axis]).floor() as i64;
+                r[0] = r[0].min(home[axis] - cell_of(at[axis] - far));
+                r[1] = r[1].min(cell_of(at[axis] + far) - home[axis]);
+            }
         }
         for dr in -rings[1][0]..=rings[1][1] {
             let row_u = iy + dr;
