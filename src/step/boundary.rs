@@ -267,6 +267,17 @@ fn blocking<const N: usize>(
     fade: [f64; 2],
 ) -> Dual<N> {
     let zero = Dual::c(0.0);
+    // A pair whose box is more than twice the fade from the segment's box cannot cross its
+    // line within the fade of its ends (the crossing lies in the pair's box, so more than 2
+    // fades from every point of the segment): the blocking below would come out exactly 0.
+    // Most of a view's 16 occluders are that far from most pairs; the test saves their
+    // square roots and divisions.
+    let m = 2.0 * fade[1];
+    let lo = |k: usize| a[k].v.min(b[k].v);
+    let hi = |k: usize| a[k].v.max(b[k].v);
+    if (0..2).any(|k| lo(k) > c[k].max(d[k]) + m || hi(k) < c[k].min(d[k]) - m) {
+        return zero;
+    }
     let (ux, uy) = (d[0] - c[0], d[1] - c[1]);
     let len = ux.hypot(uy);
     if len == 0.0 {
