@@ -2,16 +2,19 @@
 //! regression in one pass shows by itself: `cargo bench --bench passes`.
 //!
 //! Passes: neighbours (binning and reordering), height (E3 and its plain gradient), the
-//! corrected difference gradient (E8–E9), forces (pressure and viscosity), walls (the wall
-//! views of a circular wall of 10⁴ segments around the lake) and integrate (kick and drift);
-//! and the whole step for reference.
+//! corrected difference gradient (E8–E9), forces (pressure and viscosity), the default step's
+//! three walks (the fused adaptive support sweeps, the bore sensor, the balanced force walk
+//! with the viscosity), walls (the wall views of a circular wall of 10⁴ segments around the
+//! lake) and integrate (kick and drift); and the whole step for reference.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use shallows::bench::lake;
 use shallows::step::correction::{self, Corrections};
 use shallows::step::neighbours::CellGrid;
-use shallows::step::{Smoothing, boundary, forces, height, integrate};
+use shallows::step::{Smoothing, boundary, forces, height, integrate, pressure};
 use shallows::world::outline::{Interior, clean};
+use shallows::world::rest::RestLevel;
+use shallows::world::terrain::Terrain;
 use shallows::world::walls::Walls;
 use std::hint::black_box;
 
@@ -57,6 +60,51 @@ fn passes(c: &mut Criterion) {
                 g: 9.81,
             };
             forces::viscosity(&grid, &kernel, visc, None, None, &mut p);
+        })
+    });
+    // The default (adaptive, balanced) step's three walks: the fused support sweeps, the bore
+    // sensor, and the force walk carrying pressure and viscosity.
+    let l0 = kernel.support();
+    let bounds = height::SupportBounds {
+        min: 0.5 * l0,
+        max: 4.0 * l0,
+    };
+    g.bench_function("support_sweeps", |b| {
+        b.iter(|| {
+            let walls = height::AdaptWalls::default();
+            height::adapt_support(&grid, &kernel, l0, bounds, walls, 2, &mut p)
+        })
+    });
+    grid.set_reach(&p.l);
+    let mut bore = Vec::new();
+    g.bench_function("bore_sensor", |b| {
+        b.iter(|| forces::bore_sensor(&grid, &kernel, 9.81, None, &p, &mut bore))
+    });
+    let (terrain, rest) = (Terrain::Flat(0.0), RestLevel::none());
+    let around = pressure::Around {
+        g: 9.81,
+        terrain: &terrain,
+        rest: &rest,
+        views: None,
+        walls: None,
+        repulsion: pressure::Repulsion::new(sim.model().repulsion, 0.05, 2),
+    };
+    let (mut href, mut coef) = (Vec::new(), Vec::new());
+    pressure::coefficients(&around, &p, &mut href, &mut coef);
+    let kf: Vec<_> = p.l.iter().map(|&l| kernel.factors_at(l)).collect();
+    let viscous = forces::ViscousPairs {
+        c: forces::Viscosity {
+            mu: 0.0,
+            alpha: 0.005,
+            g: 9.81,
+        },
+        bore: Some((1.0, &bore[..])),
+        kernel,
+    };
+    g.bench_function("force_walk", |b| {
+        b.iter(|| {
+            let v = Some(&viscous);
+            pressure::accelerations(&grid, &kernel, &around, &href, &coef, &kf, v, &mut p)
         })
     });
     // A circular wall of 10⁴ segments just inside the lake's square: most particles are far
