@@ -241,7 +241,7 @@ impl Kernel {
         self.with_support(l).factors()
     }
 
-    /// The kernel function as a type ([`Shape`]), for [`with_shape!`].
+    /// The kernel function as a type ([`Shape`]), for the crate's `with_shape!`.
     pub fn shape(&self) -> ShapeKind {
         match (self.kind, self.dim) {
             (KernelKind::Wendland, 1) => ShapeKind::Wendland1,
@@ -415,7 +415,6 @@ impl Shape for Cubic1 {
 
 /// Runs `$body` with the type `$S` bound to `$kernel`'s [`Shape`]: the match on the kernel
 /// happens here, once, outside the loops that `$body` compiles for each shape.
-#[macro_export]
 macro_rules! with_shape {
     ($kernel:expr, $S:ident => $body:expr) => {
         match $kernel.shape() {
@@ -438,6 +437,7 @@ macro_rules! with_shape {
         }
     };
 }
+pub(crate) use with_shape;
 
 #[cfg(test)]
 mod tests {
@@ -557,7 +557,7 @@ mod tests {
         for (kind, dim) in [(KINDS[0], 1), (KINDS[1], 1), (KINDS[0], 2), (KINDS[1], 2)] {
             let k = Kernel::with_dim(kind, 0.065, dim).normalised_on_lattice(0.05);
             for l in [0.013, 0.1, 0.13, 0.1337, 0.52, 7.0] {
-                let f = crate::with_shape!(k, S => S::factors(&k, l));
+                let f = with_shape!(k, S => S::factors(&k, l));
                 let g = k.factors_at(l);
                 assert_eq!(
                     f.sigma.to_bits(),

@@ -46,7 +46,7 @@ pub fn bore_sensor(
     p: &Particles,
     out: &mut Vec<f64>,
 ) {
-    crate::with_shape!(kernel, S => bore_sensor_with::<S>(grid, kernel, g, views, p, out))
+    crate::kernel::with_shape!(kernel, S => bore_sensor_with::<S>(grid, kernel, g, views, p, out))
 }
 
 fn bore_sensor_with<S: Shape>(
@@ -127,7 +127,7 @@ pub fn viscosity(
         bore,
         kernel: *kernel,
     };
-    crate::with_shape!(kernel, S => viscosity_with::<S>(grid, &pairs, views, p))
+    crate::kernel::with_shape!(kernel, S => viscosity_with::<S>(grid, &pairs, views, p))
 }
 
 fn viscosity_with<S: Shape>(

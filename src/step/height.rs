@@ -111,7 +111,7 @@ pub fn adapt_support(
     sweeps: usize,
     p: &mut Particles,
 ) {
-    crate::with_shape!(kernel, S => adapt_with::<S>(grid, kernel, base, bounds, walls, sweeps, p))
+    crate::kernel::with_shape!(kernel, S => adapt_with::<S>(grid, kernel, base, bounds, walls, sweeps, p))
 }
 
 /// One neighbour (or mirror ghost) kept for the sweeps: r², r and its volume times its
@@ -260,7 +260,7 @@ pub fn support_sums(
     (x, y, vol): (&[f64], &[f64], &[f64]),
     i: usize,
 ) -> (f64, f64) {
-    crate::with_shape!(k, S => support_sums_with::<S>(grid, k, view, (x, y, vol), i))
+    crate::kernel::with_shape!(k, S => support_sums_with::<S>(grid, k, view, (x, y, vol), i))
 }
 
 #[inline(always)]

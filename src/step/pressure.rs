@@ -210,7 +210,7 @@ pub fn accelerations(
         kf,
         viscous,
     };
-    crate::with_shape!(kernel, S => pass.run::<S>(p))
+    crate::kernel::with_shape!(kernel, S => pass.run::<S>(p))
 }
 
 /// [`accelerations`]' inputs.
