@@ -452,7 +452,7 @@ fn mul(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
 /// support (the walls' near mask says which, conservatively). A view is 800 bytes (mirrors and
 /// occluders) and its Γ 40; a particle far from every wall costs 4 bytes here instead, so a walled flood
 /// holds about as much per particle as one without walls.
-#[derive(Debug, Default)]
+#[derive(Debug, Default, Clone)]
 pub struct WallViews {
     /// Per particle: its index in `near`, or `u32::MAX` when no wall can be in its support.
     slot: Vec<u32>,
@@ -524,12 +524,13 @@ pub fn wall_views(
     let n = p.len();
     out.slot.resize(n, u32::MAX);
     // A view only where a wall is within the support and the fade past it, for certain: the
-    // near mask is conservative (on the Faroe coast at Δx = 500 m it let 87 % of the sea
-    // through, where 44 % has a wall that close), and a view is 844 B and a Γ integral.
+    // near masks are conservative (on the Faroe sea at Δx = 500 m they let 44 % of the water
+    // through, where 16 % has a wall that close), and a view is 844 B and a Γ integral.
     // Particles without one would see no wall through it, so leaving it out changes nothing.
+    // (`nearest` asks the masks first, so the many far particles cost one lookup.)
     out.slot.par_iter_mut().enumerate().for_each(|(i, s)| {
         let (pi, r) = ([p.x[i], p.y[i]], p.l[i] + FADE_PAST * dx);
-        *s = if walls.may_be_near(pi, r) && walls.nearest(pi, r).is_some() {
+        *s = if walls.nearest(pi, r).is_some() {
             0
         } else {
             u32::MAX

@@ -2,7 +2,7 @@
 //! (E4b) and viscosity (E5). Only the terms the scene needs are evaluated.
 
 use crate::kernel::{Kernel, Shape};
-use crate::step::boundary::{WallViews, for_each_ghost};
+use crate::step::boundary::{WallView, WallViews, for_each_ghost};
 use crate::step::neighbours::CellGrid;
 use crate::world::particles::Particles;
 use crate::world::terrain::Terrain;
@@ -143,7 +143,7 @@ fn viscosity_with<S: Shape>(
         vol: &p.vol,
         l: &p.l,
     };
-    let (x, y, u, v) = (&p.x, &p.y, &p.u, &p.v);
+    let (x, y) = (&p.x, &p.y);
     p.ax.par_iter_mut()
         .zip(p.ay.par_iter_mut())
         .enumerate()
@@ -159,14 +159,13 @@ fn viscosity_with<S: Shape>(
                     if j == i || !pairs.reaches(&flow, i, j, r2) {
                         continue;
                     }
-                    let seen =
-                        view.map_or(1.0, |w| w.visibility([x[i], y[i]], [x[i] - dx, y[i] - dy]));
-                    if seen == 0.0 {
-                        continue;
+                    let at = [x[i], y[i]];
+                    if let Some([ex, ey]) =
+                        pairs.pull::<S>(&flow, view, (i, j), at, [dx, dy], r2.sqrt())
+                    {
+                        ax_ += ex;
+                        ay_ += ey;
                     }
-                    let f = pairs.factor::<S>(&flow, i, j, dx, dy, r2.sqrt(), seen);
-                    ax_ += f * (u[j] - u[i]);
-                    ay_ += f * (v[j] - v[i]);
                 }
                 (sx, sy) = (ax_, ay_);
             });
@@ -209,11 +208,32 @@ impl ViscousPairs<'_> {
         r2 < lij * lij
     }
 
+    /// The viscous acceleration F (u_j − u_i) that j at offset p_i − p_j = `d` (distance `r`,
+    /// within reach) gives i at `at`, weighted by how visible j is through i's `view`; None
+    /// where a wall hides j.
+    #[inline(always)]
+    pub fn pull<S: Shape>(
+        &self,
+        f: &Flow,
+        view: Option<&WallView>,
+        (i, j): (usize, usize),
+        at: [f64; 2],
+        [dx, dy]: [f64; 2],
+        r: f64,
+    ) -> Option<[f64; 2]> {
+        let seen = view.map_or(1.0, |w| w.visibility(at, [at[0] - dx, at[1] - dy]));
+        if seen == 0.0 {
+            return None;
+        }
+        let k = self.factor::<S>(f, i, j, dx, dy, r, seen);
+        Some([k * (f.u[j] - f.u[i]), k * (f.v[j] - f.v[i])])
+    }
+
     /// The factor F with a_i += F (u_j − u_i) for a pair at distance `r` within reach, of
     /// visibility `seen`.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
-    pub fn factor<S: Shape>(
+    fn factor<S: Shape>(
         &self,
         f: &Flow,
         i: usize,

@@ -91,9 +91,9 @@ pub struct AdaptWalls<'a> {
 /// the relation is Vacondio et al.'s l = η √(V/h), η = l₀/Δx.
 ///
 /// Each sweep needs only the particle's own support, so the sweeps run one after another
-/// per particle over one walk of the cells: the neighbours within the largest support the
-/// sweeps can reach (×1.25 a sweep) are kept in a per-thread list with their distances and
-/// visibility, and each sweep sums over the list in the walk's order (the sums are those of
+/// per particle over one walk of the cells: the neighbours within 1.02 l are kept in a
+/// per-thread list with their distances and visibility (gathered again should a sweep grow l
+/// past that), and each sweep sums over the list in the walk's order (the sums are those of
 /// separate sweeps bit for bit).
 ///
 /// With the variational walls, h(l) = S(l)/γ(l) for the particles near a wall, with
@@ -181,7 +181,7 @@ fn adapt_with<S: Shape>(
                         gathered = gather(l0 * GATHER_MARGIN, real, ghosts);
                     }
                     let f = kernel.factors_at(l0);
-                    let lim = f_support(l0);
+                    let lim = l0 * l0;
                     let (mut s, mut d) = (0.0, 0.0);
                     for &(r2, r, vj) in real.iter().chain(ghosts.iter()) {
                         if r2 < lim {
@@ -241,12 +241,6 @@ fn adapt_with<S: Shape>(
 
 /// How much wider than the support the adapt sweeps' neighbour list is gathered.
 const GATHER_MARGIN: f64 = 1.02;
-
-/// r² below which a pair is inside support `l`: the test the sweeps always used (r² < l²).
-#[inline(always)]
-fn f_support(l: f64) -> f64 {
-    l * l
-}
 
 /// For particle `i` with the kernel `k` at its support l: s = Σ_j V_j W(r_ij, l) over the
 /// neighbours it sees and the mirror ghosts (E3), and d = Σ_j V_j (D W + r W') so that

@@ -188,9 +188,10 @@ pub fn coefficients(around: &Around, p: &Particles, href: &mut Vec<f64>, coef: &
 
 /// The balanced accelerations (module docs) into `p.ax`, `p.ay`, replacing what was there.
 /// `href` and `coef` are from [`coefficients`], `kf` holds each particle's kernel factors at
-/// its support ([`Kernel::factors_at`]), or one set for all when the support is fixed. With `viscous`, the same sweep adds E5's viscous
-/// acceleration ([`forces::viscosity`], summed apart and added last, so the result is that
-/// pass's bit for bit) instead of walking the neighbourhood again.
+/// its support ([`Kernel::factors_at`]), or one set for all when the support is fixed. With
+/// `viscous`, the same sweep adds E5's viscous acceleration ([`forces::viscosity`], summed
+/// apart and added last, so the result is that pass's bit for bit) instead of walking the
+/// neighbourhood again.
 #[allow(clippy::too_many_arguments)]
 pub fn accelerations(
     grid: &CellGrid,
@@ -202,169 +203,148 @@ pub fn accelerations(
     viscous: Option<&ViscousPairs>,
     p: &mut Particles,
 ) {
-    let pass = Pass {
-        grid,
-        around,
-        href,
-        coef,
-        kf,
-        viscous,
+    crate::kernel::with_shape!(kernel, S => accelerations_with::<S>(grid, around, href, coef, kf, viscous, p))
+}
+
+#[allow(clippy::too_many_arguments)]
+fn accelerations_with<S: Shape>(
+    grid: &CellGrid,
+    around: &Around,
+    href: &[f64],
+    coef: &[f64],
+    kf: &[Factors],
+    viscous: Option<&ViscousPairs>,
+    p: &mut Particles,
+) {
+    let flow = Flow {
+        u: &p.u,
+        v: &p.v,
+        h: &p.h,
+        vol: &p.vol,
+        l: &p.l,
     };
-    crate::kernel::with_shape!(kernel, S => pass.run::<S>(p))
-}
-
-/// [`accelerations`]' inputs.
-struct Pass<'a> {
-    grid: &'a CellGrid,
-    around: &'a Around<'a>,
-    href: &'a [f64],
-    coef: &'a [f64],
-    kf: &'a [Factors],
-    viscous: Option<&'a ViscousPairs<'a>>,
-}
-
-impl Pass<'_> {
-    fn run<S: Shape>(&self, p: &mut Particles) {
-        let Pass {
-            grid,
-            around,
-            href,
-            coef,
-            kf,
-            viscous,
-        } = *self;
-        let flow = Flow {
-            u: &p.u,
-            v: &p.v,
-            h: &p.h,
-            vol: &p.vol,
-            l: &p.l,
-        };
-        let (x, y, u, v, vol, l, h) = (&p.x, &p.y, &p.u, &p.v, &p.vol, &p.l, &p.h);
-        let (g, views, rep) = (around.g, around.views, around.repulsion);
-        let flat = around.terrain.is_flat();
-        p.ax.par_iter_mut()
-            .zip(p.ay.par_iter_mut())
-            .enumerate()
-            .for_each(|(i, (ax, ay))| {
-                let (xi, yi) = (x[i], y[i]);
-                let view = views.and_then(|v| v.get(i));
-                let uniform = kf.len() == 1;
-                let factors = |j: usize| if uniform { kf[0] } else { kf[j] };
-                let ki = factors(i);
-                let ci = coef[i];
-                let (mut fx, mut fy) = (0.0, 0.0);
-                let (mut sx, mut sy) = (0.0, 0.0);
-                let reach = l[i];
-                grid.for_each_run(xi, yi, reach, |lo, hi| {
-                    // Local sums: the closure's captures live in memory, these in registers.
-                    let (mut fx_, mut fy_, mut sx_, mut sy_) = (fx, fy, sx, sy);
-                    for j in lo..hi {
-                        if j == i {
-                            continue;
+    let (x, y, vol, l, h) = (&p.x, &p.y, &p.vol, &p.l, &p.h);
+    let (g, views, rep) = (around.g, around.views, around.repulsion);
+    let flat = around.terrain.is_flat();
+    p.ax.par_iter_mut()
+        .zip(p.ay.par_iter_mut())
+        .enumerate()
+        .for_each(|(i, (ax, ay))| {
+            let (xi, yi) = (x[i], y[i]);
+            let view = views.and_then(|v| v.get(i));
+            let uniform = kf.len() == 1;
+            let factors = |j: usize| if uniform { kf[0] } else { kf[j] };
+            let ki = factors(i);
+            let ci = coef[i];
+            let (mut fx, mut fy) = (0.0, 0.0);
+            let (mut sx, mut sy) = (0.0, 0.0);
+            let reach = l[i];
+            grid.for_each_run(xi, yi, reach, |lo, hi| {
+                // Local sums: the closure's captures live in memory, these in registers.
+                let (mut fx_, mut fy_, mut sx_, mut sy_) = (fx, fy, sx, sy);
+                for j in lo..hi {
+                    if j == i {
+                        continue;
+                    }
+                    let (dx, dy) = grid.min_image(xi - x[j], yi - y[j]);
+                    let r2 = dx * dx + dy * dy;
+                    let lmax = l[i].max(l[j]);
+                    if r2 >= lmax * lmax {
+                        // Beyond both supports, so beyond the viscosity's mean one too.
+                        continue;
+                    }
+                    let r = r2.sqrt();
+                    let pj = [xi - dx, yi - dy];
+                    if let Some(vp) = viscous
+                        && vp.reaches(&flow, i, j, r2)
+                        && let Some([ex, ey]) =
+                            vp.pull::<S>(&flow, view, (i, j), [xi, yi], [dx, dy], r)
+                    {
+                        sx_ += ex;
+                        sy_ += ey;
+                    }
+                    if r2 == 0.0 {
+                        continue;
+                    }
+                    if r < rep.pair_range {
+                        // −∂E_rep/∂r pushes i away from j: a_i += f/V_i (p_i − p_j)/r. (No
+                        // two particles are this close across a wall: both keep 0.25 Δx.)
+                        let (_, f) = rep.pair(g, vol[i], vol[j], r);
+                        fx_ += f / (vol[i] * r) * dx;
+                        fy_ += f / (vol[i] * r) * dy;
+                    }
+                    // i's sum holds j weighted by σ_ij (i's view), j's holds i by σ_ji
+                    // (j's): a_i −= V_j c_i ∂(W_ij σ_ij)/∂p_i + V_j c_j ∂(W_ji σ_ji)/∂p_i.
+                    if r < l[i] {
+                        let (w, dw) = S::w_dw(ki, r);
+                        match view {
+                            None => {
+                                fx_ -= vol[j] * ci * dw * dx;
+                                fy_ -= vol[j] * ci * dw * dy;
+                            }
+                            Some(v) => {
+                                let (sg, ga, _) = v.visibility_grad([xi, yi], pj);
+                                fx_ -= vol[j] * ci * (dw * dx * sg + w * ga[0]);
+                                fy_ -= vol[j] * ci * (dw * dy * sg + w * ga[1]);
+                            }
                         }
-                        let (dx, dy) = grid.min_image(xi - x[j], yi - y[j]);
-                        let r2 = dx * dx + dy * dy;
-                        let lmax = l[i].max(l[j]);
-                        if r2 >= lmax * lmax {
-                            // Beyond both supports, so beyond the viscosity's mean one too.
-                            continue;
+                    }
+                    if r < l[j] {
+                        let (w, dw) = S::w_dw(factors(j), r);
+                        let cj = coef[j];
+                        match views.and_then(|v| v.get(j)) {
+                            None => {
+                                fx_ -= vol[j] * cj * dw * dx;
+                                fy_ -= vol[j] * cj * dw * dy;
+                            }
+                            Some(v) => {
+                                let (sg, _, gb) = v.visibility_grad(pj, [xi, yi]);
+                                fx_ -= vol[j] * cj * (dw * dx * sg + w * gb[0]);
+                                fy_ -= vol[j] * cj * (dw * dy * sg + w * gb[1]);
+                            }
+                        }
+                    }
+                }
+                (fx, fy, sx, sy) = (fx_, fy_, sx_, sy_);
+            });
+            if let Some(v) = view {
+                // Mirror ghosts carry their source's volume, support and coefficient. They
+                // keep the exact balance (every term ∝ c) but are not variational.
+                for m in v.images() {
+                    for_each_ghost(grid, v, m, [xi, yi], reach, (x, y), |j, dx, dy, r2| {
+                        if r2 == 0.0 {
+                            return;
                         }
                         let r = r2.sqrt();
-                        let pj = [xi - dx, yi - dy];
-                        if let Some(vp) = viscous
-                            && vp.reaches(&flow, i, j, r2)
-                        {
-                            let seen = view.map_or(1.0, |w| w.visibility([xi, yi], pj));
-                            if seen != 0.0 {
-                                let f = vp.factor::<S>(&flow, i, j, dx, dy, r, seen);
-                                sx_ += f * (u[j] - u[i]);
-                                sy_ += f * (v[j] - v[i]);
-                            }
-                        }
-                        if r2 == 0.0 {
-                            continue;
-                        }
-                        if r < rep.pair_range {
-                            // −∂E_rep/∂r pushes i away from j: a_i += f/V_i (p_i − p_j)/r. (No
-                            // two particles are this close across a wall: both keep 0.25 Δx.)
-                            let (_, f) = rep.pair(g, vol[i], vol[j], r);
-                            fx_ += f / (vol[i] * r) * dx;
-                            fy_ += f / (vol[i] * r) * dy;
-                        }
-                        // i's sum holds j weighted by σ_ij (i's view), j's holds i by σ_ji
-                        // (j's): a_i −= V_j c_i ∂(W_ij σ_ij)/∂p_i + V_j c_j ∂(W_ji σ_ji)/∂p_i.
-                        if r < l[i] {
-                            let (w, dw) = S::w_dw(ki, r);
-                            match view {
-                                None => {
-                                    fx_ -= vol[j] * ci * dw * dx;
-                                    fy_ -= vol[j] * ci * dw * dy;
-                                }
-                                Some(v) => {
-                                    let (sg, ga, _) = v.visibility_grad([xi, yi], pj);
-                                    fx_ -= vol[j] * ci * (dw * dx * sg + w * ga[0]);
-                                    fy_ -= vol[j] * ci * (dw * dy * sg + w * ga[1]);
-                                }
-                            }
-                        }
-                        if r < l[j] {
-                            let (w, dw) = S::w_dw(factors(j), r);
-                            let cj = coef[j];
-                            match views.and_then(|v| v.get(j)) {
-                                None => {
-                                    fx_ -= vol[j] * cj * dw * dx;
-                                    fy_ -= vol[j] * cj * dw * dy;
-                                }
-                                Some(v) => {
-                                    let (sg, _, gb) = v.visibility_grad(pj, [xi, yi]);
-                                    fx_ -= vol[j] * cj * (dw * dx * sg + w * gb[0]);
-                                    fy_ -= vol[j] * cj * (dw * dy * sg + w * gb[1]);
-                                }
-                            }
-                        }
-                    }
-                    (fx, fy, sx, sy) = (fx_, fy_, sx_, sy_);
-                });
-                if let Some(v) = view {
-                    // Mirror ghosts carry their source's volume, support and coefficient. They
-                    // keep the exact balance (every term ∝ c) but are not variational.
-                    for m in v.images() {
-                        for_each_ghost(grid, v, m, [xi, yi], reach, (x, y), |j, dx, dy, r2| {
-                            if r2 == 0.0 {
-                                return;
-                            }
-                            let r = r2.sqrt();
-                            let s = ci * S::dw(ki, r) + coef[j] * S::dw(factors(j), r);
-                            fx -= vol[j] * s * dx;
-                            fy -= vol[j] * s * dy;
-                        });
-                    }
-                    if let Some(gm) = views.and_then(|vs| vs.gamma(i)) {
-                        // ∂h_i/∂x_i holds −(h_i/γ_i) ∇γ_i, and ∇γ = −∇Γ.
-                        fx -= ci * h[i] * gm.grad[0];
-                        fy -= ci * h[i] * gm.grad[1];
-                    }
-                    if let Some(w) = around.walls {
-                        let (_, grad) = rep.wall(w, g, vol[i], [xi, yi]);
-                        fx -= grad[0] / vol[i];
-                        fy -= grad[1] / vol[i];
-                    }
+                        let s = ci * S::dw(ki, r) + coef[j] * S::dw(factors(j), r);
+                        fx -= vol[j] * s * dx;
+                        fy -= vol[j] * s * dy;
+                    });
                 }
-                if !flat {
-                    let [bx, by] = around.terrain.gradient(xi, yi);
-                    let s = g * (1.0 - href[i] / h[i]);
-                    fx -= s * bx;
-                    fy -= s * by;
+                if let Some(gm) = views.and_then(|vs| vs.gamma(i)) {
+                    // ∂h_i/∂x_i holds −(h_i/γ_i) ∇γ_i, and ∇γ = −∇Γ.
+                    fx -= ci * h[i] * gm.grad[0];
+                    fy -= ci * h[i] * gm.grad[1];
                 }
-                *ax = fx;
-                *ay = fy;
-                if viscous.is_some() {
-                    *ax += sx;
-                    *ay += sy;
+                if let Some(w) = around.walls {
+                    let (_, grad) = rep.wall(w, g, vol[i], [xi, yi]);
+                    fx -= grad[0] / vol[i];
+                    fy -= grad[1] / vol[i];
                 }
-            });
-    }
+            }
+            if !flat {
+                let [bx, by] = around.terrain.gradient(xi, yi);
+                let s = g * (1.0 - href[i] / h[i]);
+                fx -= s * bx;
+                fy -= s * by;
+            }
+            *ax = fx;
+            *ay = fy;
+            if viscous.is_some() {
+                *ax += sx;
+                *ay += sy;
+            }
+        });
 }
 
 /// The energies of a state, each summed in particle order (J per unit density, m⁵/s²).
@@ -476,6 +456,8 @@ mod tests {
     use super::*;
     use crate::kernel::KernelKind;
     use crate::step::correction::Corrections;
+    use crate::step::height;
+    use crate::step::wall_mass::WallMass;
     use crate::step::{Domain, Model, Smoothing, Stepper, WallModel};
     use crate::world::outline::Wall;
     use crate::world::walls::Walls;
@@ -622,6 +604,158 @@ mod tests {
         );
         assert!(checked > 40, "{checked}");
         assert!(worst < 1e-5, "{worst}");
+    }
+
+    /// The adaptive scene of [`setup`] with its walls, initialised, stirred (so viscosity and
+    /// the bore sensor have work), and its heights and wall views current.
+    fn stirred() -> (Stepper, Terrain, Walls, RestLevel, Particles) {
+        let (mut model, terrain, walls, rest, mut p) =
+            setup(Smoothing::Adaptive { max_ratio: 4.0 });
+        model.viscosity = 1e-3;
+        model.artificial_viscosity = 0.005;
+        model.bore_viscosity = 1.0;
+        let domain = Domain {
+            terrain: &terrain,
+            walls: Some(&walls),
+            rest: &rest,
+        };
+        let mut st = Stepper::new(model, domain);
+        st.initialise(&mut p, domain);
+        for i in 0..p.len() {
+            p.u[i] = 0.3 * (7.0 * p.y[i]).sin();
+            p.v[i] = -0.3 * (5.0 * p.x[i]).cos();
+        }
+        (st, terrain, walls, rest, p)
+    }
+
+    /// The force walk that carries E5 gives the accelerations of the pressure walk followed by
+    /// the separate viscosity pass, bit for bit, beside walls (visibility, mirrors, Γ) and with
+    /// the bore sensor on.
+    #[test]
+    fn the_force_walk_carries_the_viscosity_bit_for_bit() {
+        let (st, terrain, walls, rest, p) = stirred();
+        let m = st.model.clone();
+        let views = Some(&st.views);
+        let around = Around {
+            g: m.g,
+            terrain: &terrain,
+            rest: &rest,
+            views,
+            walls: Some(&walls),
+            repulsion: st.repulsion(),
+        };
+        let (mut href, mut coef, mut bore) = (Vec::new(), Vec::new(), Vec::new());
+        coefficients(&around, &p, &mut href, &mut coef);
+        let kf: Vec<Factors> = p.l.iter().map(|&l| m.kernel.factors_at(l)).collect();
+        crate::step::forces::bore_sensor(&st.grid, &m.kernel, m.g, views, &p, &mut bore);
+        assert!(
+            bore.iter().any(|&s| s > 0.0),
+            "the bore sensor must act somewhere"
+        );
+        let c = st.viscosity();
+        let pairs = ViscousPairs {
+            c,
+            bore: Some((m.bore_viscosity, &bore[..])),
+            kernel: m.kernel,
+        };
+        let (mut fused, mut apart) = (p.clone(), p.clone());
+        accelerations(
+            &st.grid,
+            &m.kernel,
+            &around,
+            &href,
+            &coef,
+            &kf,
+            Some(&pairs),
+            &mut fused,
+        );
+        accelerations(
+            &st.grid, &m.kernel, &around, &href, &coef, &kf, None, &mut apart,
+        );
+        let b = Some((m.bore_viscosity, &bore[..]));
+        crate::step::forces::viscosity(&st.grid, &m.kernel, c, b, views, &mut apart);
+        let differ = (0..p.len())
+            .filter(|&i| {
+                fused.ax[i].to_bits() != apart.ax[i].to_bits()
+                    || fused.ay[i].to_bits() != apart.ay[i].to_bits()
+            })
+            .count();
+        assert_eq!(differ, 0, "{differ} of {} particles", p.len());
+        // And the viscosity is really in it.
+        let moved = (0..p.len()).filter(|&i| fused.ax[i] != p.ax[i]).count();
+        assert!(moved > p.len() / 2, "{moved}");
+    }
+
+    /// Two Newton sweeps fused over one walk (with Γ integrated again between them) give the
+    /// supports, heights and Ω of two separate sweeps with the views' Γ updated between,
+    /// bit for bit.
+    #[test]
+    fn fused_support_sweeps_are_separate_sweeps_bit_for_bit() {
+        let (st, _, walls, _, mut p) = stirred();
+        // Off the converged supports, so the sweeps move them.
+        for (i, l) in p.l.iter_mut().enumerate() {
+            *l *= 1.0 + 0.03 * ((i % 7) as f64 - 3.0) / 3.0;
+        }
+        let m = &st.model;
+        let wm = st
+            .wall_mass
+            .as_ref()
+            .expect("the tables model holds the wall mass");
+        let l0 = m.kernel.support();
+        let bounds = height::SupportBounds {
+            min: 0.5 * l0,
+            max: 4.0 * l0,
+        };
+        let mut grid = CellGrid::new(l0, m.period);
+        let (mut fused, mut apart) = (p.clone(), p.clone());
+        grid.rebuild(&mut fused);
+        grid.rebuild(&mut apart);
+        grid.set_reach(&fused.l);
+        let views = st.views.clone();
+        fn aw<'a>(v: &'a WallViews, wm: &'a WallMass, w: &'a Walls) -> height::AdaptWalls<'a> {
+            height::AdaptWalls {
+                views: Some(v),
+                mass: Some((wm, w)),
+            }
+        }
+        height::adapt_support(
+            &grid,
+            &m.kernel,
+            l0,
+            bounds,
+            aw(&views, wm, &walls),
+            2,
+            &mut fused,
+        );
+        let mut views_apart = st.views.clone();
+        let mut g2 = CellGrid::new(l0, m.period);
+        g2.rebuild(&mut apart);
+        g2.set_reach(&apart.l);
+        height::adapt_support(
+            &g2,
+            &m.kernel,
+            l0,
+            bounds,
+            aw(&views_apart, wm, &walls),
+            1,
+            &mut apart,
+        );
+        g2.set_reach(&apart.l);
+        crate::step::boundary::update_wall_mass(wm, &walls, &apart, &mut views_apart);
+        height::adapt_support(
+            &g2,
+            &m.kernel,
+            l0,
+            bounds,
+            aw(&views_apart, wm, &walls),
+            1,
+            &mut apart,
+        );
+        let same = |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits());
+        assert!(same(&fused.l, &apart.l) && same(&fused.h, &apart.h));
+        assert!(same(&fused.omega, &apart.omega));
+        let moved = (0..p.len()).filter(|&i| fused.l[i] != p.l[i]).count();
+        assert!(moved > p.len() / 2, "{moved}");
     }
 
     #[test]
