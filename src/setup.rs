@@ -7,7 +7,7 @@
 
 use crate::error::{Error, Result};
 use crate::scene::Scene;
-use crate::sim::{BodyVolume, START_CLEARANCE, Simulation, Snapshot, wall_reaches};
+use crate::sim::{BodyVolume, START_CLEARANCE, Simulation, Snapshot, prepare_walls};
 use crate::step::{Domain, Stepper};
 use crate::world::openings::Openings;
 use crate::world::particles::Particles;
@@ -541,7 +541,7 @@ impl Simulation {
         model.friction = scene_friction(scene, origin)?;
         let mut openings = scene_openings(scene, &terrain);
         if let Some(w) = &mut walls {
-            w.set_reaches(&wall_reaches(&model));
+            prepare_walls(w, &model);
         }
         let Snapshot {
             mut particles,

@@ -194,10 +194,13 @@ pub struct BodyVolume {
     pub region: f64,
 }
 
-/// How far from a particle walls can matter: the largest support a particle can have, and the
-/// visibility fade past it; with adaptive supports also the typical one (1.5 l₀), so that the
-/// near-wall masks answer for the water that is not thinning (`Walls::set_reaches`).
-pub(crate) fn wall_reaches(model: &Model) -> Vec<f64> {
+/// Prepares walls for `model`'s particles. The near-wall masks (`Walls::set_reaches`) answer
+/// for the largest support a particle can have and the visibility fade past it, and with
+/// adaptive supports also for the typical one (1.5 l₀), the water that is not thinning. The
+/// sight (`Walls::set_sight`) is the largest support with the support sweeps' 2 % margin
+/// (5 % here), so that the views skip the segments that cannot hide water; not on a
+/// periodic domain.
+pub(crate) fn prepare_walls(walls: &mut Walls, model: &Model) {
     let ratio = match model.smoothing {
         crate::step::Smoothing::Adaptive { max_ratio } => max_ratio.max(1.0),
         crate::step::Smoothing::Fixed => 1.0,
@@ -207,7 +210,10 @@ pub(crate) fn wall_reaches(model: &Model) -> Vec<f64> {
     // it answers "may be near" for every particle.
     let fade = crate::step::boundary::FADE_PAST * model.dx;
     let l0 = model.kernel.support();
-    vec![ratio.min(1.5) * l0 + fade, ratio * l0 + fade]
+    walls.set_reaches(&[ratio.min(1.5) * l0 + fade, ratio * l0 + fade]);
+    if model.period.iter().all(Option::is_none) {
+        walls.set_sight(1.05 * ratio * l0);
+    }
 }
 
 /// A step that would leave more than this many steps to the next output time is a stall:
@@ -247,7 +253,7 @@ impl Simulation {
         let mut particles = particles;
         let mut walls = walls;
         if let Some(w) = &mut walls {
-            w.set_reaches(&wall_reaches(&model));
+            prepare_walls(w, &model);
         }
         if let Some(w) = &walls {
             let keep: Vec<bool> = (0..particles.len())

@@ -93,7 +93,7 @@ pub fn enforce(walls: &Walls, d_min: f64, old: &[[f64; 2]], p: &mut Particles) -
 fn wall_groups(walls: &Walls, p: [f64; 2], l: f64) -> ([(f64, [f64; 2], f64); 2], usize) {
     let mut groups = [(f64::INFINITY, [0.0f64; 2], 0.0f64); 2];
     let mut n = 0;
-    walls.for_each_segment_near(p, l, |d, nv, dl, _| {
+    walls.for_each_segment_near(p, l, |d, nv, dl, _, _| {
         if dl < 0.0 {
             // A loop segment seen from its land side is behind land already.
             return;
@@ -115,16 +115,18 @@ fn wall_groups(walls: &Walls, p: [f64; 2], l: f64) -> ([(f64, [f64; 2], f64); 2]
 }
 
 /// The wall segments within `l` of `p` into `out`, the nearest [`MAX_SEGMENTS`] if there are
-/// more; returns how many.
+/// more, and into `hides` whether each may hide water from `p` ([`Walls::set_sight`]);
+/// returns how many.
 pub fn segments_near(
     walls: &Walls,
     p: [f64; 2],
     l: f64,
     out: &mut [[[f64; 2]; 2]; MAX_SEGMENTS],
+    hides: &mut [bool; MAX_SEGMENTS],
 ) -> usize {
     let mut dist = [f64::INFINITY; MAX_SEGMENTS];
     let mut n = 0;
-    walls.for_each_segment_near(p, l, |d, _, _, seg| {
+    walls.for_each_segment_near(p, l, |d, _, _, seg, may_hide| {
         let k = if n < MAX_SEGMENTS {
             n += 1;
             n - 1
@@ -141,6 +143,7 @@ pub fn segments_near(
         };
         dist[k] = d;
         out[k] = seg;
+        hides[k] = may_hide;
     });
     n
 }
@@ -148,7 +151,7 @@ pub fn segments_near(
 /// Γ at `p` for support `l` over the walls near it (B1 of the `tables` model).
 pub fn gamma_at(wm: &WallMass, walls: &Walls, p: [f64; 2], l: f64) -> Gamma {
     let mut segs = [[[0.0; 2]; 2]; MAX_SEGMENTS];
-    let n = segments_near(walls, p, l, &mut segs);
+    let n = segments_near(walls, p, l, &mut segs, &mut [false; MAX_SEGMENTS]);
     if n == 0 {
         return Gamma::default();
     }
@@ -241,6 +244,10 @@ pub struct WallView {
     n_images: u8,
     occluders: [[[f64; 2]; 2]; OCCLUDERS],
     n_occluders: u8,
+    /// Bit k set when occluder k may hide water from the particle; visibility tests only
+    /// those ([`Walls::set_sight`]: along a convex coast, none). The others still bound the
+    /// mirrors' ghosts and the shifting.
+    hiding: Hiding,
     /// The fade of visibility ([`WallView::visibility`]): across a segment's line, and past
     /// its ends (m).
     fade: [f64; 2],
@@ -310,6 +317,10 @@ fn blocking<const N: usize>(
 /// far ones hide nothing the near ones do not.
 pub const OCCLUDERS: usize = 16;
 
+/// One bit per occluder.
+type Hiding = u16;
+const _: () = assert!(OCCLUDERS <= Hiding::BITS as usize);
+
 impl Mirror {
     /// A vector (a velocity) reflected as the ghosts are: the source's, mirrored across the
     /// wall(s).
@@ -350,7 +361,7 @@ impl WallView {
     pub fn visibility(&self, a: [f64; 2], b: [f64; 2]) -> f64 {
         let mut v = 1.0;
         let (a, b) = (a.map(Dual::<0>::c), b.map(Dual::<0>::c));
-        for &seg in &self.occluders[..self.n_occluders as usize] {
+        for seg in self.hiding() {
             v *= 1.0 - blocking(a, b, seg, self.fade).v;
             if v == 0.0 {
                 break;
@@ -359,13 +370,27 @@ impl WallView {
         v
     }
 
+    /// The occluders that may hide water from the particle, in their order (a segment left
+    /// out blocks every neighbour by exactly 0, so the products are the same bit for bit).
+    #[inline]
+    fn hiding(&self) -> impl Iterator<Item = [[f64; 2]; 2]> + '_ {
+        let mut bits = self.hiding;
+        std::iter::from_fn(move || {
+            (bits != 0).then(|| {
+                let k = bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                self.occluders[k]
+            })
+        })
+    }
+
     /// [`WallView::visibility`] with its gradients with respect to `a` and to `b`.
     #[inline]
     pub fn visibility_grad(&self, a: [f64; 2], b: [f64; 2]) -> (f64, [f64; 2], [f64; 2]) {
         let mut v = Dual::<4>::c(1.0);
         let da = [Dual::var(a[0], 0), Dual::var(a[1], 1)];
         let db = [Dual::var(b[0], 2), Dual::var(b[1], 3)];
-        for &seg in &self.occluders[..self.n_occluders as usize] {
+        for seg in self.hiding() {
             let bl = blocking(da, db, seg, self.fade);
             if bl.v != 0.0 {
                 v = v * (Dual::c(1.0) - bl);
@@ -574,7 +599,8 @@ pub fn wall_views(
                 // The segments within the support and the fade past their ends: a segment
                 // whose end is just beyond the support already hides part of it.
                 let mut segs = [[[0.0; 2]; 2]; MAX_SEGMENTS];
-                let n = segments_near(walls, pi, p.l[i] + FADE_PAST * dx, &mut segs);
+                let mut hides = [false; MAX_SEGMENTS];
+                let n = segments_near(walls, pi, p.l[i] + FADE_PAST * dx, &mut segs, &mut hides);
                 *gm = if n > 0 {
                     wm.gamma(&segs[..n], pi, p.l[i])
                 } else {
@@ -586,13 +612,14 @@ pub fn wall_views(
                 }
                 order[..n].sort_by(|a, b| a.0.total_cmp(&b.0));
                 for &(_, k) in order[..n].iter().take(OCCLUDERS) {
+                    m.hiding |= Hiding::from(hides[k]) << m.n_occluders;
                     m.occluders[m.n_occluders as usize] = segs[k];
                     m.n_occluders += 1;
                 }
                 return;
             }
             let mut dist = [f64::INFINITY; OCCLUDERS];
-            walls.for_each_segment_near(pi, p.l[i], |d, _, _, seg| {
+            walls.for_each_segment_near(pi, p.l[i], |d, _, _, seg, may_hide| {
                 let n = m.n_occluders as usize;
                 let k = if n < OCCLUDERS {
                     m.n_occluders += 1;
@@ -611,6 +638,12 @@ pub fn wall_views(
                 };
                 dist[k] = d;
                 m.occluders[k] = seg;
+                let bit = 1 << k;
+                m.hiding = if may_hide {
+                    m.hiding | bit
+                } else {
+                    m.hiding & !bit
+                };
             });
             if !images || m.n_occluders == 0 {
                 return;

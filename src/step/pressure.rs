@@ -101,7 +101,7 @@ impl Repulsion {
         let r = self.wall_range;
         let p = [Dual::<2>::var(x[0] / r, 0), Dual::<2>::var(x[1] / r, 1)];
         let mut sum = Dual::<2>::c(0.0);
-        walls.for_each_segment_near(x, r, |_, _, _, [a, b]| {
+        walls.for_each_segment_near(x, r, |_, _, _, [a, b], _| {
             let (ux, uy) = (b[0] - a[0], b[1] - a[1]);
             let len = ux.hypot(uy);
             if len == 0.0 {

@@ -11,12 +11,13 @@
 
 use crate::error::{Error, Result};
 pub use crate::geometry::signed_area;
-use crate::geometry::xy;
+use crate::geometry::{segment_distance, xy};
 use crate::world::outline::{Crossing, Interior, Wall, clean, crossings, find_crossing};
 use crate::world::region::{self, Contact, Repair};
 use parry2d_f64::math::Vector;
 use parry2d_f64::query::{PointQuery, PointQueryWithLocation, Ray, RayCast};
 use parry2d_f64::shape::{Polyline, PolylineFlags};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -80,6 +81,11 @@ pub struct Walls {
     near: Vec<NearMask>,
     /// What was repaired to build these walls, if their loops touched, overlapped or crossed.
     repair: Option<Repair>,
+    /// Per loop segment: a distance within which no wall lies on its land side (beyond its
+    /// line), from [`Walls::set_sight`]; empty before.
+    land_clear: Vec<f64>,
+    /// The farthest a particle's sums look past it (m), from [`Walls::set_sight`]; 0 before.
+    sight: f64,
 }
 
 /// A coarse raster over the walls that answers "is any wall within r of p?" with one lookup
@@ -211,6 +217,8 @@ impl Walls {
             segments,
             near: Vec::new(),
             repair: None,
+            land_clear: Vec::new(),
+            sight: 0.0,
         }
     }
 
@@ -254,6 +262,80 @@ impl Walls {
     #[inline]
     pub fn may_be_near(&self, p: [f64; 2], r: f64) -> bool {
         !self.far(p, r)
+    }
+
+    /// Prepares [`Walls::for_each_segment_near`]'s `may_hide`: `sight` (m) is the farthest a
+    /// particle's sums look (the largest support, with the sweeps' margin). A loop segment
+    /// seen from p cannot hide water from it when no wall lies on the segment's land side
+    /// within sight + d of the segment (d its distance from p): that side of its line is then
+    /// land throughout p's sight, wall-free and joined to the land just behind the segment,
+    /// and no particle stands on land, so the line of sight from p to a neighbour never crosses
+    /// the line and the segment's blocking ([`crate::step::boundary::WallView::visibility`]) is
+    /// exactly 0. Along a convex coast or inside a round lake that holds for every segment:
+    /// the views then test none of them. Not for periodic domains, where a neighbour's image
+    /// may stand beyond a wall.
+    pub fn set_sight(&mut self, sight: f64) {
+        self.sight = sight;
+        let Some(pl) = &self.loops else { return };
+        // The test asks for clearance up to sight + d with d below the largest query radius
+        // (a support and the visibility's fade, < 1.7 sight); searching to 3 sight covers it,
+        // and a clearance found to be at least that is stored as that.
+        let cap = 3.0 * sight;
+        let tol = 1e-9 * (1.0 + sight);
+        let segs = |c: &Polyline, k: u32| {
+            let s = c.segment(k);
+            [[s.a.x, s.a.y], [s.b.x, s.b.y]]
+        };
+        let n = pl.num_segments() as u32;
+        let others: Vec<&Polyline> = [&self.loops, &self.chains].into_iter().flatten().collect();
+        self.land_clear = (0..n)
+            .into_par_iter()
+            .map(|k| {
+                let [a, b] = segs(pl, k);
+                let (ux, uy) = (b[0] - a[0], b[1] - a[1]);
+                let len = ux.hypot(uy);
+                if len == 0.0 {
+                    return 0.0;
+                }
+                // The fluid is on the left: n = (−u_y, u_x)/|u|, the land side is side < 0.
+                let side = |p: [f64; 2]| ((p[0] - a[0]) * -uy + (p[1] - a[1]) * ux) / len;
+                let lo = Vector::new(a[0].min(b[0]) - cap, a[1].min(b[1]) - cap);
+                let hi = Vector::new(a[0].max(b[0]) + cap, a[1].max(b[1]) + cap);
+                let aabb = parry2d_f64::bounding_volume::Aabb::new(lo, hi);
+                let mut clear = cap;
+                for (m, c) in others.iter().enumerate() {
+                    for t in c.bvh().intersect_aabb(&aabb) {
+                        if m == 0 && t == k {
+                            continue;
+                        }
+                        let [p, q] = segs(c, t);
+                        let (sp, sq) = (side(p), side(q));
+                        if sp > -tol && sq > -tol {
+                            continue;
+                        }
+                        // The part of t at side <= −tol.
+                        let cut = |p: [f64; 2], q: [f64; 2], sp: f64, sq: f64| {
+                            let f = (sp + tol) / (sp - sq);
+                            [p[0] + f * (q[0] - p[0]), p[1] + f * (q[1] - p[1])]
+                        };
+                        let (p, q) = if sp > -tol {
+                            (cut(p, q, sp, sq), q)
+                        } else if sq > -tol {
+                            (p, cut(q, p, sq, sp))
+                        } else {
+                            (p, q)
+                        };
+                        // Disjoint (s lies on side 0): the nearest of the four end distances.
+                        let d = segment_distance(p, a, b)
+                            .min(segment_distance(q, a, b))
+                            .min(segment_distance(a, p, q))
+                            .min(segment_distance(b, p, q));
+                        clear = clear.min(d);
+                    }
+                }
+                clear
+            })
+            .collect();
     }
 
     /// Reads every `[[wall]]` of a scene; `base` is the scene's folder and `scene` its path.
@@ -529,13 +611,14 @@ impl Walls {
     /// Calls `f(d, n, d_line, [a, b])` for every wall segment within `r` of `p`: its distance,
     /// its unit normal into the fluid (for a chain: from the nearest point towards `p`), the
     /// distance to the segment's line along that normal (differs from d past its ends, and is
-    /// negative for a loop segment seen from its land side), and its end points. Uses the BVH
+    /// negative for a loop segment seen from its land side), its end points, and `may_hide`:
+    /// false when the segment cannot hide water from `p` ([`Walls::set_sight`]). Uses the BVH
     /// to list only the segments whose boxes meet the query box.
     pub fn for_each_segment_near(
         &self,
         p: [f64; 2],
         r: f64,
-        mut f: impl FnMut(f64, [f64; 2], f64, [[f64; 2]; 2]),
+        mut f: impl FnMut(f64, [f64; 2], f64, [[f64; 2]; 2], bool),
     ) {
         if self.far(p, r) {
             return;
@@ -562,11 +645,17 @@ impl Walls {
                 } else {
                     continue;
                 };
+                let may_hide = !closed
+                    || self
+                        .land_clear
+                        .get(s as usize)
+                        .is_none_or(|&c| c < self.sight + d);
                 f(
                     d,
                     [n.x, n.y],
                     (q - seg.a).dot(n),
                     [[seg.a.x, seg.a.y], [seg.b.x, seg.b.y]],
+                    may_hide,
                 );
             }
         }
@@ -1097,7 +1186,60 @@ fn geometry_walls(
 mod tests {
     use super::*;
 
-    use crate::geometry::segment_distance;
+    /// Whether each segment within `r` of `p` may hide water from it.
+    fn hiding(walls: &Walls, p: [f64; 2], r: f64) -> Vec<([[f64; 2]; 2], bool)> {
+        let mut out = Vec::new();
+        walls.for_each_segment_near(p, r, |_, _, _, seg, may_hide| out.push((seg, may_hide)));
+        out
+    }
+
+    /// Inside a round lake of 10⁴ segments no segment can hide water, from the middle or
+    /// from next to the wall; in an L-shaped room the two walls that meet at the inner
+    /// (reflex) corner can, seen from near it, and the far walls cannot; a thin wall always
+    /// can; and before `set_sight` every segment may.
+    #[test]
+    fn segments_that_cannot_hide_water_are_found() {
+        let ring: Vec<[f64; 2]> = (0..10_000)
+            .map(|k| {
+                let a = 2.0 * std::f64::consts::PI * k as f64 / 1e4;
+                [10.0 * a.cos(), 10.0 * a.sin()]
+            })
+            .collect();
+        let mut lake = Walls::new(vec![clean(&ring, true, Interior::Water).unwrap()]);
+        let p = [9.8, 0.0];
+        assert!(hiding(&lake, p, 0.5).iter().all(|s| s.1));
+        lake.set_sight(0.4);
+        let near = hiding(&lake, p, 0.5);
+        assert!(near.len() > 100, "{} segments within 0.5 m", near.len());
+        assert!(near.iter().all(|s| !s.1));
+
+        let room = [
+            [0.0, 0.0],
+            [4.0, 0.0],
+            [4.0, 2.0],
+            [2.0, 2.0],
+            [2.0, 4.0],
+            [0.0, 4.0],
+        ];
+        let mut room = Walls::new(vec![clean(&room, true, Interior::Water).unwrap()]);
+        room.set_sight(1.0);
+        // Near the inner corner (2, 2): its two walls hide (the other wing lies beyond each),
+        // and the outer walls, 1.5 m away, do not.
+        for (seg, may_hide) in hiding(&room, [1.5, 1.5], 2.0) {
+            let inner = seg.contains(&[2.0, 2.0]);
+            assert_eq!(may_hide, inner, "{seg:?}");
+        }
+        // Far from the corner nothing hides: the inner walls' land side is clear for more
+        // than sight + distance.
+        assert!(hiding(&room, [0.5, 0.5], 0.6).iter().all(|s| !s.1));
+
+        let mut thin = Walls::new(vec![Wall {
+            points: vec![[0.0, 0.0], [1.0, 0.0]],
+            closed: false,
+        }]);
+        thin.set_sight(1.0);
+        assert!(hiding(&thin, [0.5, 0.2], 0.5).iter().all(|s| s.1));
+    }
 
     /// The near-wall mask never calls a point far that has a wall within r (checked against
     /// brute force over a jagged star and a thin chain), and calls far every point farther
@@ -1228,12 +1370,68 @@ mod tests {
                 None => proptest::prop_assert!(brute >= reach - 1e-12, "missed a wall at {}", brute),
             }
             let mut listed = 0;
-            walls.for_each_segment_near(p, reach, |d, _, _, _| {
+            walls.for_each_segment_near(p, reach, |d, _, _, _, _| {
                 assert!(d < reach + 1e-12);
                 listed += 1;
             });
             let within = dists.iter().filter(|&&d| d < reach).count();
             proptest::prop_assert_eq!(listed, within);
+        }
+
+        /// Random star-shaped lakes with a random island: from a point in the water, no
+        /// segment said unable to hide water has any water point within the sight on the far
+        /// side of its line (so the visibility's blocking by it is exactly 0).
+        #[test]
+        fn segments_that_cannot_hide_water_hide_none(
+            radii in proptest::collection::vec(0.3f64..1.0, 12..60),
+            island in (-0.1f64..0.1, -0.1f64..0.1, 0.02f64..0.15),
+            px in -1.0f64..1.0,
+            py in -1.0f64..1.0,
+            sight in 0.02f64..0.4,
+        ) {
+            let n = radii.len();
+            let ring: Vec<[f64; 2]> = radii
+                .iter()
+                .enumerate()
+                .map(|(k, r)| {
+                    let a = 2.0 * std::f64::consts::PI * k as f64 / n as f64;
+                    [r * a.cos(), r * a.sin()]
+                })
+                .collect();
+            let (cx, cy, r) = island;
+            let isle: Vec<[f64; 2]> = (0..7)
+                .map(|k| {
+                    let a = 2.0 * std::f64::consts::PI * k as f64 / 7.0;
+                    let rr = if k % 2 == 0 { r } else { 0.5 * r };
+                    [cx + rr * a.cos(), cy + rr * a.sin()]
+                })
+                .collect();
+            let mut walls = Walls::new(vec![
+                clean(&ring, true, Interior::Water).unwrap(),
+                clean(&isle, true, Interior::Land).unwrap(),
+            ]);
+            walls.set_sight(sight);
+            let a = [px, py];
+            proptest::prop_assume!(walls.contains(a));
+            let segs = hiding(&walls, a, 1.6 * sight);
+            for k in 0..400 {
+                // A spiral of points over the disc of radius `sight` round a.
+                let (t, rho) = (2.4 * k as f64, sight * ((k as f64 + 0.5) / 400.0).sqrt());
+                let b = [a[0] + rho * t.cos(), a[1] + rho * t.sin()];
+                if !walls.contains(b) {
+                    continue;
+                }
+                for &([c, d], may_hide) in &segs {
+                    if may_hide {
+                        continue;
+                    }
+                    let side = |p: [f64; 2]| (p[0] - c[0]) * (d[1] - c[1]) - (p[1] - c[1]) * (d[0] - c[0]);
+                    proptest::prop_assert!(
+                        side(a) * side(b) >= 0.0,
+                        "segment {:?} cannot hide, yet {:?} and {:?} lie either side", [c, d], a, b
+                    );
+                }
+            }
         }
     }
 
