@@ -252,12 +252,13 @@ impl WallMass {
         struct Seg {
             lo: Dual,
             hi: Dual,
-            lo_v: f64,
-            width: f64,
             d: Dual,
             phi: Dual,
         }
         let mut kept: [Option<Seg>; MAX_SEGMENTS] = std::array::from_fn(|_| None);
+        // Each kept segment's angular interval [lo_v, lo_v + width), packed apart: the search
+        // for the segment in front tests every segment for every piece.
+        let mut arcs = [[0.0; 2]; MAX_SEGMENTS];
         let mut n = 0;
         for &[a, b] in segs.iter().take(MAX_SEGMENTS) {
             let (ax, ay) = (Dual::c(a[0]) - x, Dual::c(a[1]) - y);
@@ -285,11 +286,10 @@ impl WallMass {
             if d.v >= l || d.v < 1e-6 * l {
                 continue;
             }
+            arcs[n] = [lo_v, width];
             kept[n] = Some(Seg {
                 lo,
                 hi,
-                lo_v,
-                width,
                 d,
                 phi: fy.atan2(fx),
             });
@@ -323,11 +323,11 @@ impl WallMass {
             let mid = 0.5 * (v0 + v1);
             // The segment in front along the middle ray of this piece.
             let (mut front, mut r_front) = (usize::MAX, f64::INFINITY);
-            for j in 0..n {
-                let s = seg(j);
-                if turn(mid - s.lo_v) >= s.width {
+            for (j, &[lo_v, width]) in arcs[..n].iter().enumerate() {
+                if turn(mid - lo_v) >= width {
                     continue;
                 }
+                let s = seg(j);
                 let c = (mid - s.phi.v).cos();
                 if c <= 0.0 {
                     continue;
