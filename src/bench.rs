@@ -111,16 +111,28 @@ pub fn throughput(
     })
 }
 
-/// Step time (s) of a round lake of about `n` particles without walls, and inside a circular
-/// wall of `segments` segments with each wall model: the cost of wall handling, for the same
-/// particles.
-pub fn wall_overhead(
-    n: usize,
-    segments: usize,
-    threads: usize,
-    steps: u64,
-) -> (f64, Vec<(WallModel, f64)>) {
-    use crate::world::outline::{Interior, clean};
+/// The cost of wall handling, for the same particles: step times of a round lake with and
+/// without a circular wall.
+#[derive(Debug, Clone)]
+pub struct WallOverhead {
+    /// Step time without walls (s).
+    pub without: f64,
+    /// Step time inside the circle as given, for each wall model (s).
+    pub raw: Vec<(WallModel, f64)>,
+    /// Segments left after the simplification every scene applies
+    /// ([`crate::setup::WALL_DETAIL`] × Δx).
+    pub scene_segments: usize,
+    /// Step time inside the simplified circle, for each wall model (s).
+    pub scene: Vec<(WallModel, f64)>,
+}
+
+/// Step times of a round lake of about `n` particles without walls, and inside a circular
+/// wall of `segments` segments with each wall model, both as given to [`Walls::new`] and as a
+/// scene would run it (simplified to [`crate::setup::WALL_DETAIL`] × Δx).
+///
+/// [`Walls::new`]: crate::world::walls::Walls::new
+pub fn wall_overhead(n: usize, segments: usize, threads: usize, steps: u64) -> WallOverhead {
+    use crate::world::outline::{Interior, Wall, clean};
     use crate::world::walls::Walls;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
@@ -174,8 +186,23 @@ pub fn wall_overhead(
         };
         let wall =
             clean(&ring(radius + 0.6 * dx, segments), true, Interior::Water).expect("circle");
-        let with = WallModel::ALL.map(|(_, m)| (m, time(Some(Walls::new(vec![wall.clone()])), m)));
-        (time(None, WallModel::Mirror), with.to_vec())
+        let raw = vec![wall];
+        let scene = Walls::new(raw.clone())
+            .simplified(crate::setup::WALL_DETAIL * dx)
+            .walls()
+            .to_vec();
+        let each = |walls: &[Wall]| -> Vec<(WallModel, f64)> {
+            WallModel::ALL
+                .iter()
+                .map(|&(_, m)| (m, time(Some(Walls::new(walls.to_vec())), m)))
+                .collect()
+        };
+        WallOverhead {
+            without: time(None, WallModel::Mirror),
+            raw: each(&raw),
+            scene_segments: Walls::new(scene.clone()).segments(),
+            scene: each(&scene),
+        }
     })
 }
 

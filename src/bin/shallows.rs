@@ -422,14 +422,24 @@ fn main() -> ExitCode {
                 for &n in &sizes {
                     for &t in &thread_counts {
                         let steps = (work / n as u64).max(3);
-                        let (a, with) = shallows::bench::wall_overhead(n, segments, t, steps);
-                        for (model, b) in with {
-                            println!(
-                                "{n:>9} particles, {t} threads, {segments} wall segments, {model:?}: {:.2} ms/step without walls, {:.2} ms/step with, overhead {:+.1} %",
-                                1e3 * a,
-                                1e3 * b,
-                                100.0 * (b / a - 1.0)
-                            );
+                        let o = shallows::bench::wall_overhead(n, segments, t, steps);
+                        let a = o.without;
+                        println!(
+                            "{n:>9} particles, {t} threads: {:.2} ms/step without walls",
+                            1e3 * a
+                        );
+                        let kinds = [
+                            (segments, "as given", &o.raw),
+                            (o.scene_segments, "as a scene simplifies them", &o.scene),
+                        ];
+                        for (k, how, rows) in kinds {
+                            for &(model, b) in rows {
+                                println!(
+                                    "{n:>9} particles, {t} threads, {k} wall segments ({how}), {model:?}: {:.2} ms/step, overhead {:+.1} %",
+                                    1e3 * b,
+                                    100.0 * (b / a - 1.0)
+                                );
+                            }
                         }
                     }
                 }
