@@ -243,6 +243,9 @@ pub struct WallView {
     images: [Mirror; 3],
     n_images: u8,
     occluders: [[[f64; 2]; 2]; OCCLUDERS],
+    /// Each occluder's length (m), found once a step: the blocking of every pair needs it,
+    /// and a `hypot` a pair and segment was a twentieth of a step on the Faroe sea.
+    lengths: [f64; OCCLUDERS],
     n_occluders: u8,
     /// Bit k set when occluder k may hide water from the particle; visibility tests only
     /// those ([`Walls::set_sight`]: along a convex coast, none). The others still bound the
@@ -270,7 +273,7 @@ pub const FADE_PAST: f64 = 0.5;
 fn blocking<const N: usize>(
     a: [Dual<N>; 2],
     b: [Dual<N>; 2],
-    [c, d]: [[f64; 2]; 2],
+    ([c, d], len): ([[f64; 2]; 2], f64),
     fade: [f64; 2],
 ) -> Dual<N> {
     let zero = Dual::c(0.0);
@@ -286,7 +289,6 @@ fn blocking<const N: usize>(
         return zero;
     }
     let (ux, uy) = (d[0] - c[0], d[1] - c[1]);
-    let len = ux.hypot(uy);
     if len == 0.0 {
         return zero;
     }
@@ -373,13 +375,13 @@ impl WallView {
     /// The occluders that may hide water from the particle, in their order (a segment left
     /// out blocks every neighbour by exactly 0, so the products are the same bit for bit).
     #[inline]
-    fn hiding(&self) -> impl Iterator<Item = [[f64; 2]; 2]> + '_ {
+    fn hiding(&self) -> impl Iterator<Item = ([[f64; 2]; 2], f64)> + '_ {
         let mut bits = self.hiding;
         std::iter::from_fn(move || {
             (bits != 0).then(|| {
                 let k = bits.trailing_zeros() as usize;
                 bits &= bits - 1;
-                self.occluders[k]
+                (self.occluders[k], self.lengths[k])
             })
         })
     }
@@ -453,6 +455,10 @@ impl WallView {
                 .iter()
                 .any(|g| g[0] * normal[0] + g[1] * normal[1] > 0.866)
     }
+}
+
+fn length([c, d]: [[f64; 2]; 2]) -> f64 {
+    (d[0] - c[0]).hypot(d[1] - c[1])
 }
 
 fn reflection(n: [f64; 2]) -> [f64; 4] {
@@ -614,6 +620,7 @@ pub fn wall_views(
                 for &(_, k) in order[..n].iter().take(OCCLUDERS) {
                     m.hiding |= Hiding::from(hides[k]) << m.n_occluders;
                     m.occluders[m.n_occluders as usize] = segs[k];
+                    m.lengths[m.n_occluders as usize] = length(segs[k]);
                     m.n_occluders += 1;
                 }
                 return;
@@ -638,6 +645,7 @@ pub fn wall_views(
                 };
                 dist[k] = d;
                 m.occluders[k] = seg;
+                m.lengths[k] = length(seg);
                 let bit = 1 << k;
                 m.hiding = if may_hide {
                     m.hiding | bit
