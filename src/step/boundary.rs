@@ -556,7 +556,7 @@ pub fn wall_views(
     out.slot.resize(n, u32::MAX);
     // A view only where a wall is within the support and the fade past it, for certain: the
     // near masks are conservative (on the Faroe sea at Δx = 500 m they let 44 % of the water
-    // through, where 16 % has a wall that close), and a view is 844 B and a Γ integral.
+    // through, where 16 % has a wall that close), and a view is 972 B and a Γ integral.
     // Particles without one would see no wall through it, so leaving it out changes nothing.
     // (`nearest` asks the masks first, so the many far particles cost one lookup.)
     out.slot.par_iter_mut().enumerate().for_each(|(i, s)| {
