@@ -57,6 +57,7 @@ fn passes(c: &mut Criterion) {
             let visc = forces::Viscosity {
                 mu: 0.0,
                 alpha: 0.005,
+                beta: 0.0,
                 g: 9.81,
             };
             forces::viscosity(&grid, &kernel, visc, None, None, &mut p);
@@ -96,6 +97,7 @@ fn passes(c: &mut Criterion) {
         c: forces::Viscosity {
             mu: 0.0,
             alpha: 0.005,
+            beta: 0.0,
             g: 9.81,
         },
         bore: Some((1.0, &bore[..])),

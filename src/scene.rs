@@ -92,10 +92,15 @@ pub struct ModelSpec {
     pub artificial_viscosity: f64,
     /// Bore viscosity (dimensionless; 0 = off): approaching particles in a bore add this
     /// times the bore sensor (0 in still water and expansions, ≈ 0.3 in a bore) to α. It
-    /// removes the oscillations behind a bore (README "Validation"). Default: 0.5 with the
+    /// removes the oscillations behind a bore (README "Validation"). Default: 1.0 with the
     /// balanced form (it acts only where particles approach, so it leaves still water exactly
     /// still), 0 with the others (it cost the difference form's still water beside walls).
     pub bore_viscosity: Option<f64>,
+    /// Riemann dissipation β (dimensionless; 0 = off, the default): approaching pairs add
+    /// ν_ij = β l̄_ij (c̄_ij − w_ij) to E5's viscosity, the dissipation of a Rusanov flux
+    /// between the pair (README "Bores"). 0.25 with `bore_viscosity = 0` matches the bore
+    /// sensor's accuracy on Stoker's dam breaks in half the steps.
+    pub riemann_dissipation: f64,
     /// `"wendland"` (default) or `"cubic_spline"`.
     pub kernel: KernelKind,
     /// Particle spacing Δx (m).
@@ -153,6 +158,7 @@ impl Default for ModelSpec {
             viscosity: 0.0,
             artificial_viscosity: 0.005,
             bore_viscosity: None,
+            riemann_dissipation: 0.0,
             kernel: KernelKind::Wendland,
             dx: 0.05,
             smoothing_ratio: 1.3,
@@ -188,6 +194,7 @@ impl ModelSpec {
             viscosity: self.viscosity,
             artificial_viscosity: self.artificial_viscosity,
             bore_viscosity: self.bore_viscosity(),
+            riemann_dissipation: self.riemann_dissipation,
             kernel: self.kernel(),
             cfl: self.cfl,
             dx: self.dx,
@@ -659,6 +666,17 @@ impl Scene {
                     m.artificial_viscosity
                 ),
                 "0.005 is the default",
+            ));
+        }
+        if !(m.riemann_dissipation.is_finite() && m.riemann_dissipation >= 0.0) {
+            return Err(bad(
+                "model",
+                "riemann_dissipation",
+                format!(
+                    "riemann_dissipation = {} must be ≥ 0",
+                    m.riemann_dissipation
+                ),
+                "0 (off) is the default; 0.25 is the measured choice for bores",
             ));
         }
         if !(m.repulsion.is_finite() && m.repulsion >= 0.0) {

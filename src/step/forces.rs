@@ -95,6 +95,14 @@ pub struct Viscosity {
     pub mu: f64,
     /// Numerical viscosity α (dimensionless): μ_ij = α l̄_ij √(g h̄_ij) on top of μ.
     pub alpha: f64,
+    /// Riemann dissipation β (dimensionless): a pair approaching at w_ij = (u_i − u_j)·(x_i −
+    /// x_j)/r < 0 adds ν_ij = β l̄_ij (c̄_ij − w_ij), c̄_ij = √(g h̄_ij). That is the
+    /// dissipation of a Rusanov (local Lax–Friedrichs) flux between the two particles, whose
+    /// largest signal speed is c̄ + |w| (Monaghan 1997's signal velocity; the Riemann-based
+    /// dissipation of Ata & Soulaïmani 2005 and of PySPH's SWE scheme). Symmetric in i and j,
+    /// so momentum stays exact; it acts only under compression, so expansions, still water
+    /// and the lake at rest get none.
+    pub beta: f64,
     /// Gravity (m/s²), for the wave speed in α's term.
     pub g: f64,
 }
@@ -243,7 +251,7 @@ impl ViscousPairs<'_> {
         r: f64,
         seen: f64,
     ) -> f64 {
-        let Viscosity { mu, alpha, g } = self.c;
+        let Viscosity { mu, alpha, beta, g } = self.c;
         let (u, v, h, vol, l) = (f.u, f.v, f.h, f.vol, f.l);
         let lij = 0.5 * (l[i] + l[j]);
         let k = S::factors(&self.kernel, lij);
@@ -253,7 +261,85 @@ impl ViscousPairs<'_> {
         {
             a += coefficient * s[i].max(s[j]);
         }
-        let nu = mu + a * lij * (0.5 * g * (h[i] + h[j])).sqrt();
+        let c = (0.5 * g * (h[i] + h[j])).sqrt();
+        let mut nu = mu + a * lij * c;
+        if beta > 0.0 && r > 0.0 {
+            let w = ((u[i] - u[j]) * dx + (v[i] - v[j]) * dy) / r;
+            if w < 0.0 {
+                nu += beta * lij * (c - w);
+            }
+        }
         -2.0 * nu * seen * S::dw(k, r) * 2.0 * vol[j] / (h[i] + h[j])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kernel::KernelKind;
+
+    /// A hexagonal patch of water 1 m deep, Δx = 0.05 m, with the velocity `u(x, y)`, and its
+    /// grid; every particle's support and height set.
+    fn patch(u: impl Fn(f64, f64) -> [f64; 2]) -> (CellGrid, Kernel, Particles) {
+        let dx = 0.05;
+        let kernel = Kernel::new(KernelKind::Wendland, 1.3 * dx);
+        let mut p = Particles::default();
+        let a = dx * (2.0 / 3f64.sqrt()).sqrt();
+        let row = 0.5 * 3f64.sqrt() * a;
+        for j in 0..24 {
+            for i in 0..24 {
+                let at = [a * (i as f64 + 0.5 * (j % 2) as f64), row * j as f64];
+                // Depths vary, so the pairs' wave speeds and weights differ.
+                let d = 1.0 + 0.2 * (3.0 * at[0]).sin() * (2.0 * at[1]).cos();
+                p.push(at, u(at[0], at[1]), d * dx * dx, d);
+            }
+        }
+        p.l.iter_mut().for_each(|l| *l = kernel.support());
+        let mut grid = CellGrid::new(kernel.support(), [None, None]);
+        grid.rebuild(&mut p);
+        (grid, kernel, p)
+    }
+
+    fn riemann(beta: f64) -> Viscosity {
+        Viscosity {
+            mu: 0.0,
+            alpha: 0.0,
+            beta,
+            g: 9.81,
+        }
+    }
+
+    /// The Riemann dissipation conserves momentum to rounding (the pair terms are
+    /// antisymmetric), removes kinetic energy (dE/dt = −½ Σ V_i F_ij |u_i − u_j|² ≤ 0, so
+    /// Σ V_i u_i·a_i < 0 where particles approach), and gives an expansion nothing at all.
+    #[test]
+    fn riemann_dissipation_conserves_momentum_and_dissipates() {
+        // Converging with a shear, so pairs approach and slide.
+        let (grid, kernel, mut p) =
+            patch(|x, y| [-0.5 * x + 0.2 * y, -0.3 * y + 0.1 * (9.0 * x).sin()]);
+        p.ax.iter_mut().for_each(|a| *a = 0.0);
+        p.ay.iter_mut().for_each(|a| *a = 0.0);
+        viscosity(&grid, &kernel, riemann(0.25), None, None, &mut p);
+        let (mut mx, mut my, mut scale, mut power) = (0.0, 0.0, 0.0, 0.0);
+        for i in 0..p.len() {
+            mx += p.vol[i] * p.ax[i];
+            my += p.vol[i] * p.ay[i];
+            scale += p.vol[i] * p.ax[i].hypot(p.ay[i]);
+            power += p.vol[i] * (p.u[i] * p.ax[i] + p.v[i] * p.ay[i]);
+        }
+        assert!(scale > 0.0);
+        assert!(mx.hypot(my) < 1e-12 * scale, "{mx} {my} of {scale}");
+        assert!(power < -1e-3 * scale, "{power} of {scale}");
+        // The same with β = 0 is exactly nothing (μ = α = 0): the term is all β's.
+        let mut q = p.clone();
+        viscosity(&grid, &kernel, riemann(0.0), None, None, &mut q);
+        assert_eq!(q.ax, p.ax);
+
+        // A uniform expansion: every pair separates, so no pair is damped.
+        let (grid, kernel, mut e) = patch(|x, y| [0.4 * x, 0.4 * y]);
+        e.ax.iter_mut().for_each(|a| *a = 0.0);
+        e.ay.iter_mut().for_each(|a| *a = 0.0);
+        viscosity(&grid, &kernel, riemann(0.25), None, None, &mut e);
+        assert!(e.ax.iter().chain(&e.ay).all(|&a| a == 0.0));
     }
 }

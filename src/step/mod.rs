@@ -57,6 +57,9 @@ pub struct Model {
     /// Bore viscosity: approaching pairs in a bore add this times the bore sensor to α
     /// (see [`forces::bore_sensor`]); 0 switches the sensor off.
     pub bore_viscosity: f64,
+    /// Riemann dissipation β: approaching pairs add ν_ij = β l̄_ij (c̄_ij − w_ij) to E5
+    /// (see [`forces::Viscosity::beta`]); 0 = off.
+    pub riemann_dissipation: f64,
     /// Smoothing kernel, with its smoothing length.
     pub kernel: Kernel,
     /// CFL number C of dt = C min_i l_i / (√(g h_i) + |u_i|) (design.md §6).
@@ -242,7 +245,8 @@ impl Stepper {
             terrain_slope: !terrain.is_flat(),
             viscosity: model.viscosity > 0.0
                 || model.artificial_viscosity > 0.0
-                || model.bore_viscosity > 0.0,
+                || model.bore_viscosity > 0.0
+                || model.riemann_dissipation > 0.0,
             corrections: model.corrections,
             walls: has_walls,
         };
@@ -596,6 +600,7 @@ impl Stepper {
         forces::Viscosity {
             mu: m.viscosity,
             alpha: m.artificial_viscosity,
+            beta: m.riemann_dissipation,
             g: m.g,
         }
     }
@@ -728,7 +733,10 @@ impl Stepper {
         if self.terms.viscosity {
             // The numerical part is bounded by α l c, so its limit is 0.125 l / (α c).
             let l = self.model.kernel.support();
-            let alpha = self.model.artificial_viscosity + self.model.bore_viscosity;
+            // The Riemann part is β l (c̄ − w) with c̄ − w ≤ c_max + 2|u|_max ≤ 2 max(c + |u|).
+            let alpha = self.model.artificial_viscosity
+                + self.model.bore_viscosity
+                + 2.0 * self.model.riemann_dissipation;
             let nu = self.model.viscosity + alpha * l * lim.max_wave_speed;
             dt = dt.min(0.125 * l * l / nu);
         }

@@ -514,6 +514,7 @@ mod tests {
             viscosity: 0.0,
             artificial_viscosity: 0.0,
             bore_viscosity: 0.0,
+            riemann_dissipation: 0.0,
             kernel: Kernel::new(KernelKind::Wendland, 1.3 * dx),
             cfl: 0.25,
             dx,

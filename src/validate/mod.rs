@@ -36,10 +36,13 @@ pub struct Mode {
     pub bore_viscosity: Option<f64>,
     /// Splitting and merging (`[model] refinement`); `None`: off.
     pub refinement: Option<Refinement>,
+    /// The Riemann dissipation β (`[model] riemann_dissipation`); 0: off.
+    pub riemann_dissipation: f64,
 }
 
 /// The correction modes every case runs with: the default (the balanced form, its walls and
-/// bore viscosity), the same without bore viscosity, the corrected difference form that was
+/// bore viscosity), the same without bore viscosity, the balanced form with the Riemann
+/// dissipation instead of the bore sensor, the corrected difference form that was
 /// the default before it (mirror walls), with and without bore viscosity, and the other
 /// corrections of the paper.
 pub fn modes() -> Vec<Mode> {
@@ -49,6 +52,7 @@ pub fn modes() -> Vec<Mode> {
         walls,
         bore_viscosity: bore,
         refinement: None,
+        riemann_dissipation: 0.0,
     };
     let by = |n: &str| Corrections::named(n).expect("a named mode");
     let mirror = Some(WallModel::Mirror);
@@ -58,6 +62,10 @@ pub fn modes() -> Vec<Mode> {
         Mode {
             refinement: Some(Refinement::default()),
             ..mode("refined", Corrections::BALANCED, None, None)
+        },
+        Mode {
+            riemann_dissipation: 0.25,
+            ..mode("riemann", Corrections::BALANCED, None, Some(0.0))
         },
         mode("difference", Corrections::DIFFERENCE, mirror, Some(0.0)),
         mode(
@@ -86,6 +94,7 @@ pub fn wall_variants() -> Vec<Mode> {
             walls: Some(walls),
             bore_viscosity: None,
             refinement: None,
+            riemann_dissipation: 0.0,
         })
         .collect()
 }
@@ -360,6 +369,7 @@ impl Mode {
         spec.walls = self.walls;
         spec.bore_viscosity = self.bore_viscosity;
         spec.refinement = self.refinement;
+        spec.riemann_dissipation = self.riemann_dissipation;
     }
 }
 
