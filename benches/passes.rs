@@ -58,9 +58,10 @@ fn passes(c: &mut Criterion) {
                 mu: 0.0,
                 alpha: 0.005,
                 beta: 0.0,
+                q: 0.0,
                 g: 9.81,
             };
-            forces::viscosity(&grid, &kernel, visc, None, None, &mut p);
+            forces::viscosity(&grid, &kernel, visc, None, None, None, &mut p);
         })
     });
     // The default (adaptive, balanced) step's three walks: the fused support sweeps, the bore
@@ -98,10 +99,12 @@ fn passes(c: &mut Criterion) {
             mu: 0.0,
             alpha: 0.005,
             beta: 0.0,
+            q: 0.0,
             g: 9.81,
         },
         bore: Some((1.0, &bore[..])),
         kernel,
+        largest: None,
     };
     g.bench_function("force_walk", |b| {
         b.iter(|| {

@@ -28,6 +28,7 @@
 //!     artificial_viscosity: 0.0,
 //!     bore_viscosity: 0.0,
 //!     riemann_dissipation: 0.0,
+//!     shock_viscosity: 0.0,
 //!     kernel: Kernel::new(KernelKind::Wendland, 1.3 * 0.05),
 //!     cfl: 0.25,
 //!     dx: 0.05,

@@ -101,6 +101,11 @@ pub struct ModelSpec {
     /// between the pair (README "Bores"). 0.25 with `bore_viscosity = 0` matches the bore
     /// sensor's accuracy on Stoker's dam breaks in half the steps.
     pub riemann_dissipation: f64,
+    /// Shock viscosity q (dimensionless; 0 = off, the default): approaching pairs add
+    /// ν_ij = q l̄_ij |w_ij| to E5, second order in the velocity jump, so bores are damped and
+    /// smooth waves are not (README "Bores"). 1.0 with `bore_viscosity = 0` matches the bore
+    /// sensor on Stoker's dam breaks in half the steps.
+    pub shock_viscosity: f64,
     /// `"wendland"` (default) or `"cubic_spline"`.
     pub kernel: KernelKind,
     /// Particle spacing Δx (m).
@@ -159,6 +164,7 @@ impl Default for ModelSpec {
             artificial_viscosity: 0.005,
             bore_viscosity: None,
             riemann_dissipation: 0.0,
+            shock_viscosity: 0.0,
             kernel: KernelKind::Wendland,
             dx: 0.05,
             smoothing_ratio: 1.3,
@@ -195,6 +201,7 @@ impl ModelSpec {
             artificial_viscosity: self.artificial_viscosity,
             bore_viscosity: self.bore_viscosity(),
             riemann_dissipation: self.riemann_dissipation,
+            shock_viscosity: self.shock_viscosity,
             kernel: self.kernel(),
             cfl: self.cfl,
             dx: self.dx,
@@ -677,6 +684,14 @@ impl Scene {
                     m.riemann_dissipation
                 ),
                 "0 (off) is the default; 0.25 is the measured choice for bores",
+            ));
+        }
+        if !(m.shock_viscosity.is_finite() && m.shock_viscosity >= 0.0) {
+            return Err(bad(
+                "model",
+                "shock_viscosity",
+                format!("shock_viscosity = {} must be ≥ 0", m.shock_viscosity),
+                "0 (off) is the default; 1.0 is the measured choice for bores",
             ));
         }
         if !(m.repulsion.is_finite() && m.repulsion >= 0.0) {

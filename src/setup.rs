@@ -556,6 +556,7 @@ impl Simulation {
             openings: openings_state,
             wall_corrections,
             singular_fallbacks,
+            shock_viscosity_max,
             stage_times,
             energy,
             still_speed,
@@ -593,6 +594,7 @@ impl Simulation {
         }
         stepper.wall_corrections = wall_corrections;
         stepper.singular_fallbacks = singular_fallbacks;
+        stepper.set_shock_viscosity_max(shock_viscosity_max);
         stepper.times = stage_times;
         let refiner = crate::step::refine::Refiner::resumed(stepper.model(), refine);
         Ok(Simulation {

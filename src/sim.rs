@@ -61,6 +61,9 @@ pub struct Snapshot {
     pub wall_corrections: u64,
     /// Singular-matrix fallbacks so far.
     pub singular_fallbacks: u64,
+    /// The largest shock viscosity of the last force evaluation (m²/s), which bounds the
+    /// next step.
+    pub shock_viscosity_max: f64,
     /// Time per stage so far.
     pub stage_times: StageTimes,
     /// The energy balance so far.
@@ -339,6 +342,7 @@ impl Simulation {
             openings: self.openings.state.clone(),
             wall_corrections: self.stepper.wall_corrections,
             singular_fallbacks: self.stepper.singular_fallbacks,
+            shock_viscosity_max: self.stepper.shock_viscosity_max(),
             stage_times: self.stepper.times.clone(),
             energy: self.energy,
             still_speed: self.still_speed,

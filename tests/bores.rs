@@ -1,6 +1,9 @@
-//! The Riemann dissipation (`[model] riemann_dissipation`) against the bore sensor on
-//! Stoker's wet dam breaks at the shallow depth ratios 5:1 and 20:1 (the `validate` cases,
-//! compared with Stoker's analytic solution): as accurate or more, converging, in fewer steps.
+//! The Riemann dissipation (`[model] riemann_dissipation`) and the shock viscosity
+//! (`[model] shock_viscosity`) against the bore sensor on Stoker's wet dam breaks at the
+//! shallow depth ratios 5:1 and 20:1 (the `validate` cases, compared with Stoker's analytic
+//! solution): as accurate, converging, in fewer steps; and what each takes from a smooth wave.
+use shallows::scene::Scene;
+use shallows::sim::Simulation;
 use shallows::validate::{self, Case, Job, Mode, Row};
 
 fn mode(name: &str) -> Mode {
@@ -31,12 +34,26 @@ fn run(case: Case, name: &str, dx: f64) -> Row {
 
 #[test]
 fn riemann_dissipation_matches_the_bore_sensor_in_fewer_steps() {
+    // Measured at Δx = 5 m: 3.06e-3 against 3.69e-3 (5:1), 4.13e-3 against 4.99e-3 (20:1),
+    // in 277 / 266 steps against 529.
+    bores_match_the_sensor("riemann", Some(0.7));
+}
+
+#[test]
+fn shock_viscosity_matches_the_bore_sensor() {
+    // Measured at Δx = 5 m: 3.45e-3 against 3.69e-3 (5:1), 4.63e-3 against 4.99e-3 (20:1).
+    // Its step bound, 2 q l |u|_max, is looser than the true q l max|w| and takes more steps
+    // than the sensor's (a measured bound is the next step), so no step count is asserted.
+    bores_match_the_sensor("shock", None);
+}
+
+/// `name`'s L1 on Stoker 5:1 and 20:1 at Δx = 5 m no worse than the bore sensor's,
+/// converging, without a contact spike, in at most `steps` times its steps.
+fn bores_match_the_sensor(name: &str, steps: Option<f64>) {
     for case in [Case::Stoker5, Case::Stoker20] {
-        let coarse = run(case, "riemann", 10.0);
-        let fine = run(case, "riemann", 5.0);
+        let coarse = run(case, name, 10.0);
+        let fine = run(case, name, 5.0);
         let sensor = run(case, "default", 5.0);
-        // Measured at Δx = 5 m: 3.06e-3 against 3.69e-3 (5:1), 4.13e-3 against 4.99e-3
-        // (20:1). The Rusanov dissipation may not be worse than the sensor's.
         assert!(
             fine.l1 <= sensor.l1,
             "{} {} {}",
@@ -44,20 +61,59 @@ fn riemann_dissipation_matches_the_bore_sensor_in_fewer_steps() {
             fine.l1,
             sensor.l1
         );
-        // A bore bounds L1's order by 1; measured 1.16 (5:1) and 1.02 (20:1) from 10 to 5 m.
+        // A bore bounds L1's order by 1; measured 1.16 / 1.02 (riemann) and 1.07 / 1.02
+        // (shock) from 10 to 5 m.
         let order = (coarse.l1 / fine.l1).log2();
         assert!(order > 0.8, "{} order {order}", case.name());
-        // No spike where the bodies meet: the 2 % of the left depth (measured 0.50 %
+        // No spike where the bodies meet: the 2 % of the left depth (riemann: 0.50 %
         // at 5:1 and 1.10 % at 20:1, against the sensor's 0.52 and 0.79 %).
         assert!(fine.contact < 0.02, "{}", fine.contact);
-        // The sensor's viscosity limits the step (its bound takes the whole coefficient); the
-        // Rusanov term's bound, β l (c + 2|u|), does not.
-        assert!(
-            (fine.steps as f64) < 0.7 * sensor.steps as f64,
-            "{} {} against {}",
-            case.name(),
-            fine.steps,
-            sensor.steps
-        );
+        if let Some(ratio) = steps {
+            assert!(
+                (fine.steps as f64) < ratio * sensor.steps as f64,
+                "{} {} against {}",
+                case.name(),
+                fine.steps,
+                sensor.steps
+            );
+        }
     }
+}
+
+/// The energy a 5 % hump keeps in a periodic 1D channel (20 m, 1 m deep, Δx = 0.05 m) over
+/// 20 s, three crossings, with `extra` model keys: the wave is smooth, so the exact solution
+/// keeps all of it until it steepens.
+fn smooth_wave_energy(extra: &str) -> f64 {
+    let scene = Scene::parse(&format!(
+        "[terrain]\nkind = \"flat\"\n[model]\ndimensions = 1\ndx = 0.05\nperiodic_x = [0.0, 20.0]\n{extra}\n[time]\nend = 20.0\n[[fluid]]\nrectangle = {{ min = [0.0, 0.0], max = [20.0, 1.0] }}\nlevel = 1.0\nhump = {{ at = [10.0, 0.5], radius = 1.0, height = 0.05 }}\n"
+    ), std::path::Path::new("smooth_wave.toml"))
+    .expect("scene");
+    let mut sim = Simulation::from_scene(&scene).expect("simulation");
+    let e = |s: &Simulation| {
+        let e = s.energy();
+        e.kinetic + e.internal
+    };
+    let e0 = e(&sim);
+    sim.advance_to(20.0).expect("runs");
+    let kept = e(&sim) / e0;
+    println!("{extra:?}: {kept:.4} of the energy kept");
+    kept
+}
+
+/// Rusanov's c̄ term damps every compression, so a smooth wave loses most of its energy
+/// (measured: 59 % kept, against 95 % with α alone); the shock viscosity, second order in
+/// the jump, takes little more than α alone (94.3 %), less than the bore sensor (93.7 %).
+#[test]
+fn shock_viscosity_leaves_smooth_waves_and_rusanov_does_not() {
+    let alpha_only = smooth_wave_energy("bore_viscosity = 0.0");
+    let sensor = smooth_wave_energy("");
+    let shock = smooth_wave_energy("bore_viscosity = 0.0\nshock_viscosity = 1.0");
+    let rusanov = smooth_wave_energy("bore_viscosity = 0.0\nriemann_dissipation = 0.25");
+    let lost = |k: f64| 1.0 - k;
+    assert!(lost(shock) < 1.3 * lost(alpha_only), "{shock} {alpha_only}");
+    assert!(lost(shock) <= lost(sensor), "{shock} {sensor}");
+    assert!(
+        lost(rusanov) > 5.0 * lost(alpha_only),
+        "{rusanov} {alpha_only}"
+    );
 }

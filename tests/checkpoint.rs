@@ -31,7 +31,7 @@ fn state_bits(sim: &Simulation) -> Vec<[u64; 8]> {
 /// Scenes that carry state between steps in every way the stepper has: adaptive supports
 /// (l from the last step), Shepard areas evolved by continuity, shifts computed one step and
 /// applied the next, walls with their non-penetration counters.
-const SCENES: [(&str, &str); 5] = [
+const SCENES: [(&str, &str); 6] = [
     (
         "adaptive, default corrections",
         "[terrain]\nkind = \"plane\"\nslope = [0.05, 0.0]\n[model]\ndx = 0.04\nperiodic_y = [0.0, 0.5]\n[time]\nend = 1.0\n[[fluid]]\nrectangle = { min = [0.0, 0.0], max = [1.0, 0.5] }\ndepth = 1.0\n",
@@ -47,6 +47,10 @@ const SCENES: [(&str, &str); 5] = [
     (
         "walls with shifting",
         "[terrain]\nkind = \"flat\"\n[model]\ndx = 0.04\nshifting = 0.02\n[time]\nend = 1.0\n[[wall]]\nloop = [[0.0, 0.0], [2.0, 0.3], [1.8, 1.2], [0.1, 1.0]]\n[[fluid]]\nrectangle = { min = [0.0, 0.0], max = [0.8, 1.2] }\ndepth = 0.5\n",
+    ),
+    (
+        "a bore under the shock viscosity (its step bound carried between steps)",
+        "[terrain]\nkind = \"flat\"\n[model]\ndx = 0.04\nbore_viscosity = 0.0\nshock_viscosity = 1.0\nperiodic_y = [0.0, 0.5]\n[time]\nend = 1.0\n[[fluid]]\nrectangle = { min = [0.0, 0.0], max = [1.0, 0.5] }\ndepth = 1.0\n[[fluid]]\nrectangle = { min = [1.0, 0.0], max = [2.0, 0.5] }\ndepth = 0.2\n",
     ),
     (
         "splitting at a front, and a contact graded between two bodies",

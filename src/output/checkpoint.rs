@@ -77,6 +77,9 @@ struct Header {
     openings: OpeningsBits,
     wall_corrections: u64,
     singular_fallbacks: u64,
+    /// The shock viscosity's bound on the next step, as bits (absent before it existed).
+    #[serde(default)]
+    shock_viscosity_max: u64,
     stage_times: StageTimes,
     /// The energy balance: start, inflow, outflow, scale, largest growth, and the initial
     /// kinetic, potential, internal and repulsion energies.
@@ -175,6 +178,7 @@ pub fn write(path: &Path, ck: &Checkpoint) -> Result<()> {
         openings: OpeningsBits::of(&s.openings),
         wall_corrections: s.wall_corrections,
         singular_fallbacks: s.singular_fallbacks,
+        shock_viscosity_max: s.shock_viscosity_max.to_bits(),
         stage_times: s.stage_times.clone(),
         energy: [
             s.energy.start,
@@ -325,6 +329,7 @@ pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Checkpoint> {
             openings: h.openings.state(),
             wall_corrections: h.wall_corrections,
             singular_fallbacks: h.singular_fallbacks,
+            shock_viscosity_max: f64::from_bits(h.shock_viscosity_max),
             stage_times: h.stage_times,
             energy: {
                 let [start, inflow, outflow, scale, largest_growth, k, p, i, r] =
@@ -400,6 +405,7 @@ mod tests {
                 },
                 wall_corrections: 9,
                 singular_fallbacks: 2,
+                shock_viscosity_max: 0.7,
                 stage_times: StageTimes::default(),
                 energy: EnergyBudget {
                     start: 1.0 / 3.0,

@@ -7,6 +7,7 @@ use crate::step::neighbours::CellGrid;
 use crate::world::particles::Particles;
 use crate::world::terrain::Terrain;
 use rayon::prelude::*;
+use std::sync::atomic::{AtomicU64, Ordering};
 
 /// a_i = −g ∇h_i (E4), with ∇h from the height pass, minus g ∇b(p_i) when `slope` (E4b).
 pub fn pressure_and_slope(
@@ -103,6 +104,13 @@ pub struct Viscosity {
     /// so momentum stays exact; it acts only under compression, so expansions, still water
     /// and the lake at rest get none.
     pub beta: f64,
+    /// Shock viscosity q (dimensionless): an approaching pair adds ν_ij = q l̄_ij |w_ij|, the
+    /// quadratic artificial viscosity of von Neumann & Richtmyer (1950), Monaghan's β term.
+    /// Rusanov's c̄ part (`beta`) damps every compression, smooth waves too (a 5 % hump in
+    /// a periodic channel loses 41 % of its energy in three crossings at β = 0.25); this one
+    /// is of second order in the velocity jump, so smooth waves keep theirs (5.7 % at q = 1,
+    /// against 6.3 % with the bore sensor) and bores get the damping they need.
+    pub q: f64,
     /// Gravity (m/s²), for the wave speed in α's term.
     pub g: f64,
 }
@@ -128,12 +136,14 @@ pub fn viscosity(
     c: Viscosity,
     bore: Option<(f64, &[f64])>,
     views: Option<&WallViews>,
+    largest: Option<&AtomicU64>,
     p: &mut Particles,
 ) {
     let pairs = ViscousPairs {
         c,
         bore,
         kernel: *kernel,
+        largest,
     };
     crate::kernel::with_shape!(kernel, S => viscosity_with::<S>(grid, &pairs, views, p))
 }
@@ -206,6 +216,10 @@ pub struct ViscousPairs<'a> {
     pub bore: Option<(f64, &'a [f64])>,
     /// The scene's kernel (the pair uses it at the mean support).
     pub kernel: Kernel,
+    /// Where to keep the largest shock viscosity q l̄ |w| of any pair (m²/s, as f64 bits),
+    /// for the step's viscous bound: `2 q l |u|_max` bounds it too, but at a dry front,
+    /// where |u| is large and the jumps small, that took 4× the steps.
+    pub largest: Option<&'a AtomicU64>,
 }
 
 impl ViscousPairs<'_> {
@@ -251,7 +265,13 @@ impl ViscousPairs<'_> {
         r: f64,
         seen: f64,
     ) -> f64 {
-        let Viscosity { mu, alpha, beta, g } = self.c;
+        let Viscosity {
+            mu,
+            alpha,
+            beta,
+            q,
+            g,
+        } = self.c;
         let (u, v, h, vol, l) = (f.u, f.v, f.h, f.vol, f.l);
         let lij = 0.5 * (l[i] + l[j]);
         let k = S::factors(&self.kernel, lij);
@@ -263,10 +283,17 @@ impl ViscousPairs<'_> {
         }
         let c = (0.5 * g * (h[i] + h[j])).sqrt();
         let mut nu = mu + a * lij * c;
-        if beta > 0.0 && r > 0.0 {
+        if (beta > 0.0 || q > 0.0) && r > 0.0 {
             let w = ((u[i] - u[j]) * dx + (v[i] - v[j]) * dy) / r;
             if w < 0.0 {
-                nu += beta * lij * (c - w);
+                let shock = q * lij * (-w);
+                nu += beta * lij * (c - w) + shock;
+                // Non-negative f64s order as their bits; the max is the same in any order.
+                if let Some(m) = self.largest
+                    && shock > f64::from_bits(m.load(Ordering::Relaxed))
+                {
+                    m.fetch_max(shock.to_bits(), Ordering::Relaxed);
+                }
             }
         }
         -2.0 * nu * seen * S::dw(k, r) * 2.0 * vol[j] / (h[i] + h[j])
@@ -305,6 +332,7 @@ mod tests {
             mu: 0.0,
             alpha: 0.0,
             beta,
+            q: 0.0,
             g: 9.81,
         }
     }
@@ -319,7 +347,7 @@ mod tests {
             patch(|x, y| [-0.5 * x + 0.2 * y, -0.3 * y + 0.1 * (9.0 * x).sin()]);
         p.ax.iter_mut().for_each(|a| *a = 0.0);
         p.ay.iter_mut().for_each(|a| *a = 0.0);
-        viscosity(&grid, &kernel, riemann(0.25), None, None, &mut p);
+        viscosity(&grid, &kernel, riemann(0.25), None, None, None, &mut p);
         let (mut mx, mut my, mut scale, mut power) = (0.0, 0.0, 0.0, 0.0);
         for i in 0..p.len() {
             mx += p.vol[i] * p.ax[i];
@@ -332,14 +360,14 @@ mod tests {
         assert!(power < -1e-3 * scale, "{power} of {scale}");
         // The same with β = 0 is exactly nothing (μ = α = 0): the term is all β's.
         let mut q = p.clone();
-        viscosity(&grid, &kernel, riemann(0.0), None, None, &mut q);
+        viscosity(&grid, &kernel, riemann(0.0), None, None, None, &mut q);
         assert_eq!(q.ax, p.ax);
 
         // A uniform expansion: every pair separates, so no pair is damped.
         let (grid, kernel, mut e) = patch(|x, y| [0.4 * x, 0.4 * y]);
         e.ax.iter_mut().for_each(|a| *a = 0.0);
         e.ay.iter_mut().for_each(|a| *a = 0.0);
-        viscosity(&grid, &kernel, riemann(0.25), None, None, &mut e);
+        viscosity(&grid, &kernel, riemann(0.25), None, None, None, &mut e);
         assert!(e.ax.iter().chain(&e.ay).all(|&a| a == 0.0));
     }
 }

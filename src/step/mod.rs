@@ -60,6 +60,9 @@ pub struct Model {
     /// Riemann dissipation β: approaching pairs add ν_ij = β l̄_ij (c̄_ij − w_ij) to E5
     /// (see [`forces::Viscosity::beta`]); 0 = off.
     pub riemann_dissipation: f64,
+    /// Shock viscosity q: approaching pairs add ν_ij = q l̄_ij |w_ij| to E5 (see
+    /// [`forces::Viscosity::q`]); 0 = off.
+    pub shock_viscosity: f64,
     /// Smoothing kernel, with its smoothing length.
     pub kernel: Kernel,
     /// CFL number C of dt = C min_i l_i / (√(g h_i) + |u_i|) (design.md §6).
@@ -222,6 +225,9 @@ pub struct Stepper {
     shift: Vec<[f64; 2]>,
     /// Per particle: the bore sensor of the numerical viscosity.
     bore: Vec<f64>,
+    /// The largest shock viscosity of any pair in the last force evaluation (m²/s, f64
+    /// bits), for the viscous step bound.
+    shock_nu: std::sync::atomic::AtomicU64,
     /// Each particle's kernel factors at its support, for the force sweep.
     kf: Vec<crate::kernel::Factors>,
     /// Positions before the drift, for the wall-crossing test.
@@ -246,7 +252,8 @@ impl Stepper {
             viscosity: model.viscosity > 0.0
                 || model.artificial_viscosity > 0.0
                 || model.bore_viscosity > 0.0
-                || model.riemann_dissipation > 0.0,
+                || model.riemann_dissipation > 0.0
+                || model.shock_viscosity > 0.0,
             corrections: model.corrections,
             walls: has_walls,
         };
@@ -266,6 +273,7 @@ impl Stepper {
             old: Vec::new(),
             shift: Vec::new(),
             bore: Vec::new(),
+            shock_nu: Default::default(),
             kf: Vec::new(),
             wall_corrections: 0,
             times: StageTimes::default(),
@@ -526,10 +534,13 @@ impl Stepper {
             let g = self.model.g;
             forces::bore_sensor(&self.grid, &kernel, g, around.views, p, &mut self.bore);
         }
+        let shock_nu = &self.shock_nu;
+        shock_nu.store(0, std::sync::atomic::Ordering::Relaxed);
         let viscous = self.terms.viscosity.then(|| forces::ViscousPairs {
             c: visc,
             bore: (bore > 0.0).then_some((bore, &self.bore[..])),
             kernel,
+            largest: (self.model.shock_viscosity > 0.0).then_some(shock_nu),
         });
         pressure::accelerations(
             &self.grid,
@@ -601,6 +612,7 @@ impl Stepper {
             mu: m.viscosity,
             alpha: m.artificial_viscosity,
             beta: m.riemann_dissipation,
+            q: m.shock_viscosity,
             g: m.g,
         }
     }
@@ -619,12 +631,14 @@ impl Stepper {
                     &mut self.bore,
                 );
             }
+            self.shock_nu.store(0, std::sync::atomic::Ordering::Relaxed);
             forces::viscosity(
                 &self.grid,
                 &m.kernel,
                 self.viscosity(),
                 (m.bore_viscosity > 0.0).then_some((m.bore_viscosity, &self.bore[..])),
                 self.terms.walls.then_some(&self.views),
+                (m.shock_viscosity > 0.0).then_some(&self.shock_nu),
                 p,
             );
         }
@@ -724,9 +738,23 @@ impl Stepper {
         self.times.integrate += t1.elapsed().as_secs_f64();
     }
 
+    /// The largest shock viscosity q l̄ |w| of any pair in the last force evaluation (m²/s;
+    /// 0 without `shock_viscosity`): the next step's viscous bound.
+    pub fn shock_viscosity_max(&self) -> f64 {
+        f64::from_bits(self.shock_nu.load(std::sync::atomic::Ordering::Relaxed))
+    }
+
+    /// Sets [`Stepper::shock_viscosity_max`], for a run resumed from a checkpoint.
+    pub fn set_shock_viscosity_max(&mut self, nu: f64) {
+        self.shock_nu
+            .store(nu.to_bits(), std::sync::atomic::Ordering::Relaxed);
+    }
+
     /// The largest stable step (s): the CFL limit C min_i l_i / (√(g h_i) + |u_i|), a force
-    /// limit 0.25 min_i √(l_i / |a_i|) and the viscous limit 0.125 l²/μ. Infinite for fluid at
-    /// rest under g = 0. Also reports the fastest particle, for blow-up detection.
+    /// limit 0.25 min_i √(l_i / |a_i|) and the viscous limit 0.125 l²/ν, with ν the largest
+    /// viscosity of any pair (bounded a priori for μ, α, the bore and Riemann terms, measured
+    /// by the last force evaluation for the shock viscosity). Infinite for fluid at rest under
+    /// g = 0. Also reports the fastest particle, for blow-up detection.
     pub fn stable_dt(&self, p: &Particles) -> StepLimit {
         let mut lim = integrate::limits(p, self.model.g);
         let mut dt = (self.model.cfl * lim.cfl_time).min(0.25 * lim.force_time);
@@ -737,7 +765,9 @@ impl Stepper {
             let alpha = self.model.artificial_viscosity
                 + self.model.bore_viscosity
                 + 2.0 * self.model.riemann_dissipation;
-            let nu = self.model.viscosity + alpha * l * lim.max_wave_speed;
+            // The shock part, q l̄ |w|, as the last force evaluation found it at its largest.
+            let shock = self.shock_viscosity_max();
+            let nu = self.model.viscosity + alpha * l * lim.max_wave_speed + shock;
             dt = dt.min(0.125 * l * l / nu);
         }
         lim.dt = dt;

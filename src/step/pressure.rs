@@ -515,6 +515,7 @@ mod tests {
             artificial_viscosity: 0.0,
             bore_viscosity: 0.0,
             riemann_dissipation: 0.0,
+            shock_viscosity: 0.0,
             kernel: Kernel::new(KernelKind::Wendland, 1.3 * dx),
             cfl: 0.25,
             dx,
@@ -659,6 +660,7 @@ mod tests {
             c,
             bore: Some((m.bore_viscosity, &bore[..])),
             kernel: m.kernel,
+            largest: None,
         };
         let (mut fused, mut apart) = (p.clone(), p.clone());
         accelerations(
@@ -675,7 +677,7 @@ mod tests {
             &st.grid, &m.kernel, &around, &href, &coef, &kf, None, &mut apart,
         );
         let b = Some((m.bore_viscosity, &bore[..]));
-        crate::step::forces::viscosity(&st.grid, &m.kernel, c, b, views, &mut apart);
+        crate::step::forces::viscosity(&st.grid, &m.kernel, c, b, views, None, &mut apart);
         let differ = (0..p.len())
             .filter(|&i| {
                 fused.ax[i].to_bits() != apart.ax[i].to_bits()

@@ -467,6 +467,7 @@ mod tests {
             artificial_viscosity: 0.0,
             bore_viscosity: 0.0,
             riemann_dissipation: 0.0,
+            shock_viscosity: 0.0,
             kernel: Kernel::with_dim(KernelKind::Wendland, 1.3 * dx, dims)
                 .normalised_on_lattice(dx),
             cfl: 0.25,

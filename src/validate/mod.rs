@@ -38,11 +38,13 @@ pub struct Mode {
     pub refinement: Option<Refinement>,
     /// The Riemann dissipation β (`[model] riemann_dissipation`); 0: off.
     pub riemann_dissipation: f64,
+    /// The shock viscosity q (`[model] shock_viscosity`); 0: off.
+    pub shock_viscosity: f64,
 }
 
 /// The correction modes every case runs with: the default (the balanced form, its walls and
 /// bore viscosity), the same without bore viscosity, the balanced form with the Riemann
-/// dissipation instead of the bore sensor, the corrected difference form that was
+/// dissipation or the shock viscosity instead of the bore sensor, the corrected difference form that was
 /// the default before it (mirror walls), with and without bore viscosity, and the other
 /// corrections of the paper.
 pub fn modes() -> Vec<Mode> {
@@ -53,6 +55,7 @@ pub fn modes() -> Vec<Mode> {
         bore_viscosity: bore,
         refinement: None,
         riemann_dissipation: 0.0,
+        shock_viscosity: 0.0,
     };
     let by = |n: &str| Corrections::named(n).expect("a named mode");
     let mirror = Some(WallModel::Mirror);
@@ -66,6 +69,10 @@ pub fn modes() -> Vec<Mode> {
         Mode {
             riemann_dissipation: 0.25,
             ..mode("riemann", Corrections::BALANCED, None, Some(0.0))
+        },
+        Mode {
+            shock_viscosity: 1.0,
+            ..mode("shock", Corrections::BALANCED, None, Some(0.0))
         },
         mode("difference", Corrections::DIFFERENCE, mirror, Some(0.0)),
         mode(
@@ -95,6 +102,7 @@ pub fn wall_variants() -> Vec<Mode> {
             bore_viscosity: None,
             refinement: None,
             riemann_dissipation: 0.0,
+            shock_viscosity: 0.0,
         })
         .collect()
 }
@@ -370,6 +378,7 @@ impl Mode {
         spec.bore_viscosity = self.bore_viscosity;
         spec.refinement = self.refinement;
         spec.riemann_dissipation = self.riemann_dissipation;
+        spec.shock_viscosity = self.shock_viscosity;
     }
 }
 
