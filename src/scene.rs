@@ -648,59 +648,49 @@ impl Scene {
                 "remove periodic_y",
             ));
         }
-        if !(m.g.is_finite() && m.g >= 0.0) {
-            return Err(bad(
-                "model",
-                "g",
-                format!("g = {} must be ≥ 0 (m/s²)", m.g),
-                "use g = 9.81",
-            ));
-        }
-        if !(m.viscosity.is_finite() && m.viscosity >= 0.0) {
-            return Err(bad(
-                "model",
+        // Coefficients that must be finite and ≥ 0: key, value, unit, fix.
+        let non_negative = [
+            ("g", m.g, " (m/s²)", "use g = 9.81"),
+            (
                 "viscosity",
-                format!("viscosity = {} must be ≥ 0 (m²/s)", m.viscosity),
+                m.viscosity,
+                " (m²/s)",
                 "use 0 for inviscid flow",
-            ));
-        }
-        if !(m.artificial_viscosity.is_finite() && m.artificial_viscosity >= 0.0) {
-            return Err(bad(
-                "model",
+            ),
+            (
                 "artificial_viscosity",
-                format!(
-                    "artificial_viscosity = {} must be ≥ 0",
-                    m.artificial_viscosity
-                ),
+                m.artificial_viscosity,
+                "",
                 "0.005 is the default",
-            ));
-        }
-        if !(m.riemann_dissipation.is_finite() && m.riemann_dissipation >= 0.0) {
-            return Err(bad(
-                "model",
+            ),
+            (
                 "riemann_dissipation",
-                format!(
-                    "riemann_dissipation = {} must be ≥ 0",
-                    m.riemann_dissipation
-                ),
+                m.riemann_dissipation,
+                "",
                 "0 (off) is the default; 0.25 is the measured choice for bores",
-            ));
-        }
-        if !(m.shock_viscosity.is_finite() && m.shock_viscosity >= 0.0) {
-            return Err(bad(
-                "model",
+            ),
+            (
                 "shock_viscosity",
-                format!("shock_viscosity = {} must be ≥ 0", m.shock_viscosity),
+                m.shock_viscosity,
+                "",
                 "0 (off) is the default; 1.0 is the measured choice for bores",
-            ));
-        }
-        if !(m.repulsion.is_finite() && m.repulsion >= 0.0) {
-            return Err(bad(
-                "model",
+            ),
+            (
                 "repulsion",
-                format!("repulsion = {} must be ≥ 0", m.repulsion),
+                m.repulsion,
+                "",
                 "0.05 is the default; 0 switches it off",
-            ));
+            ),
+        ];
+        for (key, value, unit, fix) in non_negative {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(bad(
+                    "model",
+                    key,
+                    format!("{key} = {value} must be ≥ 0{unit}"),
+                    fix,
+                ));
+            }
         }
         if let Some(level) = m.rest_level
             && !level.is_finite()
@@ -1207,5 +1197,26 @@ depth = 1.0
         assert!(e.contains("line 6") && e.contains("[model] dx"), "{e}");
         let e = err_of(&RITTER.replace("depth = 1.0", "depth = 1.0\nlevel = 2.0"));
         assert!(e.contains("[[fluid]] number 1"), "{e}");
+    }
+
+    /// Each coefficient that must be ≥ 0 refuses a negative value and NaN, naming its key.
+    #[test]
+    fn negative_coefficients_are_refused_by_name() {
+        for key in [
+            "g",
+            "viscosity",
+            "artificial_viscosity",
+            "riemann_dissipation",
+            "shock_viscosity",
+            "repulsion",
+        ] {
+            for value in ["-0.5", "nan"] {
+                let e = err_of(&RITTER.replace("dx = 0.1", &format!("dx = 0.1\n{key} = {value}")));
+                assert!(
+                    e.contains(&format!("[model] {key}")) && e.contains("must be ≥ 0"),
+                    "{key} = {value}: {e}"
+                );
+            }
+        }
     }
 }
