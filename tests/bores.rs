@@ -40,11 +40,10 @@ fn riemann_dissipation_matches_the_bore_sensor_in_fewer_steps() {
 }
 
 #[test]
-fn shock_viscosity_matches_the_bore_sensor() {
-    // Measured at Δx = 5 m: 3.45e-3 against 3.69e-3 (5:1), 4.63e-3 against 4.99e-3 (20:1).
-    // Its step bound, 2 q l |u|_max, is looser than the true q l max|w| and takes more steps
-    // than the sensor's (a measured bound is the next step), so no step count is asserted.
-    bores_match_the_sensor("shock", None);
+fn shock_viscosity_matches_the_bore_sensor_in_fewer_steps() {
+    // Measured at Δx = 5 m: 3.39e-3 against 3.69e-3 (5:1), 4.20e-3 against 4.99e-3 (20:1),
+    // in 239 / 260 steps against 529 (its measured, capped step bound: `forces::SHOCK_CAP`).
+    bores_match_the_sensor("shock", Some(0.7));
 }
 
 /// `name`'s L1 on Stoker 5:1 and 20:1 at Δx = 5 m no worse than the bore sensor's,
@@ -61,7 +60,7 @@ fn bores_match_the_sensor(name: &str, steps: Option<f64>) {
             fine.l1,
             sensor.l1
         );
-        // A bore bounds L1's order by 1; measured 1.16 / 1.02 (riemann) and 1.07 / 1.02
+        // A bore bounds L1's order by 1; measured 1.16 / 1.02 (riemann) and 1.07 / 1.03
         // (shock) from 10 to 5 m.
         let order = (coarse.l1 / fine.l1).log2();
         assert!(order > 0.8, "{} order {order}", case.name());

@@ -104,7 +104,8 @@ pub struct Viscosity {
     /// so momentum stays exact; it acts only under compression, so expansions, still water
     /// and the lake at rest get none.
     pub beta: f64,
-    /// Shock viscosity q (dimensionless): an approaching pair adds ν_ij = q l̄_ij |w_ij|, the
+    /// Shock viscosity q (dimensionless): an approaching pair adds ν_ij = min(q l̄_ij |w_ij|,
+    /// [`SHOCK_CAP`] l̄_ij c̄_ij), the
     /// quadratic artificial viscosity of von Neumann & Richtmyer (1950), Monaghan's β term.
     /// Rusanov's c̄ part (`beta`) damps every compression, smooth waves too (a 5 % hump in
     /// a periodic channel loses 41 % of its energy in three crossings at β = 0.25); this one
@@ -114,6 +115,13 @@ pub struct Viscosity {
     /// Gravity (m/s²), for the wave speed in α's term.
     pub g: f64,
 }
+
+/// The largest shock viscosity of a pair, in units of l̄ c̄: the viscous step limit
+/// 0.125 l²/ν then stays above the CFL limit C l / c at the default C = 0.25 (0.125 / 0.25 =
+/// 0.5). Uncapped, the one most violent pair set the step of the whole run: the shipped
+/// `channel` took 3721 steps against the bore sensor's 2029, capped 723; Stoker's errors are
+/// the same or smaller (20:1 at Δx = 1.25 m: 0.168 against 0.170 %).
+pub const SHOCK_CAP: f64 = 0.5;
 
 /// Adds the viscous acceleration (E5), with the Laplacian in Brookshaw's form,
 /// ∇²u_i ≈ Σ_j A_ij (u_j − u_i) · (−2 W'(r)/r), symmetrised with A_ij = 2V_j/(h_i + h_j)
@@ -286,7 +294,9 @@ impl ViscousPairs<'_> {
         if (beta > 0.0 || q > 0.0) && r > 0.0 {
             let w = ((u[i] - u[j]) * dx + (v[i] - v[j]) * dy) / r;
             if w < 0.0 {
-                let shock = q * lij * (-w);
+                // Capped at SHOCK_CAP l̄ c̄, so no single violent pair (water thrown at a wall,
+                // down a steep bed) can pull the viscous step limit below the CFL one.
+                let shock = (q * lij * (-w)).min(SHOCK_CAP * lij * c);
                 nu += beta * lij * (c - w) + shock;
                 // Non-negative f64s order as their bits; the max is the same in any order.
                 if let Some(m) = self.largest
