@@ -187,10 +187,8 @@ pub fn wall_overhead(n: usize, segments: usize, threads: usize, steps: u64) -> W
         let wall =
             clean(&ring(radius + 0.6 * dx, segments), true, Interior::Water).expect("circle");
         let raw = vec![wall];
-        let scene = Walls::new(raw.clone())
-            .simplified(crate::setup::WALL_DETAIL * dx)
-            .walls()
-            .to_vec();
+        let simplified = Walls::new(raw.clone()).simplified(crate::setup::WALL_DETAIL * dx);
+        let scene = simplified.walls().to_vec();
         let each = |walls: &[Wall]| -> Vec<(WallModel, f64)> {
             WallModel::ALL
                 .iter()
@@ -200,7 +198,7 @@ pub fn wall_overhead(n: usize, segments: usize, threads: usize, steps: u64) -> W
         WallOverhead {
             without: time(None, WallModel::Mirror),
             raw: each(&raw),
-            scene_segments: Walls::new(scene.clone()).segments(),
+            scene_segments: simplified.segments(),
             scene: each(&scene),
         }
     })

@@ -99,12 +99,13 @@ pub struct ModelSpec {
     /// Riemann dissipation β (dimensionless; 0 = off, the default): approaching pairs add
     /// ν_ij = β l̄_ij (c̄_ij − w_ij) to E5's viscosity, the dissipation of a Rusanov flux
     /// between the pair (README "Bores"). 0.25 with `bore_viscosity = 0` matches the bore
-    /// sensor's accuracy on Stoker's dam breaks in half the steps.
+    /// sensor's accuracy on Stoker's dam breaks in 0.5–0.7× the steps.
     pub riemann_dissipation: f64,
     /// Shock viscosity q (dimensionless; 0 = off, the default): approaching pairs add
-    /// ν_ij = q l̄_ij |w_ij| to E5, second order in the velocity jump, so bores are damped and
-    /// smooth waves are not (README "Bores"). 1.0 with `bore_viscosity = 0` matches the bore
-    /// sensor on Stoker's dam breaks in half the steps.
+    /// ν_ij = min(q l̄_ij |w_ij|, 0.5 l̄_ij c̄_ij) to E5 (`forces::SHOCK_CAP`), second order in
+    /// the velocity jump, so bores are damped and smooth waves are not (README "Bores"). 1.0
+    /// with `bore_viscosity = 0` matches the bore sensor on Stoker's dam breaks in 0.45–0.7×
+    /// the steps.
     pub shock_viscosity: f64,
     /// `"wendland"` (default) or `"cubic_spline"`.
     pub kernel: KernelKind,

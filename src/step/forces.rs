@@ -224,9 +224,10 @@ pub struct ViscousPairs<'a> {
     pub bore: Option<(f64, &'a [f64])>,
     /// The scene's kernel (the pair uses it at the mean support).
     pub kernel: Kernel,
-    /// Where to keep the largest shock viscosity q l̄ |w| of any pair (m²/s, as f64 bits),
-    /// for the step's viscous bound: `2 q l |u|_max` bounds it too, but at a dry front,
-    /// where |u| is large and the jumps small, that took 4× the steps.
+    /// Where to keep the largest (capped) shock viscosity of any pair (m²/s, as f64 bits), for
+    /// the step's viscous bound: `2 q l |u|_max` bounds it too, but at a dry front, where |u|
+    /// is large and the jumps small, that took 3.6× the `riemann` mode's wall time (Ritter
+    /// 1D at Δx = 0.00625 m).
     pub largest: Option<&'a AtomicU64>,
 }
 

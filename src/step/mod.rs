@@ -26,6 +26,7 @@ use correction::{Corrections, HeightModel, PressureForm};
 use neighbours::CellGrid;
 use rayon::prelude::*;
 use serde::Serialize;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 use wall_mass::WallMass;
 
@@ -60,8 +61,8 @@ pub struct Model {
     /// Riemann dissipation β: approaching pairs add ν_ij = β l̄_ij (c̄_ij − w_ij) to E5
     /// (see [`forces::Viscosity::beta`]); 0 = off.
     pub riemann_dissipation: f64,
-    /// Shock viscosity q: approaching pairs add ν_ij = q l̄_ij |w_ij| to E5 (see
-    /// [`forces::Viscosity::q`]); 0 = off.
+    /// Shock viscosity q: approaching pairs add ν_ij = min(q l̄_ij |w_ij|, [`forces::SHOCK_CAP`]
+    /// l̄_ij c̄_ij) to E5 (see [`forces::Viscosity::q`]); 0 = off.
     pub shock_viscosity: f64,
     /// Smoothing kernel, with its smoothing length.
     pub kernel: Kernel,
@@ -227,7 +228,7 @@ pub struct Stepper {
     bore: Vec<f64>,
     /// The largest shock viscosity of any pair in the last force evaluation (m²/s, f64
     /// bits), for the viscous step bound.
-    shock_nu: std::sync::atomic::AtomicU64,
+    shock_nu: AtomicU64,
     /// Each particle's kernel factors at its support, for the force sweep.
     kf: Vec<crate::kernel::Factors>,
     /// Positions before the drift, for the wall-crossing test.
@@ -535,7 +536,7 @@ impl Stepper {
             forces::bore_sensor(&self.grid, &kernel, g, around.views, p, &mut self.bore);
         }
         let shock_nu = &self.shock_nu;
-        shock_nu.store(0, std::sync::atomic::Ordering::Relaxed);
+        shock_nu.store(0, Ordering::Relaxed);
         let viscous = self.terms.viscosity.then(|| forces::ViscousPairs {
             c: visc,
             bore: (bore > 0.0).then_some((bore, &self.bore[..])),
@@ -631,7 +632,8 @@ impl Stepper {
                     &mut self.bore,
                 );
             }
-            self.shock_nu.store(0, std::sync::atomic::Ordering::Relaxed);
+            self.set_shock_viscosity_max(0.0);
+            let m = &self.model;
             forces::viscosity(
                 &self.grid,
                 &m.kernel,
@@ -741,13 +743,12 @@ impl Stepper {
     /// The largest shock viscosity q l̄ |w| of any pair in the last force evaluation (m²/s;
     /// 0 without `shock_viscosity`): the next step's viscous bound.
     pub fn shock_viscosity_max(&self) -> f64 {
-        f64::from_bits(self.shock_nu.load(std::sync::atomic::Ordering::Relaxed))
+        f64::from_bits(self.shock_nu.load(Ordering::Relaxed))
     }
 
     /// Sets [`Stepper::shock_viscosity_max`], for a run resumed from a checkpoint.
     pub fn set_shock_viscosity_max(&mut self, nu: f64) {
-        self.shock_nu
-            .store(nu.to_bits(), std::sync::atomic::Ordering::Relaxed);
+        self.shock_nu.store(nu.to_bits(), Ordering::Relaxed);
     }
 
     /// The largest stable step (s): the CFL limit C min_i l_i / (√(g h_i) + |u_i|), a force

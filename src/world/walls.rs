@@ -1186,6 +1186,19 @@ fn geometry_walls(
 mod tests {
     use super::*;
 
+    /// A star-shaped ring: vertex k at radius `radii[k]`, angles evenly spaced.
+    fn star(radii: &[f64]) -> Vec<[f64; 2]> {
+        let n = radii.len() as f64;
+        radii
+            .iter()
+            .enumerate()
+            .map(|(k, r)| {
+                let a = 2.0 * std::f64::consts::PI * k as f64 / n;
+                [r * a.cos(), r * a.sin()]
+            })
+            .collect()
+    }
+
     /// Whether each segment within `r` of `p` may hide water from it.
     fn hiding(walls: &Walls, p: [f64; 2], r: f64) -> Vec<([[f64; 2]; 2], bool)> {
         let mut out = Vec::new();
@@ -1345,15 +1358,7 @@ mod tests {
             py in -1.5f64..1.5,
             reach in 0.02f64..0.5,
         ) {
-            let n = radii.len();
-            let ring: Vec<[f64; 2]> = radii
-                .iter()
-                .enumerate()
-                .map(|(k, r)| {
-                    let a = 2.0 * std::f64::consts::PI * k as f64 / n as f64;
-                    [r * a.cos(), r * a.sin()]
-                })
-                .collect();
+            let (n, ring) = (radii.len(), star(&radii));
             let mut walls = Walls::new(vec![clean(&ring, true, Interior::Water).unwrap()]);
             walls.set_reach(reach);
             let p = [px, py];
@@ -1389,15 +1394,7 @@ mod tests {
             py in -1.0f64..1.0,
             sight in 0.02f64..0.4,
         ) {
-            let n = radii.len();
-            let ring: Vec<[f64; 2]> = radii
-                .iter()
-                .enumerate()
-                .map(|(k, r)| {
-                    let a = 2.0 * std::f64::consts::PI * k as f64 / n as f64;
-                    [r * a.cos(), r * a.sin()]
-                })
-                .collect();
+            let ring = star(&radii);
             let (cx, cy, r) = island;
             let isle: Vec<[f64; 2]> = (0..7)
                 .map(|k| {
