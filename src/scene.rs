@@ -21,8 +21,9 @@ use std::path::{Path, PathBuf};
 /// beyond what a run finishes on a workstation, so only a unit slip reaches it.
 pub const MAX_PARTICLES: f64 = 1e8;
 
-/// The balanced form's default bore viscosity (README, "Validation").
-pub const BALANCED_BORE_VISCOSITY: f64 = 1.0;
+/// The balanced form's default shock viscosity q (README, "Bores"): as accurate as the bore
+/// sensor on Stoker's dam breaks in 0.4–0.6× its wall time, and kinder to smooth waves.
+pub const BALANCED_SHOCK_VISCOSITY: f64 = 1.0;
 
 /// A whole scene, as written in the file.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -90,23 +91,23 @@ pub struct ModelSpec {
     /// Numerical viscosity α (dimensionless): μ += α l √(g h). Needed for stability by the
     /// difference pressure form, which has no repulsion between particles.
     pub artificial_viscosity: f64,
-    /// Bore viscosity (dimensionless; 0 = off): approaching particles in a bore add this
-    /// times the bore sensor (0 in still water and expansions, ≈ 0.3 in a bore) to α. It
-    /// removes the oscillations behind a bore (README "Validation"). Default: 1.0 with the
-    /// balanced form (it acts only where particles approach, so it leaves still water exactly
-    /// still), 0 with the others (it cost the difference form's still water beside walls).
-    pub bore_viscosity: Option<f64>,
+    /// Bore viscosity (dimensionless; 0 = off, the default): approaching particles in a bore
+    /// add this times the bore sensor (0 in still water and expansions, ≈ 0.3 in a bore) to
+    /// α. It removes the oscillations behind a bore (README "Bores"); it was the balanced
+    /// form's default (1.0) before the shock viscosity, which is as accurate in fewer steps
+    /// and needs no sensor pass.
+    pub bore_viscosity: f64,
     /// Riemann dissipation β (dimensionless; 0 = off, the default): approaching pairs add
     /// ν_ij = β l̄_ij (c̄_ij − w_ij) to E5's viscosity, the dissipation of a Rusanov flux
     /// between the pair (README "Bores"). 0.25 with `bore_viscosity = 0` matches the bore
     /// sensor's accuracy on Stoker's dam breaks in 0.5–0.7× the steps.
     pub riemann_dissipation: f64,
-    /// Shock viscosity q (dimensionless; 0 = off, the default): approaching pairs add
+    /// Shock viscosity q (dimensionless; 0 = off): approaching pairs add
     /// ν_ij = min(q l̄_ij |w_ij|, 0.5 l̄_ij c̄_ij) to E5 (`forces::SHOCK_CAP`), second order in
-    /// the velocity jump, so bores are damped and smooth waves are not (README "Bores"). 1.0
-    /// with `bore_viscosity = 0` matches the bore sensor on Stoker's dam breaks in 0.45–0.7×
-    /// the steps.
-    pub shock_viscosity: f64,
+    /// the velocity jump, so bores are damped and smooth waves are not (README "Bores").
+    /// Default: [`BALANCED_SHOCK_VISCOSITY`] (1.0) with the balanced form (it acts only where
+    /// particles approach, so still water stays exactly still), 0 with the others.
+    pub shock_viscosity: Option<f64>,
     /// `"wendland"` (default) or `"cubic_spline"`.
     pub kernel: KernelKind,
     /// Particle spacing Δx (m).
@@ -163,9 +164,9 @@ impl Default for ModelSpec {
             g: 9.81,
             viscosity: 0.0,
             artificial_viscosity: 0.005,
-            bore_viscosity: None,
+            bore_viscosity: 0.0,
             riemann_dissipation: 0.0,
-            shock_viscosity: 0.0,
+            shock_viscosity: None,
             kernel: KernelKind::Wendland,
             dx: 0.05,
             smoothing_ratio: 1.3,
@@ -200,9 +201,9 @@ impl ModelSpec {
             g: self.g,
             viscosity: self.viscosity,
             artificial_viscosity: self.artificial_viscosity,
-            bore_viscosity: self.bore_viscosity(),
+            bore_viscosity: self.bore_viscosity,
             riemann_dissipation: self.riemann_dissipation,
-            shock_viscosity: self.shock_viscosity,
+            shock_viscosity: self.shock_viscosity(),
             kernel: self.kernel(),
             cfl: self.cfl,
             dx: self.dx,
@@ -217,12 +218,12 @@ impl ModelSpec {
         }
     }
 
-    /// The bore viscosity in use: the scene's, else [`BALANCED_BORE_VISCOSITY`] with the
+    /// The shock viscosity in use: the scene's, else [`BALANCED_SHOCK_VISCOSITY`] with the
     /// balanced form and 0 with the others.
-    pub fn bore_viscosity(&self) -> f64 {
-        self.bore_viscosity
+    pub fn shock_viscosity(&self) -> f64 {
+        self.shock_viscosity
             .unwrap_or(if self.corrections.balanced() {
-                BALANCED_BORE_VISCOSITY
+                BALANCED_SHOCK_VISCOSITY
             } else {
                 0.0
             })
@@ -671,10 +672,16 @@ impl Scene {
                 "0 (off) is the default; 0.25 is the measured choice for bores",
             ),
             (
-                "shock_viscosity",
-                m.shock_viscosity,
+                "bore_viscosity",
+                m.bore_viscosity,
                 "",
-                "0 (off) is the default; 1.0 is the measured choice for bores",
+                "0 (off) is the default; the shock viscosity treats bores",
+            ),
+            (
+                "shock_viscosity",
+                m.shock_viscosity(),
+                "",
+                "1.0 is the default with the balanced form; 0 switches it off",
             ),
             (
                 "repulsion",
@@ -1207,6 +1214,7 @@ depth = 1.0
             "g",
             "viscosity",
             "artificial_viscosity",
+            "bore_viscosity",
             "riemann_dissipation",
             "shock_viscosity",
             "repulsion",

@@ -199,7 +199,7 @@ fn perturbed_rest(steps: usize) {
     let (name, text, _) = still_scenes().swap_remove(1);
     let mut inviscid = scene(&text);
     inviscid.model.artificial_viscosity = 0.0;
-    inviscid.model.bore_viscosity = Some(0.0);
+    inviscid.model.shock_viscosity = Some(0.0);
     for (label, s) in [
         ("no viscosity", inviscid),
         ("default viscosity", scene(&text)),
@@ -270,7 +270,7 @@ fn perturbed_rest_never_gains_energy_for_1e5_steps() {
 /// own energy error at the default 0.25 is 4e-3 on this wave (the same without islands).
 fn hump_among_the_faroes(steps: usize) {
     let text = format!(
-        "[terrain]\nkind = \"flat\"\n[model]\ndx = 1000.0\ncfl = 0.1\nartificial_viscosity = 0.0\nbore_viscosity = 0.0\n[time]\nend = 1.0\n[[wall]]\nfile = \"{}/terrains/faroe/faroe_islands.json\"\n[[wall]]\nloop = [[-50000, -85000], [35000, -85000], [35000, 45000], [-50000, 45000]]\n[[fluid]]\nrectangle = {{ min = [-50000, -85000], max = [35000, 45000] }}\nlevel = 50.0\nhump = {{ at = [-15000, -25000], radius = 5000.0, height = 5.0 }}\n",
+        "[terrain]\nkind = \"flat\"\n[model]\ndx = 1000.0\ncfl = 0.1\nartificial_viscosity = 0.0\nshock_viscosity = 0.0\n[time]\nend = 1.0\n[[wall]]\nfile = \"{}/terrains/faroe/faroe_islands.json\"\n[[wall]]\nloop = [[-50000, -85000], [35000, -85000], [35000, 45000], [-50000, 45000]]\n[[fluid]]\nrectangle = {{ min = [-50000, -85000], max = [35000, 45000] }}\nlevel = 50.0\nhump = {{ at = [-15000, -25000], radius = 5000.0, height = 5.0 }}\n",
         env!("CARGO_MANIFEST_DIR")
     );
     let s = scene(&text);

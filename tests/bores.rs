@@ -1,5 +1,6 @@
-//! The Riemann dissipation (`[model] riemann_dissipation`) and the shock viscosity
-//! (`[model] shock_viscosity`) against the bore sensor on Stoker's wet dam breaks at the
+//! The shock viscosity (`[model] shock_viscosity`, the balanced form's default) and the
+//! Riemann dissipation (`[model] riemann_dissipation`) against the bore sensor that was the
+//! default before them (`bore_viscosity = 1`) on Stoker's wet dam breaks at the
 //! shallow depth ratios 5:1 and 20:1 (the `validate` cases, compared with Stoker's analytic
 //! solution): as accurate, converging, in fewer steps; and what each takes from a smooth wave.
 use shallows::scene::Scene;
@@ -43,7 +44,7 @@ fn riemann_dissipation_matches_the_bore_sensor_in_fewer_steps() {
 fn shock_viscosity_matches_the_bore_sensor_in_fewer_steps() {
     // Measured at Δx = 5 m: 3.39e-3 against 3.69e-3 (5:1), 4.20e-3 against 4.99e-3 (20:1),
     // in 239 / 260 steps against 529 (its measured, capped step bound: `forces::SHOCK_CAP`).
-    bores_match_the_sensor("shock", Some(0.7));
+    bores_match_the_sensor("default", Some(0.7));
 }
 
 /// `name`'s L1 on Stoker 5:1 and 20:1 at Δx = 5 m no worse than the bore sensor's,
@@ -52,7 +53,7 @@ fn bores_match_the_sensor(name: &str, steps: Option<f64>) {
     for case in [Case::Stoker5, Case::Stoker20] {
         let coarse = run(case, name, 10.0);
         let fine = run(case, name, 5.0);
-        let sensor = run(case, "default", 5.0);
+        let sensor = run(case, "sensor", 5.0);
         assert!(
             fine.l1 <= sensor.l1,
             "{} {} {}",
@@ -104,10 +105,10 @@ fn smooth_wave_energy(extra: &str) -> f64 {
 /// the jump, takes little more than α alone (94.3 %), less than the bore sensor (93.7 %).
 #[test]
 fn shock_viscosity_leaves_smooth_waves_and_rusanov_does_not() {
-    let alpha_only = smooth_wave_energy("bore_viscosity = 0.0");
-    let sensor = smooth_wave_energy("");
-    let shock = smooth_wave_energy("bore_viscosity = 0.0\nshock_viscosity = 1.0");
-    let rusanov = smooth_wave_energy("bore_viscosity = 0.0\nriemann_dissipation = 0.25");
+    let alpha_only = smooth_wave_energy("shock_viscosity = 0.0");
+    let sensor = smooth_wave_energy("bore_viscosity = 1.0\nshock_viscosity = 0.0");
+    let shock = smooth_wave_energy("");
+    let rusanov = smooth_wave_energy("shock_viscosity = 0.0\nriemann_dissipation = 0.25");
     let lost = |k: f64| 1.0 - k;
     assert!(lost(shock) < 1.3 * lost(alpha_only), "{shock} {alpha_only}");
     assert!(lost(shock) <= lost(sensor), "{shock} {sensor}");

@@ -84,7 +84,7 @@ fn flat_bed_without_viscosity_skips_those_terms() {
         .replace("kind = \"plane\"\nslope = [0.01, 0.0]", "kind = \"flat\"")
         .replace(
             "viscosity = 0.001\n",
-            "artificial_viscosity = 0.0\nbore_viscosity = 0.0\n",
+            "artificial_viscosity = 0.0\nshock_viscosity = 0.0\n",
         );
     std::fs::write(dir.join("s.toml"), scene).unwrap();
     let st = Command::new(env!("CARGO_BIN_EXE_shallows"))

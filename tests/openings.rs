@@ -142,6 +142,50 @@ fn a_point_source_releases_its_discharge() {
     assert!(sim.particles().h.iter().all(|h| h.is_finite() && *h > 0.0));
 }
 
+/// A source on a dry bed does work on the water it releases into; the budget books it at each
+/// release, so the energy changes of the release steps sum to what it counted, at any step
+/// length, and the steps between lose energy (α's dissipation). Measured over 2 s: the jumps
+/// 1.58e-2 / 1.55e-2 / 1.55e-2 against 1.60e-2 / 1.62e-2 / 1.65e-2 counted at cfl 0.25 / 0.1
+/// / 0.02 (within 7 %). Dropping each particle 0.3 Δx from the last, as sources once did,
+/// piled the water up: the jumps 9e-3 against 8.6e-3 … 1.4e-2 counted, and at cfl 0.25 the
+/// run stopped itself for energy growth.
+#[test]
+fn a_source_books_the_work_of_its_releases() {
+    for cfl in [0.25, 0.02] {
+        let text = format!(
+            "[terrain]\nkind = \"flat\"\n[model]\ndx = 0.05\ncfl = {cfl}\n[time]\nend = 2.0\n[[source]]\nat = [1.0, 1.0]\ndischarge = 0.01\ndepth = 0.2\n"
+        );
+        let mut sim = Simulation::from_scene(&scene(&text)).expect("builds");
+        let (mut jumps, mut counted, mut between) = (0.0, 0.0, 0.0);
+        while sim.time() < 2.0 {
+            let (n, e, inflow) = (
+                sim.particles().len(),
+                sim.energy().total(),
+                sim.energy_budget().inflow,
+            );
+            sim.step(2.0).expect("steps");
+            let de = sim.energy().total() - e;
+            if sim.particles().len() > n {
+                jumps += de;
+                counted += sim.energy_budget().inflow - inflow;
+            } else {
+                between += de;
+            }
+        }
+        println!(
+            "cfl {cfl}: release jumps {jumps:.4e}, counted {counted:.4e}, between {between:.4e}"
+        );
+        assert!(
+            (jumps - counted).abs() < 0.1 * counted,
+            "cfl {cfl}: {jumps} against {counted}"
+        );
+        assert!(
+            between < 0.0,
+            "cfl {cfl}: the steps between releases gained {between}"
+        );
+    }
+}
+
 /// Cost follows the water: a 30 m pond in a bowl on a 100 km × 100 km DEM (10⁶ cells of 100 m)
 /// holds no more memory, apart from the heightmap itself, than the same pond on a 2 km DEM.
 #[test]

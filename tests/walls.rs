@@ -192,10 +192,10 @@ fn hostile_basin_leaks_nothing_over_ten_thousand_steps() {
     assert_eq!(crossings, 0);
 }
 
-/// In the default model (balanced form, variational walls, bore viscosity 1.0): front 0.99 %
-/// before the wall, crest 1.06 % after the reflection. Without the bore viscosity the
-/// reflected crest is round only to 3.6 % (with the corrected difference form and shifting,
-/// the previous default, 1.17 % and 0.51 %).
+/// In the default model (balanced form, variational walls, shock viscosity 1.0): front
+/// 0.87 % before the wall, the reflected bore 1.60 % after (under the bore sensor that was
+/// the default before, 0.99 % and 1.47 %). With no bore treatment the reflected bore is
+/// round only to 28 %.
 #[test]
 fn cylindrical_dam_break_in_a_circular_wall_stays_round() {
     let n = 720;
@@ -239,17 +239,22 @@ fn cylindrical_dam_break_in_a_circular_wall_stays_round() {
             })
             .collect()
     };
-    let crest = |sim: &Simulation| -> Vec<f64> {
+    // The reflected bore's radius along each sector's ray: where the depth first rises, from
+    // the drained interior (r = 0.6 m) outward, past halfway to the ray's highest point. The
+    // radius of the highest point itself jumps between the two humps of a sharp bore's
+    // flat crest (4.3 % under the shock viscosity, whose bore is steeper, against 1.1 % under
+    // the bore sensor's smoother one), so it measures the crest's shape, not its roundness.
+    let bore = |sim: &Simulation| -> Vec<f64> {
         (0..sectors)
             .map(|k| {
                 let a = 2.0 * std::f64::consts::PI * (k as f64 + 0.5) / sectors as f64;
-                (0..200)
-                    .map(|j| 0.005 * j as f64)
-                    .max_by(|&r1, &r2| {
-                        sim.height_at(r1 * a.cos(), r1 * a.sin())
-                            .total_cmp(&sim.height_at(r2 * a.cos(), r2 * a.sin()))
-                    })
-                    .unwrap()
+                let h = |r: f64| sim.height_at(r * a.cos(), r * a.sin());
+                let top = (0..200).map(|j| h(0.005 * j as f64)).fold(0.0, f64::max);
+                let mid = 0.5 * (h(0.6) + top);
+                (0..400)
+                    .map(|j| 0.6 + 0.001 * j as f64)
+                    .find(|&r| h(r) >= mid)
+                    .expect("a bore between 0.6 m and the wall")
             })
             .collect()
     };
@@ -261,10 +266,10 @@ fn cylindrical_dam_break_in_a_circular_wall_stays_round() {
     sim.advance_to(0.05).unwrap();
     let before = front(&sim);
     sim.advance_to(0.3).unwrap();
-    let after = crest(&sim);
+    let after = bore(&sim);
     let (sb, sa) = (spread(&before), spread(&after));
     println!(
-        "cylindrical dam break: front spread {:.2} % at 0.05 s (mean r {:.3} m), crest spread {:.2} % at 0.3 s (mean r {:.3} m)",
+        "cylindrical dam break: front spread {:.2} % at 0.05 s (mean r {:.3} m), reflected bore spread {:.2} % at 0.3 s (mean r {:.3} m)",
         100.0 * sb,
         before.iter().sum::<f64>() / 24.0,
         100.0 * sa,

@@ -22,7 +22,7 @@ use std::time::Instant;
 
 pub use report::{Order, orders};
 
-/// A model mode: the corrected-kernel choices, the wall variant and the bore viscosity.
+/// A model mode: the corrected-kernel choices, the wall variant and the bore treatment.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Mode {
     /// Short name used in the CSV and the plots.
@@ -32,21 +32,21 @@ pub struct Mode {
     /// How walls enter the sums (only cases with walls tell the variants apart); `None` for
     /// the default of the pressure form.
     pub walls: Option<WallModel>,
-    /// The bore viscosity (`[model] bore_viscosity`); `None` for the default of the form.
-    pub bore_viscosity: Option<f64>,
+    /// The bore viscosity (`[model] bore_viscosity`); 0: off.
+    pub bore_viscosity: f64,
     /// Splitting and merging (`[model] refinement`); `None`: off.
     pub refinement: Option<Refinement>,
     /// The Riemann dissipation β (`[model] riemann_dissipation`); 0: off.
     pub riemann_dissipation: f64,
-    /// The shock viscosity q (`[model] shock_viscosity`); 0: off.
-    pub shock_viscosity: f64,
+    /// The shock viscosity q (`[model] shock_viscosity`); `None` for the default of the form.
+    pub shock_viscosity: Option<f64>,
 }
 
 /// The correction modes every case runs with: the default (the balanced form, its walls and
-/// bore viscosity), the same without bore viscosity, the balanced form with the Riemann
-/// dissipation or the shock viscosity instead of the bore sensor, the corrected difference form that was
-/// the default before it (mirror walls), with and without bore viscosity, and the other
-/// corrections of the paper.
+/// shock viscosity), the same with no bore treatment, with the bore sensor that was the
+/// default before the shock viscosity, with the Riemann dissipation, and with splitting and
+/// merging; the corrected difference form that was the default before the balanced one
+/// (mirror walls), with and without bore viscosity; and the other corrections of the paper.
 pub fn modes() -> Vec<Mode> {
     let mode = |name, corrections, walls, bore| Mode {
         name,
@@ -55,35 +55,31 @@ pub fn modes() -> Vec<Mode> {
         bore_viscosity: bore,
         refinement: None,
         riemann_dissipation: 0.0,
-        shock_viscosity: 0.0,
+        shock_viscosity: None,
     };
     let by = |n: &str| Corrections::named(n).expect("a named mode");
     let mirror = Some(WallModel::Mirror);
+    let no_shock = |m: Mode| Mode {
+        shock_viscosity: Some(0.0),
+        ..m
+    };
     vec![
-        mode("default", Corrections::BALANCED, None, None),
-        mode("default_no_bore", Corrections::BALANCED, None, Some(0.0)),
+        mode("default", Corrections::BALANCED, None, 0.0),
+        no_shock(mode("default_no_bore", Corrections::BALANCED, None, 0.0)),
+        no_shock(mode("sensor", Corrections::BALANCED, None, 1.0)),
         Mode {
             refinement: Some(Refinement::default()),
-            ..mode("refined", Corrections::BALANCED, None, None)
+            ..mode("refined", Corrections::BALANCED, None, 0.0)
         },
-        Mode {
+        no_shock(Mode {
             riemann_dissipation: 0.25,
-            ..mode("riemann", Corrections::BALANCED, None, Some(0.0))
-        },
-        Mode {
-            shock_viscosity: 1.0,
-            ..mode("shock", Corrections::BALANCED, None, Some(0.0))
-        },
-        mode("difference", Corrections::DIFFERENCE, mirror, Some(0.0)),
-        mode(
-            "difference_bore",
-            Corrections::DIFFERENCE,
-            mirror,
-            Some(0.5),
-        ),
-        mode("lee_han", Corrections::LEE_HAN, mirror, Some(0.0)),
-        mode("corrected_e4", by("corrected_e4"), mirror, Some(0.0)),
-        mode("shepard", by("shepard_difference"), mirror, Some(0.0)),
+            ..mode("riemann", Corrections::BALANCED, None, 0.0)
+        }),
+        mode("difference", Corrections::DIFFERENCE, mirror, 0.0),
+        mode("difference_bore", Corrections::DIFFERENCE, mirror, 0.5),
+        mode("lee_han", Corrections::LEE_HAN, mirror, 0.0),
+        mode("corrected_e4", by("corrected_e4"), mirror, 0.0),
+        mode("shepard", by("shepard_difference"), mirror, 0.0),
     ]
 }
 
@@ -99,10 +95,10 @@ pub fn wall_variants() -> Vec<Mode> {
             name: variant_name(name),
             corrections: Corrections::BALANCED,
             walls: Some(walls),
-            bore_viscosity: None,
+            bore_viscosity: 0.0,
             refinement: None,
             riemann_dissipation: 0.0,
-            shock_viscosity: 0.0,
+            shock_viscosity: None,
         })
         .collect()
 }
@@ -315,7 +311,7 @@ pub struct Job {
 }
 
 /// Every run of the full suite, or of the `--quick` subset (the default mode, Lee & Han and
-/// the default with bore viscosity, on the cheap resolutions, and the mirror walls only).
+/// the corrected difference form, on the cheap resolutions, without the wall variants).
 pub fn suite(quick: bool) -> Vec<Job> {
     let mut jobs = Vec::new();
     for case in Case::ALL {

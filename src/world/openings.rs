@@ -424,14 +424,23 @@ impl Openings {
         for (k, src) in self.sources.iter().enumerate() {
             self.state.owed[k] += src.discharge.volume(t, t + dt);
             let vol = src.depth * self.dx * self.dx;
+            if self.state.owed[k] < vol {
+                continue;
+            }
+            // Each particle goes where the water round the source leaves the most room, so
+            // that a release does not land on a neighbour: one dropped 0.3 Δx from the last
+            // one piled the released water up and kicked it apart (README, "Open
+            // boundaries").
+            let reach = SOURCE_RADIUS * self.dx + self.dx;
+            let mut near: Vec<[f64; 2]> = (0..p.len())
+                .filter(|&i| (p.x[i] - src.at[0]).hypot(p.y[i] - src.at[1]) < reach)
+                .map(|i| [p.x[i], p.y[i]])
+                .collect();
             while self.state.owed[k] >= vol {
                 self.state.owed[k] -= vol;
-                let m = self.state.released[k];
                 self.state.released[k] += 1;
-                // Golden-angle spiral over a disc of radius 0.3 Δx, 64 positions a cycle.
-                let r = 0.3 * self.dx * (((m % 64) as f64 + 0.5) / 64.0).sqrt();
-                let phi = 2.399_963_229_728_653 * m as f64;
-                let at = [src.at[0] + r * phi.cos(), src.at[1] + r * phi.sin()];
+                let at = roomiest(src.at, SOURCE_RADIUS * self.dx, &near);
+                near.push(at);
                 push(
                     &mut self.state,
                     p,
@@ -444,6 +453,28 @@ impl Openings {
         }
         p.len() - before
     }
+}
+
+/// The radius, in spacings, of the disc a source spreads its particles over.
+const SOURCE_RADIUS: f64 = 0.5;
+
+/// Of 64 points on a golden-angle spiral over the disc of `radius` round `at`, the first
+/// farthest from every point of `near` (the centre when `near` is empty).
+fn roomiest(at: [f64; 2], radius: f64, near: &[[f64; 2]]) -> [f64; 2] {
+    let mut best = (f64::NEG_INFINITY, at);
+    for m in 0..64 {
+        let r = radius * ((m as f64 + 0.5) / 64.0).sqrt();
+        let phi = 2.399_963_229_728_653 * m as f64;
+        let c = [at[0] + r * phi.cos(), at[1] + r * phi.sin()];
+        let room = near
+            .iter()
+            .map(|q| (q[0] - c[0]).hypot(q[1] - c[1]))
+            .fold(f64::INFINITY, f64::min);
+        if room > best.0 {
+            best = (room, c);
+        }
+    }
+    best.1
 }
 
 /// Adds a particle (position and velocity, volume and depth) with the next free id and the
@@ -560,7 +591,7 @@ mod tests {
     }
 
     #[test]
-    fn a_point_source_releases_its_volume_at_distinct_places() {
+    fn a_point_source_spreads_its_releases_over_its_disc() {
         let mut o = Openings {
             sources: vec![Source {
                 at: [3.0, 4.0],
@@ -578,11 +609,18 @@ mod tests {
         // 0.01 m³ in 1 s as particles of 0.2 · 0.01 = 0.002 m³: 5 of them.
         assert_eq!(p.len(), 5);
         assert!((o.state.volume_in + o.state.owed[0] - 0.01).abs() < 1e-12);
+        // Within the disc of 0.5 Δx, and spread over it: the farthest-point choice keeps at
+        // least half the best spacing of 5 points in a disc of radius R (2R sin 36° = 1.18 R;
+        // the greedy choice is within 2× of it), less the 64-point spiral's grain.
+        let radius = SOURCE_RADIUS * 0.1;
+        let mut closest = f64::INFINITY;
         for i in 0..p.len() {
-            assert!((p.x[i] - 3.0).hypot(p.y[i] - 4.0) <= 0.03 + 1e-12);
+            assert!((p.x[i] - 3.0).hypot(p.y[i] - 4.0) <= radius + 1e-12);
             for j in 0..i {
-                assert!((p.x[i] - p.x[j]).hypot(p.y[i] - p.y[j]) > 1e-3);
+                closest = closest.min((p.x[i] - p.x[j]).hypot(p.y[i] - p.y[j]));
             }
         }
+        println!("closest pair {closest:.4} m, disc radius {radius} m");
+        assert!(closest > 0.5 * radius, "{closest}");
     }
 }
