@@ -381,4 +381,80 @@ mod tests {
         viscosity(&grid, &kernel, riemann(0.25), None, None, None, &mut e);
         assert!(e.ax.iter().chain(&e.ay).all(|&a| a == 0.0));
     }
+    fn shock(q: f64) -> Viscosity {
+        Viscosity {
+            mu: 0.0,
+            alpha: 0.0,
+            beta: 0.0,
+            q,
+            g: 9.81,
+        }
+    }
+
+    /// Zeroes `p`'s accelerations, adds the shock viscosity q's, and returns them with the
+    /// largest pair value the walk recorded.
+    fn shocked(grid: &CellGrid, kernel: &Kernel, q: f64, p: &mut Particles) -> f64 {
+        p.ax.iter_mut().for_each(|a| *a = 0.0);
+        p.ay.iter_mut().for_each(|a| *a = 0.0);
+        let largest = AtomicU64::new(0);
+        viscosity(grid, kernel, shock(q), None, None, Some(&largest), p);
+        f64::from_bits(largest.load(Ordering::Relaxed))
+    }
+
+    /// The largest ν_ij = min(q l̄ |w|, SHOCK_CAP l̄ c̄) of any approaching pair within reach,
+    /// by brute force over every pair.
+    fn largest_by_brute_force(grid: &CellGrid, p: &Particles, q: f64) -> f64 {
+        let mut largest = 0.0f64;
+        for i in 0..p.len() {
+            for j in 0..p.len() {
+                let (dx, dy) = grid.min_image(p.x[i] - p.x[j], p.y[i] - p.y[j]);
+                let (r, lij) = ((dx * dx + dy * dy).sqrt(), 0.5 * (p.l[i] + p.l[j]));
+                if i == j || r >= lij {
+                    continue;
+                }
+                let w = ((p.u[i] - p.u[j]) * dx + (p.v[i] - p.v[j]) * dy) / r;
+                let c = (0.5 * 9.81 * (p.h[i] + p.h[j])).sqrt();
+                if w < 0.0 {
+                    largest = largest.max((q * lij * (-w)).min(SHOCK_CAP * lij * c));
+                }
+            }
+        }
+        largest
+    }
+
+    /// The shock viscosity conserves momentum to rounding, removes kinetic energy, gives an
+    /// expansion nothing, records exactly the largest capped pair value (the step bound's
+    /// input), and is capped: at q = 10¹² and 10¹⁵ every approaching pair sits at
+    /// SHOCK_CAP l̄ c̄, so the accelerations are the same bits.
+    #[test]
+    fn shock_viscosity_conserves_momentum_dissipates_and_is_capped() {
+        let (grid, kernel, mut p) =
+            patch(|x, y| [-0.5 * x + 0.2 * y, -0.3 * y + 0.1 * (9.0 * x).sin()]);
+        let largest = shocked(&grid, &kernel, 1.0, &mut p);
+        let (mut mx, mut my, mut scale, mut power) = (0.0, 0.0, 0.0, 0.0);
+        for i in 0..p.len() {
+            mx += p.vol[i] * p.ax[i];
+            my += p.vol[i] * p.ay[i];
+            scale += p.vol[i] * p.ax[i].hypot(p.ay[i]);
+            power += p.vol[i] * (p.u[i] * p.ax[i] + p.v[i] * p.ay[i]);
+        }
+        assert!(scale > 0.0);
+        assert!(mx.hypot(my) < 1e-12 * scale, "{mx} {my} of {scale}");
+        assert!(power < 0.0, "{power}");
+        assert_eq!(largest, largest_by_brute_force(&grid, &p, 1.0));
+        // q = 1 is below the cap here (|w| ≤ 0.05 m/s against 0.5 c̄ ≈ 1.6 m/s).
+        assert!(largest < 0.1 * SHOCK_CAP * kernel.support() * 9.81f64.sqrt());
+
+        let capped = shocked(&grid, &kernel, 1e12, &mut p);
+        let (ax, ay) = (p.ax.clone(), p.ay.clone());
+        assert_eq!(capped, shocked(&grid, &kernel, 1e15, &mut p));
+        assert_eq!((ax, ay), (p.ax.clone(), p.ay.clone()));
+        assert_eq!(capped, largest_by_brute_force(&grid, &p, 1e12));
+        // The cap is what binds: the deepest pair's 0.5 l c̄, 0.5 · 0.065 · √(9.81 · 1.2) at most.
+        assert!(capped <= SHOCK_CAP * kernel.support() * (9.81f64 * 1.2).sqrt() + 1e-12);
+
+        let (grid, kernel, mut e) = patch(|x, y| [0.4 * x, 0.4 * y]);
+        assert_eq!(shocked(&grid, &kernel, 1.0, &mut e), 0.0);
+        assert!(e.ax.iter().chain(&e.ay).all(|&a| a == 0.0));
+    }
 }
