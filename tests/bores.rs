@@ -117,3 +117,44 @@ fn shock_viscosity_leaves_smooth_waves_and_rusanov_does_not() {
         "{rusanov} {alpha_only}"
     );
 }
+
+/// The energy a bore takes, against the jump's analytic loss. A bore of depths h_r → h_m
+/// running at S into still water dissipates g h_r S (h_m − h_r)³ / (4 h_r h_m) per unit width
+/// (the head loss of a hydraulic jump times its relative discharge, frame-independent), and
+/// Stoker's rarefaction loses nothing, so between 30 and 50 s (after the start's transient,
+/// before either free end's wave arrives) the run's kinetic + internal energy must fall at
+/// that rate. Measured at Δx = 2.5 m (default, the shock viscosity): 1.027 / 0.995 / 0.948
+/// of it at 2:1 / 5:1 / 20:1 (the bore sensor 1.027 / 0.995 / 0.908; at Δx = 10 m the
+/// default 0.98 / 0.92 / 1.08). With no bore treatment the loss has no such control: 1.17 /
+/// 1.03 / 1.34.
+#[test]
+fn a_bore_dissipates_the_energy_of_its_jump() {
+    use shallows::analytic::Stoker;
+    let g = 9.81;
+    let loss_rate = |hr: f64, extra: &str| {
+        let scene = Scene::parse(&format!(
+            "[terrain]\nkind = \"flat\"\n[model]\ndimensions = 1\ndx = 2.5\n{extra}\n[time]\nend = 50.0\n[[fluid]]\nrectangle = {{ min = [-1000.0, 0.0], max = [1000.0, 1.0] }}\ndepth = 10.0\n[[fluid]]\nrectangle = {{ min = [1000.0, 0.0], max = [3000.0, 1.0] }}\ndepth = {hr}\n"
+        ), std::path::Path::new("stoker.toml"))
+        .expect("scene");
+        let mut sim = Simulation::from_scene(&scene).expect("simulation");
+        let e = |s: &Simulation| {
+            let e = s.energy();
+            e.kinetic + e.internal
+        };
+        sim.advance_to(30.0).expect("runs");
+        let e30 = e(&sim);
+        sim.advance_to(50.0).expect("runs");
+        let s = Stoker::new(10.0, hr, 1000.0, g);
+        let analytic = g * hr * s.shock_speed * (s.hm - hr).powi(3) / (4.0 * hr * s.hm);
+        let ratio = (e30 - e(&sim)) / (20.0 * analytic);
+        println!("h_r = {hr} {extra:?}: loss rate {ratio:.4} of the jump's");
+        ratio
+    };
+    let mut untreated: f64 = 0.0;
+    for hr in [5.0, 2.0, 0.5] {
+        let ratio = loss_rate(hr, "");
+        assert!((ratio - 1.0).abs() < 0.08, "h_r = {hr}: {ratio}");
+        untreated = untreated.max((loss_rate(hr, "shock_viscosity = 0.0") - 1.0).abs());
+    }
+    assert!(untreated > 0.25, "{untreated}");
+}
