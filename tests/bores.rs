@@ -80,19 +80,25 @@ fn bores_match_the_sensor(name: &str, steps: Option<f64>) {
     }
 }
 
+/// A simulation of the scene `text`.
+fn simulation(text: &str) -> Simulation {
+    let scene = Scene::parse(text, std::path::Path::new("bores.toml")).expect("scene");
+    Simulation::from_scene(&scene).expect("simulation")
+}
+
+/// Kinetic plus internal energy (m⁵/s² per unit width in 1D): on a flat bed, all there is.
+fn e(s: &Simulation) -> f64 {
+    let e = s.energy();
+    e.kinetic + e.internal
+}
+
 /// The energy a 5 % hump keeps in a periodic 1D channel (20 m, 1 m deep, Δx = 0.05 m) over
 /// 20 s, three crossings, with `extra` model keys: the wave is smooth, so the exact solution
 /// keeps all of it until it steepens.
 fn smooth_wave_energy(extra: &str) -> f64 {
-    let scene = Scene::parse(&format!(
+    let mut sim = simulation(&format!(
         "[terrain]\nkind = \"flat\"\n[model]\ndimensions = 1\ndx = 0.05\nperiodic_x = [0.0, 20.0]\n{extra}\n[time]\nend = 20.0\n[[fluid]]\nrectangle = {{ min = [0.0, 0.0], max = [20.0, 1.0] }}\nlevel = 1.0\nhump = {{ at = [10.0, 0.5], radius = 1.0, height = 0.05 }}\n"
-    ), std::path::Path::new("smooth_wave.toml"))
-    .expect("scene");
-    let mut sim = Simulation::from_scene(&scene).expect("simulation");
-    let e = |s: &Simulation| {
-        let e = s.energy();
-        e.kinetic + e.internal
-    };
+    ));
     let e0 = e(&sim);
     sim.advance_to(20.0).expect("runs");
     let kept = e(&sim) / e0;
@@ -132,15 +138,9 @@ fn a_bore_dissipates_the_energy_of_its_jump() {
     use shallows::analytic::Stoker;
     let g = 9.81;
     let loss_rate = |hr: f64, extra: &str| {
-        let scene = Scene::parse(&format!(
+        let mut sim = simulation(&format!(
             "[terrain]\nkind = \"flat\"\n[model]\ndimensions = 1\ndx = 2.5\n{extra}\n[time]\nend = 50.0\n[[fluid]]\nrectangle = {{ min = [-1000.0, 0.0], max = [1000.0, 1.0] }}\ndepth = 10.0\n[[fluid]]\nrectangle = {{ min = [1000.0, 0.0], max = [3000.0, 1.0] }}\ndepth = {hr}\n"
-        ), std::path::Path::new("stoker.toml"))
-        .expect("scene");
-        let mut sim = Simulation::from_scene(&scene).expect("simulation");
-        let e = |s: &Simulation| {
-            let e = s.energy();
-            e.kinetic + e.internal
-        };
+        ));
         sim.advance_to(30.0).expect("runs");
         let e30 = e(&sim);
         sim.advance_to(50.0).expect("runs");

@@ -338,6 +338,23 @@ mod tests {
         (grid, kernel, p)
     }
 
+    /// Converging with a shear, so pairs approach and slide.
+    fn converging(x: f64, y: f64) -> [f64; 2] {
+        [-0.5 * x + 0.2 * y, -0.3 * y + 0.1 * (9.0 * x).sin()]
+    }
+
+    /// Σ V a (x and y), Σ V |a| and the power Σ V u·a of `p`'s accelerations.
+    fn budget(p: &Particles) -> (f64, f64, f64, f64) {
+        let (mut mx, mut my, mut scale, mut power) = (0.0, 0.0, 0.0, 0.0);
+        for i in 0..p.len() {
+            mx += p.vol[i] * p.ax[i];
+            my += p.vol[i] * p.ay[i];
+            scale += p.vol[i] * p.ax[i].hypot(p.ay[i]);
+            power += p.vol[i] * (p.u[i] * p.ax[i] + p.v[i] * p.ay[i]);
+        }
+        (mx, my, scale, power)
+    }
+
     fn riemann(beta: f64) -> Viscosity {
         Viscosity {
             mu: 0.0,
@@ -353,19 +370,11 @@ mod tests {
     /// Σ V_i u_i·a_i < 0 where particles approach), and gives an expansion nothing at all.
     #[test]
     fn riemann_dissipation_conserves_momentum_and_dissipates() {
-        // Converging with a shear, so pairs approach and slide.
-        let (grid, kernel, mut p) =
-            patch(|x, y| [-0.5 * x + 0.2 * y, -0.3 * y + 0.1 * (9.0 * x).sin()]);
+        let (grid, kernel, mut p) = patch(converging);
         p.ax.iter_mut().for_each(|a| *a = 0.0);
         p.ay.iter_mut().for_each(|a| *a = 0.0);
         viscosity(&grid, &kernel, riemann(0.25), None, None, None, &mut p);
-        let (mut mx, mut my, mut scale, mut power) = (0.0, 0.0, 0.0, 0.0);
-        for i in 0..p.len() {
-            mx += p.vol[i] * p.ax[i];
-            my += p.vol[i] * p.ay[i];
-            scale += p.vol[i] * p.ax[i].hypot(p.ay[i]);
-            power += p.vol[i] * (p.u[i] * p.ax[i] + p.v[i] * p.ay[i]);
-        }
+        let (mx, my, scale, power) = budget(&p);
         assert!(scale > 0.0);
         assert!(mx.hypot(my) < 1e-12 * scale, "{mx} {my} of {scale}");
         assert!(power < -1e-3 * scale, "{power} of {scale}");
@@ -428,16 +437,9 @@ mod tests {
     /// SHOCK_CAP l̄ c̄, so the accelerations are the same bits.
     #[test]
     fn shock_viscosity_conserves_momentum_dissipates_and_is_capped() {
-        let (grid, kernel, mut p) =
-            patch(|x, y| [-0.5 * x + 0.2 * y, -0.3 * y + 0.1 * (9.0 * x).sin()]);
+        let (grid, kernel, mut p) = patch(converging);
         let largest = shocked(&grid, &kernel, 1.0, &mut p);
-        let (mut mx, mut my, mut scale, mut power) = (0.0, 0.0, 0.0, 0.0);
-        for i in 0..p.len() {
-            mx += p.vol[i] * p.ax[i];
-            my += p.vol[i] * p.ay[i];
-            scale += p.vol[i] * p.ax[i].hypot(p.ay[i]);
-            power += p.vol[i] * (p.u[i] * p.ax[i] + p.v[i] * p.ay[i]);
-        }
+        let (mx, my, scale, power) = budget(&p);
         assert!(scale > 0.0);
         assert!(mx.hypot(my) < 1e-12 * scale, "{mx} {my} of {scale}");
         assert!(power < 0.0, "{power}");
