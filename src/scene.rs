@@ -99,7 +99,7 @@ pub struct ModelSpec {
     pub bore_viscosity: f64,
     /// Riemann dissipation β (dimensionless; 0 = off, the default): approaching pairs add
     /// ν_ij = β l̄_ij (c̄_ij − w_ij) to E5's viscosity, the dissipation of a Rusanov flux
-    /// between the pair (README "Bores"). 0.25 with `bore_viscosity = 0` matches the bore
+    /// between the pair (README "Bores"). 0.25 with `shock_viscosity = 0` matches the bore
     /// sensor's accuracy on Stoker's dam breaks in 0.5–0.7× the steps.
     pub riemann_dissipation: f64,
     /// Shock viscosity q (dimensionless; 0 = off): approaching pairs add

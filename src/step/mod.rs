@@ -53,7 +53,8 @@ pub struct Model {
     /// Kinematic viscosity μ (m²/s) of E5.
     pub viscosity: f64,
     /// Numerical viscosity α: adds μ = α l √(g h) to E5 (see [`forces::viscosity`]). The
-    /// viscosity pass is off only when μ, α and the bore viscosity are all 0.
+    /// viscosity pass is off only when μ, α, the bore viscosity, the Riemann dissipation and
+    /// the shock viscosity are all 0.
     pub artificial_viscosity: f64,
     /// Bore viscosity: approaching pairs in a bore add this times the bore sensor to α
     /// (see [`forces::bore_sensor`]); 0 switches the sensor off.
