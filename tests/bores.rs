@@ -127,9 +127,10 @@ fn shock_viscosity_leaves_smooth_waves_and_rusanov_does_not() {
 /// The energy a bore takes, against the jump's analytic loss. A bore of depths h_r → h_m
 /// running at S into still water dissipates g h_r S (h_m − h_r)³ / (4 h_r h_m) per unit width
 /// (the head loss of a hydraulic jump times its relative discharge, frame-independent), and
-/// Stoker's rarefaction loses nothing, so between 30 and 50 s (after the start's transient,
-/// before either free end's wave arrives) the run's kinetic + internal energy must fall at
-/// that rate. Measured at Δx = 2.5 m (default, the shock viscosity): 1.027 / 0.995 / 0.948
+/// Stoker's rarefaction loses nothing, so between 30 and 50 s (after the start's transient)
+/// the run's kinetic + internal energy must fall at that rate. The water's free ends are dry
+/// dam breaks of their own from t = 0; what α and their fronts take is inside the measured
+/// loss, so the bound bounds that too. Measured at Δx = 2.5 m (default, the shock viscosity): 1.027 / 0.995 / 0.948
 /// of it at 2:1 / 5:1 / 20:1 (the bore sensor 1.027 / 0.995 / 0.908; at Δx = 10 m the
 /// default 0.98 / 0.92 / 1.08). With no bore treatment the loss has no such control: 1.17 /
 /// 1.03 / 1.34.

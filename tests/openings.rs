@@ -146,7 +146,7 @@ fn a_point_source_releases_its_discharge() {
 /// release, so the energy changes of the release steps sum to what it counted, at any step
 /// length, and the steps between lose energy (α's dissipation). Measured over 2 s: the jumps
 /// 1.58e-2 / 1.55e-2 / 1.55e-2 against 1.60e-2 / 1.62e-2 / 1.65e-2 counted at cfl 0.25 / 0.1
-/// / 0.02 (within 7 %). Dropping each particle 0.3 Δx from the last, as sources once did,
+/// / 0.02 (within 7 %; asserted at 0.25 and 0.02 within 10 %). Dropping each particle 0.3 Δx from the last, as sources once did,
 /// piled the water up: the jumps 9e-3 against 8.6e-3 … 1.4e-2 counted, and at cfl 0.25 the
 /// run stopped itself for energy growth.
 #[test]

@@ -218,8 +218,8 @@ fn cylindrical_dam_break_in_a_circular_wall_stays_round() {
     ));
     let mut sim = Simulation::from_scene(&s).unwrap();
     // The radius of the front per 24 sectors: the 99th-percentile particle radius before the
-    // water reaches the wall, and the radius of the depth maximum along each sector's ray
-    // (the reflected bore) after.
+    // water reaches the wall, and the reflected bore's mid-height radius along each sector's
+    // ray after (`bore` below).
     let sectors = 24;
     let front = |sim: &Simulation| -> Vec<f64> {
         let p = sim.particles();
@@ -251,10 +251,13 @@ fn cylindrical_dam_break_in_a_circular_wall_stays_round() {
                 let h = |r: f64| sim.height_at(r * a.cos(), r * a.sin());
                 let top = (0..200).map(|j| h(0.005 * j as f64)).fold(0.0, f64::max);
                 let mid = 0.5 * (h(0.6) + top);
-                (0..400)
+                let r = (0..400)
                     .map(|j| 0.6 + 0.001 * j as f64)
                     .find(|&r| h(r) >= mid)
-                    .expect("a bore between 0.6 m and the wall")
+                    .expect("a bore between 0.6 m and the wall");
+                // A real rise, not the start of the search: the drained interior is lower.
+                assert!(r > 0.6 && top > 1.5 * h(0.6), "no bore: {r} {top}");
+                r
             })
             .collect()
     };

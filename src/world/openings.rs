@@ -11,8 +11,8 @@
 //!   mirrors the particles in front of it, so their heights and pressures are those of the
 //!   fluid continued behind it, and no particle can go back out through it.
 //! - **Point source.** A discharge Q(t) released as particles of volume d Δx² at a point,
-//!   spread over a disc of radius 0.3 Δx along a golden-angle spiral so that no two land on
-//!   the same spot.
+//!   each at the point of a 64-point golden-angle spiral over a disc of radius 0.5 Δx that is
+//!   farthest from the water already there, so that releases do not pile up.
 //! - **Outlet.** A polyline that particles crossing it (in the step's drift) leave through:
 //!   they are removed and their volume is counted as outflow. A DEM's edge is an outlet too:
 //!   particles leaving the terrain's extent are removed and counted, so no lookup ever leaves
@@ -210,7 +210,7 @@ pub struct OpeningsState {
     pub rows: Vec<u64>,
     /// Per source: volume owed but not yet released (m³).
     pub owed: Vec<f64>,
-    /// Per source: particles released so far (sets the next spiral position).
+    /// Per source: particles released so far.
     pub released: Vec<u64>,
     /// The next particle id to hand out.
     pub next_id: u32,
@@ -459,7 +459,8 @@ impl Openings {
 const SOURCE_RADIUS: f64 = 0.5;
 
 /// Of 64 points on a golden-angle spiral over the disc of `radius` round `at`, the first
-/// farthest from every point of `near` (the centre when `near` is empty).
+/// farthest from every point of `near` (the spiral's first point, 0.09 of the radius from
+/// `at`, when `near` is empty). Distances are not wrapped across a periodic seam.
 fn roomiest(at: [f64; 2], radius: f64, near: &[[f64; 2]]) -> [f64; 2] {
     let mut best = (f64::NEG_INFINITY, at);
     for m in 0..64 {
