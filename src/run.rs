@@ -219,7 +219,8 @@ pub fn run_with(
 
 /// Continues the run whose output folder is `dir` from its `checkpoint.bin`, with the
 /// checkpoint interval it was started with unless `opts` gives one. The result is bitwise
-/// the uninterrupted run's. Refuses a scene file changed since the checkpoint was written.
+/// the uninterrupted run's. Refuses a scene file changed since the checkpoint was written, and
+/// a scene whose unset keys this version fills with other defaults than the writer did.
 pub fn resume(dir: &Path, opts: RunOptions, progress: &mut dyn Progress) -> Result<Summary> {
     let wall = Instant::now();
     let path = dir.join(checkpoint::FILE_NAME);
@@ -231,10 +232,10 @@ pub fn resume(dir: &Path, opts: RunOptions, progress: &mut dyn Progress) -> Resu
             &ck.scene_file,
             "",
             format!(
-                "the scene or a file it reads (DEM, walls, Manning raster) changed since {} was written, so the saved state belongs to another world",
+                "the scene or a file it reads (DEM, walls, Manning raster) changed since {} was written, or this version of shallows fills the scene's unset keys with other defaults (the digest is of the scene as parsed, defaults included), so the saved state belongs to another world",
                 path.display()
             ),
-            "restore the scene file as it was, or run the changed scene from the start",
+            "restore the scene file as it was, or run the scene from the start (with the shallows that wrote the checkpoint, to finish that run)",
         ));
     }
     remove_partial_files(dir)?;
