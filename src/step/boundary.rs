@@ -558,14 +558,11 @@ pub fn wall_views(
     // near masks are conservative (on the Faroe sea at Δx = 500 m they let 44 % of the water
     // through, where 16 % has a wall that close), and a view is 972 B and a Γ integral.
     // Particles without one would see no wall through it, so leaving it out changes nothing.
-    // (`nearest` asks the masks first, so the many far particles cost one lookup.)
+    // (`any_within` asks the masks first, so the many far particles cost one lookup, and
+    // stops at the first segment in reach for the near ones.)
     out.slot.par_iter_mut().enumerate().for_each(|(i, s)| {
         let (pi, r) = ([p.x[i], p.y[i]], p.l[i] + FADE_PAST * dx);
-        *s = if walls.nearest(pi, r).is_some() {
-            0
-        } else {
-            u32::MAX
-        };
+        *s = if walls.any_within(pi, r) { 0 } else { u32::MAX };
     });
     out.owner.clear();
     for (i, s) in out.slot.iter_mut().enumerate() {

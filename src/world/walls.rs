@@ -584,6 +584,24 @@ impl Walls {
         best
     }
 
+    /// True if some wall segment lies closer than `r` (m) to `p`: [`Walls::nearest`]'s answer
+    /// to "is any wall that near", without finding which is nearest (the first segment of the
+    /// BVH's box query within `r` settles it).
+    pub fn any_within(&self, p: [f64; 2], r: f64) -> bool {
+        if self.far(p, r) {
+            return false;
+        }
+        let q = Vector::new(p[0], p[1]);
+        let aabb =
+            parry2d_f64::bounding_volume::Aabb::new(q - Vector::splat(r), q + Vector::splat(r));
+        [&self.loops, &self.chains].into_iter().flatten().any(|pl| {
+            pl.bvh().intersect_aabb(&aabb).any(|s| {
+                let seg = pl.segment(s);
+                segment_distance(p, [seg.a.x, seg.a.y], [seg.b.x, seg.b.y]) < r
+            })
+        })
+    }
+
     /// The first wall crossed going straight from `a` to `b`: the fraction t ∈ [0, 1] of the
     /// way and the unit normal facing `a`'s side.
     pub fn crossing(&self, a: [f64; 2], b: [f64; 2]) -> Option<(f64, [f64; 2])> {
@@ -1350,7 +1368,8 @@ mod tests {
         /// Random star-shaped loops (concave, 12–60 vertices, radii 0.3–1) and random points:
         /// the pruned nearest query (through the near-wall mask) finds the brute-force
         /// distance to 1e-12 whenever a wall is within the query radius, and nothing
-        /// otherwise; and the segment listing holds exactly the segments within it.
+        /// otherwise; the segment listing holds exactly the segments within it; and
+        /// `any_within` says whether there is one.
         #[test]
         fn wall_queries_match_brute_force_on_random_loops(
             radii in proptest::collection::vec(0.3f64..1.0, 12..60),
@@ -1381,6 +1400,11 @@ mod tests {
             });
             let within = dists.iter().filter(|&&d| d < reach).count();
             proptest::prop_assert_eq!(listed, within);
+            // The existence query: a segment within reach or none, as brute force says (a
+            // distance within 1e-12 of the reach may go either way).
+            if (brute - reach).abs() > 1e-12 {
+                proptest::prop_assert_eq!(walls.any_within(p, reach), brute < reach);
+            }
         }
 
         /// Random star-shaped lakes with a random island: from a point in the water, no
