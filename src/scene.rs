@@ -572,6 +572,7 @@ impl Scene {
         use crate::world::openings::{Inlet, InletFlow, Openings, Outlet, Source};
         let mut o = Openings {
             dx: self.model.dx,
+            period: [self.model.periodic_x, self.model.periodic_y],
             ..Default::default()
         };
         for f in &self.inflow {

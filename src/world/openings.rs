@@ -243,8 +243,13 @@ pub struct Openings {
     pub dx: f64,
     /// The kernel's base support (m), which released particles start with.
     pub support: f64,
+    /// The periodic intervals of x and y (m), if any: a source's room is measured across
+    /// the seam.
+    pub period: [Option<[f64; 2]>; 2],
     /// Scratch: which particles stay, reused so that a step allocates nothing.
     pub(crate) keep: Vec<bool>,
+    /// Scratch: the water round a source, as offsets from it (m).
+    pub(crate) near: Vec<[f64; 2]>,
 }
 
 /// The hexagonal lattice of the fluid bodies: spacing a along a row, rows s = a √3/2 apart,
@@ -432,15 +437,23 @@ impl Openings {
             // one piled the released water up and kicked it apart (README, "Open
             // boundaries").
             let reach = SOURCE_RADIUS * self.dx + self.dx;
-            let mut near: Vec<[f64; 2]> = (0..p.len())
-                .filter(|&i| (p.x[i] - src.at[0]).hypot(p.y[i] - src.at[1]) < reach)
-                .map(|i| [p.x[i], p.y[i]])
-                .collect();
+            let wrap = |d: f64, axis: usize| match self.period[axis] {
+                Some([a, b]) => d - (b - a) * (d / (b - a)).round(),
+                None => d,
+            };
+            self.near.clear();
+            for i in 0..p.len() {
+                let off = [wrap(p.x[i] - src.at[0], 0), wrap(p.y[i] - src.at[1], 1)];
+                if off[0].hypot(off[1]) < reach {
+                    self.near.push(off);
+                }
+            }
             while self.state.owed[k] >= vol {
                 self.state.owed[k] -= vol;
                 self.state.released[k] += 1;
-                let at = roomiest(src.at, SOURCE_RADIUS * self.dx, &near);
-                near.push(at);
+                let off = roomiest(SOURCE_RADIUS * self.dx, &self.near);
+                self.near.push(off);
+                let at = [src.at[0] + off[0], src.at[1] + off[1]];
                 push(
                     &mut self.state,
                     p,
@@ -458,15 +471,15 @@ impl Openings {
 /// The radius, in spacings, of the disc a source spreads its particles over.
 const SOURCE_RADIUS: f64 = 0.5;
 
-/// Of 64 points on a golden-angle spiral over the disc of `radius` round `at`, the first
-/// farthest from every point of `near` (the spiral's first point, 0.09 of the radius from
-/// `at`, when `near` is empty). Distances are not wrapped across a periodic seam.
-fn roomiest(at: [f64; 2], radius: f64, near: &[[f64; 2]]) -> [f64; 2] {
-    let mut best = (f64::NEG_INFINITY, at);
+/// Of 64 points on a golden-angle spiral over the disc of `radius` round a source, the
+/// first farthest from every point of `near` (all as offsets from the source; the spiral's
+/// first point, 0.09 of the radius out, when `near` is empty).
+fn roomiest(radius: f64, near: &[[f64; 2]]) -> [f64; 2] {
+    let mut best = (f64::NEG_INFINITY, [0.0, 0.0]);
     for m in 0..64 {
         let r = radius * ((m as f64 + 0.5) / 64.0).sqrt();
         let phi = 2.399_963_229_728_653 * m as f64;
-        let c = [at[0] + r * phi.cos(), at[1] + r * phi.sin()];
+        let c = [r * phi.cos(), r * phi.sin()];
         let room = near
             .iter()
             .map(|q| (q[0] - c[0]).hypot(q[1] - c[1]))
@@ -623,5 +636,32 @@ mod tests {
         }
         println!("closest pair {closest:.4} m, disc radius {radius} m");
         assert!(closest > 0.5 * radius, "{closest}");
+    }
+
+    /// Room is measured across a periodic seam: water just across it counts. A source on
+    /// the seam x = 0 of a period [0, 10) with a particle at x = 9.99 (0.01 m away through
+    /// the seam) puts its release well clear of it; measured without the wrap, the particle
+    /// is 9.99 m off, and the release lands 0.005 m from the source, 0.015 m from it.
+    #[test]
+    fn a_source_on_a_periodic_seam_sees_the_water_across_it() {
+        let mut o = Openings {
+            sources: vec![Source {
+                at: [0.0, 4.0],
+                discharge: Hydrograph::Constant(0.003),
+                depth: 0.2,
+            }],
+            dx: 0.1,
+            period: [Some([0.0, 10.0]), None],
+            ..Default::default()
+        };
+        o.start(0);
+        let mut p = Particles::default();
+        p.push([9.99, 4.0], [0.0, 0.0], 0.002, 0.2);
+        o.release(&mut p, 0.0, 1.0);
+        assert_eq!(p.len(), 2);
+        let dx = p.x[1] - 9.99;
+        let d = (dx - 10.0 * (dx / 10.0).round()).hypot(p.y[1] - 4.0);
+        println!("released {d:.4} m from the particle across the seam");
+        assert!(d > 0.5 * SOURCE_RADIUS * 0.1, "{d}");
     }
 }
