@@ -44,6 +44,26 @@ pub fn nearest_on_segment(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
     [a[0] + t * ex, a[1] + t * ey]
 }
 
+/// The length of a periodic interval `[a, b]` (m), infinite for an axis that is not periodic.
+pub fn period_length(period: Option<[f64; 2]>) -> f64 {
+    period.map_or(f64::INFINITY, |[a, b]| b - a)
+}
+
+/// The minimum image of a separation `d` along an axis of period `len` (∞: not periodic), for
+/// |d| < 1.5 len. Written with selects rather than branches so that it vectorises inside the
+/// passes' loops.
+#[inline(always)]
+pub fn min_image(d: f64, len: f64) -> f64 {
+    let half = 0.5 * len;
+    if d > half {
+        d - len
+    } else if d < -half {
+        d + len
+    } else {
+        d
+    }
+}
+
 /// The distance from `p` to the segment [a, b] (m).
 #[inline]
 pub fn segment_distance(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {

@@ -355,14 +355,25 @@ mod tests {
         (mx, my, scale, power)
     }
 
-    fn riemann(beta: f64) -> Viscosity {
+    /// Only the Riemann dissipation β and the shock viscosity q.
+    fn only(beta: f64, q: f64) -> Viscosity {
         Viscosity {
             mu: 0.0,
             alpha: 0.0,
             beta,
-            q: 0.0,
+            q,
             g: 9.81,
         }
+    }
+
+    /// Zeroes `p`'s accelerations, adds those of `c`, and returns the largest shock viscosity
+    /// of a pair the walk recorded.
+    fn accelerate(grid: &CellGrid, kernel: &Kernel, c: Viscosity, p: &mut Particles) -> f64 {
+        p.ax.iter_mut().for_each(|a| *a = 0.0);
+        p.ay.iter_mut().for_each(|a| *a = 0.0);
+        let largest = AtomicU64::new(0);
+        viscosity(grid, kernel, c, None, None, Some(&largest), p);
+        f64::from_bits(largest.load(Ordering::Relaxed))
     }
 
     /// The Riemann dissipation conserves momentum to rounding (the pair terms are
@@ -371,43 +382,25 @@ mod tests {
     #[test]
     fn riemann_dissipation_conserves_momentum_and_dissipates() {
         let (grid, kernel, mut p) = patch(converging);
-        p.ax.iter_mut().for_each(|a| *a = 0.0);
-        p.ay.iter_mut().for_each(|a| *a = 0.0);
-        viscosity(&grid, &kernel, riemann(0.25), None, None, None, &mut p);
+        accelerate(&grid, &kernel, only(0.25, 0.0), &mut p);
         let (mx, my, scale, power) = budget(&p);
         assert!(scale > 0.0);
         assert!(mx.hypot(my) < 1e-12 * scale, "{mx} {my} of {scale}");
         assert!(power < -1e-3 * scale, "{power} of {scale}");
         // The same with β = 0 is exactly nothing (μ = α = 0): the term is all β's.
         let mut q = p.clone();
-        viscosity(&grid, &kernel, riemann(0.0), None, None, None, &mut q);
+        viscosity(&grid, &kernel, only(0.0, 0.0), None, None, None, &mut q);
         assert_eq!(q.ax, p.ax);
 
         // A uniform expansion: every pair separates, so no pair is damped.
         let (grid, kernel, mut e) = patch(|x, y| [0.4 * x, 0.4 * y]);
-        e.ax.iter_mut().for_each(|a| *a = 0.0);
-        e.ay.iter_mut().for_each(|a| *a = 0.0);
-        viscosity(&grid, &kernel, riemann(0.25), None, None, None, &mut e);
+        accelerate(&grid, &kernel, only(0.25, 0.0), &mut e);
         assert!(e.ax.iter().chain(&e.ay).all(|&a| a == 0.0));
     }
-    fn shock(q: f64) -> Viscosity {
-        Viscosity {
-            mu: 0.0,
-            alpha: 0.0,
-            beta: 0.0,
-            q,
-            g: 9.81,
-        }
-    }
-
-    /// Zeroes `p`'s accelerations, adds the shock viscosity q's, and returns them with the
-    /// largest pair value the walk recorded.
+    /// Zeroes `p`'s accelerations, adds the shock viscosity q's, and returns the largest pair
+    /// value the walk recorded.
     fn shocked(grid: &CellGrid, kernel: &Kernel, q: f64, p: &mut Particles) -> f64 {
-        p.ax.iter_mut().for_each(|a| *a = 0.0);
-        p.ay.iter_mut().for_each(|a| *a = 0.0);
-        let largest = AtomicU64::new(0);
-        viscosity(grid, kernel, shock(q), None, None, Some(&largest), p);
-        f64::from_bits(largest.load(Ordering::Relaxed))
+        accelerate(grid, kernel, only(0.0, q), p)
     }
 
     /// The largest ν_ij = min(q l̄ |w|, SHOCK_CAP l̄ c̄) of any approaching pair within reach,

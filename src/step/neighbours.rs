@@ -12,6 +12,7 @@
 //! cell is within reach of the query point or the point is within reach of one of the
 //! cell's particles. With a fixed support this is exactly the usual 3 × 3 block.
 
+use crate::geometry::{min_image, period_length};
 use crate::world::particles::Particles;
 use rayon::prelude::*;
 
@@ -47,11 +48,10 @@ impl CellGrid {
     /// `period[axis] = Some([a, b])` makes that axis periodic with period b − a, which must
     /// hold at least three cells.
     pub fn new(support: f64, period: [Option<[f64; 2]>; 2]) -> Self {
-        let len = |p: Option<[f64; 2]>| p.map_or(f64::INFINITY, |[a, b]| b - a);
         CellGrid {
             support,
             period,
-            period_len: [len(period[0]), len(period[1])],
+            period_len: period.map(period_length),
             ..Default::default()
         }
     }
@@ -407,27 +407,12 @@ impl CellGrid {
         });
     }
 
-    /// The shortest displacement between two points on the periodic axes. Written with
-    /// selects rather than branches so that it vectorises inside the passes' loops.
+    /// The shortest displacement between two points on the periodic axes
+    /// ([`crate::geometry::min_image`] on each).
     #[inline(always)]
     pub fn min_image(&self, dx: f64, dy: f64) -> (f64, f64) {
         let [px, py] = self.period_len;
-        let (hx, hy) = (0.5 * px, 0.5 * py);
-        let dx = if dx > hx {
-            dx - px
-        } else if dx < -hx {
-            dx + px
-        } else {
-            dx
-        };
-        let dy = if dy > hy {
-            dy - py
-        } else if dy < -hy {
-            dy + py
-        } else {
-            dy
-        };
-        (dx, dy)
+        (min_image(dx, px), min_image(dy, py))
     }
 }
 

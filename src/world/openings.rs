@@ -18,6 +18,7 @@
 //!   particles leaving the terrain's extent are removed and counted, so no lookup ever leaves
 //!   the grid.
 
+use crate::geometry::{min_image, period_length};
 use crate::world::outline::Wall;
 use crate::world::particles::Particles;
 use serde::{Deserialize, Serialize};
@@ -437,13 +438,13 @@ impl Openings {
             // one piled the released water up and kicked it apart (README, "Open
             // boundaries").
             let reach = SOURCE_RADIUS * self.dx + self.dx;
-            let wrap = |d: f64, axis: usize| match self.period[axis] {
-                Some([a, b]) => d - (b - a) * (d / (b - a)).round(),
-                None => d,
-            };
+            let [lx, ly] = self.period.map(period_length);
             self.near.clear();
             for i in 0..p.len() {
-                let off = [wrap(p.x[i] - src.at[0], 0), wrap(p.y[i] - src.at[1], 1)];
+                let off = [
+                    min_image(p.x[i] - src.at[0], lx),
+                    min_image(p.y[i] - src.at[1], ly),
+                ];
                 if off[0].hypot(off[1]) < reach {
                     self.near.push(off);
                 }
@@ -604,18 +605,26 @@ mod tests {
         );
     }
 
-    #[test]
-    fn a_point_source_spreads_its_releases_over_its_disc() {
+    /// Openings of one source of `discharge` (m³/s) releasing 0.2 m particles at Δx = 0.1 m,
+    /// started with no particles.
+    fn one_source(at: [f64; 2], discharge: f64, period: [Option<[f64; 2]>; 2]) -> Openings {
         let mut o = Openings {
             sources: vec![Source {
-                at: [3.0, 4.0],
-                discharge: Hydrograph::Constant(0.01),
+                at,
+                discharge: Hydrograph::Constant(discharge),
                 depth: 0.2,
             }],
             dx: 0.1,
+            period,
             ..Default::default()
         };
         o.start(0);
+        o
+    }
+
+    #[test]
+    fn a_point_source_spreads_its_releases_over_its_disc() {
+        let mut o = one_source([3.0, 4.0], 0.01, [None, None]);
         let mut p = Particles::default();
         for k in 0..100 {
             o.release(&mut p, k as f64 * 0.01, 0.01);
@@ -644,17 +653,7 @@ mod tests {
     /// is 9.99 m off, and the release lands 0.005 m from the source, 0.015 m from it.
     #[test]
     fn a_source_on_a_periodic_seam_sees_the_water_across_it() {
-        let mut o = Openings {
-            sources: vec![Source {
-                at: [0.0, 4.0],
-                discharge: Hydrograph::Constant(0.003),
-                depth: 0.2,
-            }],
-            dx: 0.1,
-            period: [Some([0.0, 10.0]), None],
-            ..Default::default()
-        };
-        o.start(0);
+        let mut o = one_source([0.0, 4.0], 0.003, [Some([0.0, 10.0]), None]);
         let mut p = Particles::default();
         p.push([9.99, 4.0], [0.0, 0.0], 0.002, 0.2);
         o.release(&mut p, 0.0, 1.0);

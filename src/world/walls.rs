@@ -591,9 +591,7 @@ impl Walls {
         if self.far(p, r) {
             return false;
         }
-        let q = Vector::new(p[0], p[1]);
-        let aabb =
-            parry2d_f64::bounding_volume::Aabb::new(q - Vector::splat(r), q + Vector::splat(r));
+        let aabb = query_box(p, r);
         [&self.loops, &self.chains].into_iter().flatten().any(|pl| {
             pl.bvh().intersect_aabb(&aabb).any(|s| {
                 let seg = pl.segment(s);
@@ -642,8 +640,7 @@ impl Walls {
             return;
         }
         let q = Vector::new(p[0], p[1]);
-        let aabb =
-            parry2d_f64::bounding_volume::Aabb::new(q - Vector::splat(r), q + Vector::splat(r));
+        let aabb = query_box(p, r);
         for (pl, closed) in [(&self.loops, true), (&self.chains, false)] {
             let Some(pl) = pl else { continue };
             for s in pl.bvh().intersect_aabb(&aabb) {
@@ -1198,6 +1195,12 @@ fn geometry_walls(
         }
     }
     Ok(())
+}
+
+/// The box of half-side `r` round `p`, for the BVH's box queries.
+fn query_box(p: [f64; 2], r: f64) -> parry2d_f64::bounding_volume::Aabb {
+    let q = Vector::new(p[0], p[1]);
+    parry2d_f64::bounding_volume::Aabb::new(q - Vector::splat(r), q + Vector::splat(r))
 }
 
 #[cfg(test)]
