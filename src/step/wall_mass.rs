@@ -54,6 +54,39 @@ fn turn(x: f64) -> f64 {
     }
 }
 
+/// A wall segment as Γ's quadrature sees it from the particle: the dual angles of its two
+/// ends (counter-clockwise order as seen from p), its line distance d and the direction φ of
+/// the perpendicular from p to its line.
+struct Seg {
+    lo: Dual,
+    hi: Dual,
+    d: Dual,
+    phi: Dual,
+}
+
+/// Γ's working lists, one set per worker thread, reused from call to call: as arrays of
+/// [`MAX_SEGMENTS`] on the stack they were zeroed on every call (15 KB; 6.9 of the 24 million
+/// instructions a step the variational walls added to a 2·10⁴-particle lake in a circle).
+struct Scratch {
+    /// The segments that hide part of the support.
+    kept: Vec<Seg>,
+    /// Each kept segment's angular interval [lo, lo + width), packed apart: the search for the
+    /// segment in front tests every segment for every piece.
+    arcs: Vec<[f64; 2]>,
+    /// The breakpoints: every end's angle in [0, 2π), with its dual.
+    cuts: Vec<(f64, Dual)>,
+}
+
+thread_local! {
+    static SCRATCH: std::cell::RefCell<Scratch> = const {
+        std::cell::RefCell::new(Scratch {
+            kept: Vec::new(),
+            arcs: Vec::new(),
+            cuts: Vec::new(),
+        })
+    };
+}
+
 /// The smallest γ = 1 − Γ used: a particle pressed into an acute corner keeps a finite height.
 pub const MIN_GAMMA: f64 = 0.1;
 
@@ -246,20 +279,20 @@ impl WallMass {
     /// more than [`MAX_SEGMENTS`] are cut to the nearest). A segment on (or within 1e-6 l of)
     /// whose line `p` lies hides nothing and is skipped.
     pub fn gamma(&self, segs: &[[[f64; 2]; 2]], p: [f64; 2], l: f64) -> Gamma {
+        SCRATCH.with_borrow_mut(|scratch| self.gamma_in(scratch, segs, p, l))
+    }
+
+    fn gamma_in(
+        &self,
+        Scratch { kept, arcs, cuts }: &mut Scratch,
+        segs: &[[[f64; 2]; 2]],
+        p: [f64; 2],
+        l: f64,
+    ) -> Gamma {
         let (x, y, ll) = (Dual::var(p[0], 0), Dual::var(p[1], 1), Dual::var(l, 2));
-        // Per segment: the dual angles of its two ends (counter-clockwise order as seen from
-        // p), its line distance d and the direction φ of the perpendicular from p to its line.
-        struct Seg {
-            lo: Dual,
-            hi: Dual,
-            d: Dual,
-            phi: Dual,
-        }
-        let mut kept: [Option<Seg>; MAX_SEGMENTS] = std::array::from_fn(|_| None);
-        // Each kept segment's angular interval [lo_v, lo_v + width), packed apart: the search
-        // for the segment in front tests every segment for every piece.
-        let mut arcs = [[0.0; 2]; MAX_SEGMENTS];
-        let mut n = 0;
+        kept.clear();
+        arcs.clear();
+        cuts.clear();
         for &[a, b] in segs.iter().take(MAX_SEGMENTS) {
             let (ax, ay) = (Dual::c(a[0]) - x, Dual::c(a[1]) - y);
             let (bx, by) = (Dual::c(b[0]) - x, Dual::c(b[1]) - y);
@@ -286,28 +319,23 @@ impl WallMass {
             if d.v >= l || d.v < 1e-6 * l {
                 continue;
             }
-            arcs[n] = [lo_v, width];
-            kept[n] = Some(Seg {
+            arcs.push([lo_v, width]);
+            kept.push(Seg {
                 lo,
                 hi,
                 d,
                 phi: fy.atan2(fx),
             });
-            n += 1;
         }
-        let seg = |k: usize| kept[k].as_ref().expect("kept below n");
+        let seg = |k: usize| &kept[k];
         // The breakpoints: every end's angle, with its dual, sorted by value in [0, 2π).
-        let mut cuts: [(f64, Dual); 2 * MAX_SEGMENTS] = [(0.0, Dual::c(0.0)); 2 * MAX_SEGMENTS];
-        let mut m = 0;
-        for k in 0..n {
-            let s = seg(k);
+        for s in kept.iter() {
             for a in [s.lo, s.hi] {
                 let v = turn(a.v);
-                cuts[m] = (v, a + (v - a.v));
-                m += 1;
+                cuts.push((v, a + (v - a.v)));
             }
         }
-        let cuts = &mut cuts[..m];
+        let m = cuts.len();
         cuts.sort_by(|a, b| a.0.total_cmp(&b.0));
         let mut total = Dual::c(0.0);
         for k in 0..m {
@@ -323,7 +351,7 @@ impl WallMass {
             let mid = 0.5 * (v0 + v1);
             // The segment in front along the middle ray of this piece.
             let (mut front, mut r_front) = (usize::MAX, f64::INFINITY);
-            for (j, &[lo_v, width]) in arcs[..n].iter().enumerate() {
+            for (j, &[lo_v, width]) in arcs.iter().enumerate() {
                 if turn(mid - lo_v) >= width {
                     continue;
                 }
