@@ -176,11 +176,12 @@ fn viscosity_with<S: Shape>(
         .for_each(|(i, (ax, ay))| {
             let view = views.and_then(|v| v.get(i));
             let (mut sx, mut sy) = (0.0, 0.0);
+            let wrap = grid.wraps(x[i], y[i], flow.l[i]);
             grid.for_each_run(x[i], y[i], flow.l[i], |lo, hi| {
                 // Local sums: the closure's captures live in memory, these in registers.
                 let (mut ax_, mut ay_) = (sx, sy);
                 for j in lo..hi {
-                    let (dx, dy) = grid.min_image(x[i] - x[j], y[i] - y[j]);
+                    let (dx, dy) = grid.image_if(wrap, x[i] - x[j], y[i] - y[j]);
                     let r2 = dx * dx + dy * dy;
                     if j == i || !pairs.reaches(&flow, i, j, r2) {
                         continue;

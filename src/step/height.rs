@@ -316,9 +316,10 @@ pub fn gradient_adaptive(
         let inv_om_i = 1.0 / om[i];
         let (xi, yi) = (x[i], y[i]);
         let (mut gx, mut gy) = (0.0, 0.0);
+        let wrap = grid.wraps(xi, yi, l[i]);
         grid.for_each_run(xi, yi, l[i], |lo, hi| {
             for j in lo..hi {
-                let (dx, dy) = grid.min_image(xi - x[j], yi - y[j]);
+                let (dx, dy) = grid.image_if(wrap, xi - x[j], yi - y[j]);
                 let r2 = dx * dx + dy * dy;
                 let reach = l[i].max(l[j]);
                 if r2 >= reach * reach {

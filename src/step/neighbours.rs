@@ -357,7 +357,10 @@ impl CellGrid {
         }
     }
 
-    /// Calls `f(j, dx, dy, r²)` for the particles j in `lo..hi` with r² = |p − p_j|² < `lim2`.
+    /// Calls `f(j, dx, dy, r²)` for the particles j in `lo..hi` with r² = |p − p_j|² < `lim2`
+    /// (minimum image on periodic axes). `lo..hi` must come from a walk
+    /// ([`CellGrid::for_each_run`]) from p whose reach is at most √`lim2` or the largest
+    /// support, which [`CellGrid::wraps`] assumes.
     /// (A branch-free variant that first compacts the survivors into a buffer measured no
     /// faster: the filter's branch is not the bottleneck.)
     #[inline(always)]
@@ -373,12 +376,53 @@ impl CellGrid {
         lim2: f64,
         mut f: impl FnMut(usize, f64, f64, f64),
     ) {
-        for ((j, &xj), &yj) in (lo..hi).zip(&x[lo..hi]).zip(&y[lo..hi]) {
-            let (dx, dy) = self.min_image(px - xj, py - yj);
-            let r2 = dx * dx + dy * dy;
-            if r2 < lim2 {
-                f(j, dx, dy, r2);
+        // Two copies of the loop, so that the one most walks take has no minimum image in it.
+        if self.wraps(px, py, lim2.sqrt()) {
+            for ((j, &xj), &yj) in (lo..hi).zip(&x[lo..hi]).zip(&y[lo..hi]) {
+                let (dx, dy) = self.min_image(px - xj, py - yj);
+                let r2 = dx * dx + dy * dy;
+                if r2 < lim2 {
+                    f(j, dx, dy, r2);
+                }
             }
+        } else {
+            for ((j, &xj), &yj) in (lo..hi).zip(&x[lo..hi]).zip(&y[lo..hi]) {
+                let (dx, dy) = (px - xj, py - yj);
+                let r2 = dx * dx + dy * dy;
+                if r2 < lim2 {
+                    f(j, dx, dy, r2);
+                }
+            }
+        }
+    }
+
+    /// True when a walk from p = (`px`, `py`) out to `reach` may meet a particle across a
+    /// periodic seam, whose displacement then needs its minimum image; false on open axes and
+    /// away from the seams, where the image is the displacement itself (bit for bit) and the
+    /// passes skip it. A walk visits the cells within max(`reach`, the largest support) + 2
+    /// cells of p, so farther than that from both ends of the period, every raw displacement
+    /// is shorter than half the period. (The image was 12 % of the instructions of `shallows
+    /// bench` at 2·10⁴ particles, on every walk, periodic or not.)
+    #[inline]
+    pub fn wraps(&self, px: f64, py: f64, reach: f64) -> bool {
+        let far = reach.max(self.lmax);
+        let at = [px, py];
+        (0..2).any(|k| {
+            self.period[k].is_some_and(|[a, b]| {
+                let margin = far + 2.0 / self.inv_cell[k];
+                at[k] - a <= margin || b - at[k] <= margin
+            })
+        })
+    }
+
+    /// A displacement as a walk from a point uses it: its minimum image when the walk
+    /// [`wraps`](CellGrid::wraps), else itself.
+    #[inline(always)]
+    pub fn image_if(&self, wrap: bool, dx: f64, dy: f64) -> (f64, f64) {
+        if wrap {
+            self.min_image(dx, dy)
+        } else {
+            (dx, dy)
         }
     }
 
@@ -395,9 +439,10 @@ impl CellGrid {
         mut f: impl FnMut(usize, f64, f64, f64),
     ) {
         let (x, y, l) = (&p.x, &p.y, &p.l);
+        let wrap = self.wraps(px, py, reach);
         self.for_each_run(px, py, reach, |lo, hi| {
             for j in lo..hi {
-                let (dx, dy) = self.min_image(px - x[j], py - y[j]);
+                let (dx, dy) = self.image_if(wrap, px - x[j], py - y[j]);
                 let r2 = dx * dx + dy * dy;
                 let lim = reach.max(if l[j] > 0.0 { l[j] } else { self.support });
                 if r2 < lim * lim {
@@ -573,6 +618,62 @@ mod tests {
                 assert_eq!(found, want, "particle {i}");
             }
         }
+    }
+
+    /// Where `wraps` says no, every candidate a walk visits is its own minimum image (so the
+    /// passes may skip it); and it says no for most of a wide period, or the skip buys nothing.
+    #[test]
+    fn wraps_only_near_seams() {
+        let side = 30.0;
+        let mut p = scattered(3000, side, 17);
+        let mut s = 5u64;
+        for l in p.l.iter_mut() {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            // Largest support ≈ 1.5 m, half a cell short of the three cells a walk spans.
+            *l = 0.6 + 0.9 * ((s >> 11) as f64 / (1u64 << 53) as f64);
+        }
+        let mut g = CellGrid::new(0.6, [Some([0.0, side]), Some([0.0, side])]);
+        g.rebuild(&mut p);
+        let mut inside = 0;
+        for i in 0..p.len() {
+            let reach = p.l[i];
+            if g.wraps(p.x[i], p.y[i], reach) {
+                continue;
+            }
+            inside += 1;
+            g.for_each_run(p.x[i], p.y[i], reach, |lo, hi| {
+                for j in lo..hi {
+                    let d = (p.x[i] - p.x[j], p.y[i] - p.y[j]);
+                    assert_eq!(g.min_image(d.0, d.1), d, "particle {i}, candidate {j}");
+                }
+            });
+        }
+        // Margin: the largest support 1.5 m + 2 cells of 0.6 m, so about
+        // (30 − 2·2.7)² / 30² = 67 % of the square; below half would mean the margin grew.
+        assert!(
+            inside > p.len() / 2,
+            "{inside} of {} skip the image",
+            p.len()
+        );
+        // Equal supports take the walk's fast path (three rows of three cells).
+        p.l.iter_mut().for_each(|l| *l = 0.6);
+        let mut g = CellGrid::new(0.6, [Some([0.0, side]), Some([0.0, side])]);
+        g.rebuild(&mut p);
+        for i in 0..p.len() {
+            if !g.wraps(p.x[i], p.y[i], 0.6) {
+                g.for_each_run(p.x[i], p.y[i], 0.6, |lo, hi| {
+                    for j in lo..hi {
+                        let d = (p.x[i] - p.x[j], p.y[i] - p.y[j]);
+                        assert_eq!(g.min_image(d.0, d.1), d, "particle {i}, candidate {j}");
+                    }
+                });
+            }
+        }
+        // Open axes never wrap.
+        let open = CellGrid::new(0.6, [None, None]);
+        assert!(!open.wraps(0.0, 0.0, 1.0));
     }
 
     #[test]

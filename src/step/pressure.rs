@@ -239,6 +239,7 @@ fn accelerations_with<S: Shape>(
             let (mut fx, mut fy) = (0.0, 0.0);
             let (mut sx, mut sy) = (0.0, 0.0);
             let reach = l[i];
+            let wrap = grid.wraps(xi, yi, reach);
             grid.for_each_run(xi, yi, reach, |lo, hi| {
                 // Local sums: the closure's captures live in memory, these in registers.
                 let (mut fx_, mut fy_, mut sx_, mut sy_) = (fx, fy, sx, sy);
@@ -246,7 +247,7 @@ fn accelerations_with<S: Shape>(
                     if j == i {
                         continue;
                     }
-                    let (dx, dy) = grid.min_image(xi - x[j], yi - y[j]);
+                    let (dx, dy) = grid.image_if(wrap, xi - x[j], yi - y[j]);
                     let r2 = dx * dx + dy * dy;
                     let lmax = l[i].max(l[j]);
                     if r2 >= lmax * lmax {
