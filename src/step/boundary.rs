@@ -493,6 +493,9 @@ pub struct WallViews {
     near: Vec<WallView>,
     /// Per view, the kernel mass behind the walls (`tables` model only).
     gamma: Vec<Gamma>,
+    /// Per view, the (h, l, Ω) its support sweeps found, before they go to the particle
+    /// ([`crate::step::height::adapt_support`]).
+    swept: Vec<[f64; 3]>,
 }
 
 impl WallViews {
@@ -505,6 +508,12 @@ impl WallViews {
         }
         let v = &self.near[k as usize];
         v.near_wall().then_some(v)
+    }
+
+    /// The views' owners, the views, their Γ (to update) and a buffer of one (h, l, Ω) a
+    /// view, cleared, for the support sweeps of the particles near walls.
+    pub(crate) fn for_sweeps(&mut self) -> SweepParts<'_> {
+        (&self.owner, &self.near, &mut self.gamma, &mut self.swept)
     }
 
     /// Particle `i`'s kernel mass behind the walls, when the `tables` model computed it and
@@ -524,8 +533,17 @@ impl WallViews {
             + self.owner.capacity() * 4
             + self.near.capacity() * std::mem::size_of::<WallView>()
             + self.gamma.capacity() * std::mem::size_of::<Gamma>()
+            + self.swept.capacity() * 24
     }
 }
+
+/// [`WallViews::for_sweeps`]: owners, views, their Γ and the sweeps' (h, l, Ω) buffer.
+pub(crate) type SweepParts<'a> = (
+    &'a [u32],
+    &'a [WallView],
+    &'a mut [Gamma],
+    &'a mut Vec<[f64; 3]>,
+);
 
 /// What [`wall_views`] builds.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -7,9 +7,9 @@
 //! gradient then needs the neighbours' new l_j and Ω_j, so it moves to the force pass.
 
 use crate::kernel::{Kernel, Shape};
-use crate::step::boundary::{WallViews, for_each_ghost, gamma_at};
+use crate::step::boundary::{WallView, WallViews, for_each_ghost, gamma_at};
 use crate::step::neighbours::CellGrid;
-use crate::step::wall_mass::WallMass;
+use crate::step::wall_mass::{Gamma, MAX_SEGMENTS, WallMass};
 use crate::world::particles::Particles;
 use crate::world::walls::Walls;
 use rayon::prelude::*;
@@ -76,10 +76,11 @@ pub struct SupportBounds {
 
 /// How [`adapt_support`] sees the walls: the views, and with the variational walls their
 /// kernel mass, which it integrates again at each new support between sweeps.
-#[derive(Clone, Copy, Default)]
+#[derive(Default)]
 pub struct AdaptWalls<'a> {
-    /// The wall views (occluders, mirrors, Γ), if the scene has walls.
-    pub views: Option<&'a WallViews>,
+    /// The wall views (occluders, mirrors, Γ), if the scene has walls; with the variational
+    /// walls their Γ is left at the final supports.
+    pub views: Option<&'a mut WallViews>,
     /// The variational walls' mass tables and the walls, if that model is on.
     pub mass: Option<(&'a WallMass, &'a Walls)>,
 }
@@ -99,8 +100,11 @@ pub struct AdaptWalls<'a> {
 /// With the variational walls, h(l) = S(l)/γ(l) for the particles near a wall, with
 /// γ = 1 − Γ and ∂γ/∂l from the views' Γ ([`crate::step::wall_mass::Gamma::at_support`]), so
 /// that the relation, Ω and the energy all see the same renormalised height; between sweeps
-/// Γ is integrated again at the new support. The views' Γ itself is left as it was: the
-/// caller updates it at the final supports ([`crate::step::boundary::update_wall_mass`]).
+/// Γ is integrated again at the new support, and at the end at the final one, into the views
+/// (for the forces). Those particles are swept per view: one BVH query a particle for the
+/// segments of all its tries, and Γ's geometry, which depends on the point only, computed
+/// once ([`WallMass::gamma_at_supports`]); the results are the separate integrations' bit for
+/// bit.
 #[allow(clippy::too_many_arguments)]
 pub fn adapt_support(
     grid: &CellGrid,
@@ -135,108 +139,230 @@ fn adapt_with<S: Shape>(
     sweeps: usize,
     p: &mut Particles,
 ) {
-    let (x, y, vol) = (&p.x, &p.y, &p.vol);
-    let dim = kernel.dim() as f64;
-    let base_d = base.powi(kernel.dim() as i32);
-    let depth0 = &p.depth0;
-    let pow_d = |l: f64| if kernel.dim() == 1 { l } else { l * l };
-    let views = walls.views;
-    p.h.par_iter_mut()
-        .zip(p.l.par_iter_mut())
-        .zip(p.omega.par_iter_mut())
-        .enumerate()
-        .for_each(|(i, ((h, l), omega))| {
-            let view = views.and_then(|v| v.get(i));
-            let (xi, yi) = (x[i], y[i]);
-            SEEN.with_borrow_mut(|(real, ghosts)| {
-                // The neighbours within `reach`, in the walk's order.
-                let gather = |reach: f64, real: &mut Vec<Seen>, ghosts: &mut Vec<Seen>| {
-                    real.clear();
-                    ghosts.clear();
-                    grid.for_each_run(xi, yi, reach, |lo, hi| {
-                        grid.scan(xi, yi, x, y, lo, hi, reach * reach, |j, dx, dy, r2| {
-                            let seen =
-                                view.map_or(1.0, |v| v.visibility([xi, yi], [xi - dx, yi - dy]));
-                            if seen != 0.0 {
-                                real.push((r2, r2.sqrt(), vol[j] * seen));
-                            }
-                        });
-                    });
-                    if let Some(v) = view {
-                        for mi in v.images() {
-                            for_each_ghost(grid, v, mi, [xi, yi], reach, (x, y), |j, _, _, r2| {
-                                ghosts.push((r2, r2.sqrt(), vol[j]));
-                            });
-                        }
-                    }
-                    reach
-                };
-                // A support moves by a fraction of a per cent a step, so a list a little wider
-                // than l serves every sweep; one that outgrows it is gathered again.
-                let mut gathered = gather(*l * GATHER_MARGIN, real, ghosts);
-                let mut gamma_now = views.and_then(|v| v.gamma(i)).copied();
-                for sweep in 0..sweeps {
-                    let l0 = *l;
-                    if l0 > gathered {
-                        gathered = gather(l0 * GATHER_MARGIN, real, ghosts);
-                    }
-                    let f = kernel.factors_at(l0);
-                    let lim = l0 * l0;
-                    let (mut s, mut d) = (0.0, 0.0);
-                    for &(r2, r, vj) in real.iter().chain(ghosts.iter()) {
-                        if r2 < lim {
-                            let (w, dw_r) = S::w_dw(f, r);
-                            s += vj * w;
-                            d += vj * (dim * w + r2 * dw_r);
-                        }
-                    }
-                    // h = s/γ near a wall: ∂h/∂l = −d/(l γ) − s γ_l/γ², with γ_l = −∂Γ/∂l.
-                    let (gamma, gamma_l) = match gamma_now.filter(|_| walls.mass.is_some()) {
-                        Some(g) => (g.at_support(l0).gamma(), -g.dl),
-                        None => (1.0, 0.0),
-                    };
-                    let hs = s / gamma;
-                    let dh_dl = -d / (l0 * gamma) - s * gamma_l / (gamma * gamma);
-                    let fl = hs * pow_d(l0) - base_d * depth0[i];
-                    let df = pow_d(l0) * (dh_dl + dim * hs / l0);
-                    // Newton where it is well posed; damped to ±25 % a step so a particle that
-                    // lost its neighbours grows its support gradually instead of jumping.
-                    let step = if df > 0.0 {
-                        -fl / df
-                    } else if fl < 0.0 {
-                        0.25 * l0
-                    } else {
-                        -0.2 * l0
-                    };
-                    let ln = (l0 + step)
-                        .clamp(0.8 * l0, 1.25 * l0)
-                        .clamp(bounds.min, bounds.max);
-                    *l = ln;
-                    if ln == l0 && (ln == bounds.min || ln == bounds.max) {
-                        // Held at a bound (a small particle among deep water, a lone one at a
-                        // front): the support is fixed there, so the height is the sum itself
-                        // and Ω = 1. The relation's h would disagree with the sum the forces
-                        // differentiate, and energy would not be conserved (a stirred beach
-                        // gained 9× its energy).
-                        *h = hs;
-                        *omega = 1.0;
-                    } else {
-                        *h = base_d * depth0[i] / pow_d(ln);
-                        // Ω → 0 for a lone particle (its h is scale free); bounded so forces
-                        // stay finite.
-                        *omega = (1.0 + l0 * dh_dl / (dim * hs)).clamp(OMEGA_MIN, 2.0);
-                    }
-                    // Γ at the new support for the next sweep (exact, not first order: carrying
-                    // it left the energy drifting 1.5e-3 in 1500 steps of a wave among islands).
-                    if let (Some((wm, w)), true) = (walls.mass, sweep + 1 < sweeps)
-                        && view.is_some()
-                    {
-                        let g = gamma_at(wm, w, [xi, yi], ln);
-                        gamma_now = (g.value > 0.0).then_some(g);
-                    }
+    let AdaptWalls { views, mass } = walls;
+    let ctx = Sweeps {
+        grid,
+        kernel,
+        dim: kernel.dim() as f64,
+        base_d: base.powi(kernel.dim() as i32),
+        bounds,
+        sweeps,
+    };
+    let (x, y, vol, depth0) = (&p.x, &p.y, &p.vol, &p.depth0);
+    let cloud = (&x[..], &y[..], &vol[..], &depth0[..]);
+    // With the variational walls, the particles a wall is near are swept by the views
+    // below, which integrate their Γ again at the new supports and keep it.
+    let by_views = |i: usize| mass.is_some() && views.as_ref().is_some_and(|v| v.get(i).is_some());
+    {
+        let views = views.as_deref();
+        p.h.par_iter_mut()
+            .zip(p.l.par_iter_mut())
+            .zip(p.omega.par_iter_mut())
+            .enumerate()
+            .for_each(|(i, ((h, l), omega))| {
+                if !by_views(i) {
+                    let view = views.and_then(|v| v.get(i));
+                    adapt_one::<S>(&ctx, cloud, i, view, None, None, (h, l, omega));
                 }
             });
+    }
+    let (Some(views), Some((wm, w))) = (views, mass) else {
+        return;
+    };
+    let (hs, ls, omegas) = (&p.h, &p.l, &p.omega);
+    let (owner, near, gamma, swept) = views.for_sweeps();
+    swept.clear();
+    if swept.capacity() < owner.len() {
+        // The views' headroom ([`crate::step::boundary::wall_views`]).
+        swept.reserve_exact(owner.len() + owner.len() / 8);
+    }
+    swept.resize(owner.len(), [0.0; 3]);
+    // A sweep takes l to at most max(1.25 l, the smallest support), so within `sweeps` of
+    // them l stays below 1.25^sweeps max(l, smallest): the segments within that of the
+    // particle hold those within every support it will try, one BVH query instead of one a
+    // try.
+    let reach = 1.25f64.powi(sweeps as i32);
+    owner
+        .par_iter()
+        .zip(near.par_iter())
+        .zip(gamma.par_iter_mut())
+        .zip(swept.par_iter_mut())
+        .for_each(|(((&i, v), g), out)| {
+            let i = i as usize;
+            if !v.near_wall() {
+                return;
+            }
+            let pi = [x[i], y[i]];
+            let (mut h, mut l, mut omega) = (hs[i], ls[i], omegas[i]);
+            let gamma0 = (g.value > 0.0).then_some(*g);
+            // (A part in 10⁹ more: the sweeps' own products round.)
+            let far = reach * l.max(bounds.min) * (1.0 + 1e-9);
+            let segs = NEAR.with_borrow_mut(|segs| {
+                segs.clear();
+                w.for_each_segment_near(pi, far, |d, _, _, seg, _| segs.push((seg, d)));
+                (segs.len() <= MAX_SEGMENTS).then(|| std::mem::take(segs))
+            });
+            *g = match segs {
+                Some(segs) => {
+                    let g = wm.gamma_at_supports(segs.iter().copied(), pi, |at| {
+                        // What boundary::gamma_at would give: no segment within l, no Γ.
+                        let mut exact = |l: f64| {
+                            debug_assert!(l <= far, "support {l} past the segments' reach {far}");
+                            if segs.iter().all(|s| s.1 >= l) {
+                                Gamma::default()
+                            } else {
+                                at(l)
+                            }
+                        };
+                        let out = (&mut h, &mut l, &mut omega);
+                        adapt_one::<S>(&ctx, cloud, i, Some(v), gamma0, Some(&mut exact), out);
+                        exact(l)
+                    });
+                    NEAR.with_borrow_mut(|keep| *keep = segs);
+                    g
+                }
+                None => {
+                    let mut exact = |l: f64| gamma_at(wm, w, pi, l);
+                    let out = (&mut h, &mut l, &mut omega);
+                    adapt_one::<S>(&ctx, cloud, i, Some(v), gamma0, Some(&mut exact), out);
+                    exact(l)
+                }
+            };
+            *out = [h, l, omega];
         });
+    for ((&i, v), &[h, l, omega]) in owner.iter().zip(near.iter()).zip(swept.iter()) {
+        if v.near_wall() {
+            let i = i as usize;
+            (p.h[i], p.l[i], p.omega[i]) = (h, l, omega);
+        }
+    }
+}
+
+thread_local! {
+    /// The wall segments near the particle the views' sweeps are on, with their distances.
+    static NEAR: std::cell::RefCell<Vec<([[f64; 2]; 2], f64)>> = const {
+        std::cell::RefCell::new(Vec::new())
+    };
+}
+
+/// What the support sweeps of every particle share.
+struct Sweeps<'a> {
+    grid: &'a CellGrid,
+    kernel: &'a Kernel,
+    dim: f64,
+    base_d: f64,
+    bounds: SupportBounds,
+    sweeps: usize,
+}
+
+/// The sweeps of particle `i` ([`adapt_support`]) from its (h, l, Ω) in `out`; `gamma0` is its
+/// Γ at its current support and `gamma_at_l` integrates Γ at another (the variational walls).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn adapt_one<S: Shape>(
+    ctx: &Sweeps,
+    (x, y, vol, depth0): (&[f64], &[f64], &[f64], &[f64]),
+    i: usize,
+    view: Option<&WallView>,
+    gamma0: Option<Gamma>,
+    mut gamma_at_l: Option<&mut dyn FnMut(f64) -> Gamma>,
+    (h, l, omega): (&mut f64, &mut f64, &mut f64),
+) {
+    let Sweeps {
+        grid,
+        kernel,
+        dim,
+        base_d,
+        bounds,
+        sweeps,
+    } = *ctx;
+    let pow_d = |l: f64| if kernel.dim() == 1 { l } else { l * l };
+    let (xi, yi) = (x[i], y[i]);
+    SEEN.with_borrow_mut(|(real, ghosts)| {
+        // The neighbours within `reach`, in the walk's order.
+        let gather = |reach: f64, real: &mut Vec<Seen>, ghosts: &mut Vec<Seen>| {
+            real.clear();
+            ghosts.clear();
+            grid.for_each_run(xi, yi, reach, |lo, hi| {
+                grid.scan(xi, yi, x, y, lo, hi, reach * reach, |j, dx, dy, r2| {
+                    let seen = view.map_or(1.0, |v| v.visibility([xi, yi], [xi - dx, yi - dy]));
+                    if seen != 0.0 {
+                        real.push((r2, r2.sqrt(), vol[j] * seen));
+                    }
+                });
+            });
+            if let Some(v) = view {
+                for mi in v.images() {
+                    for_each_ghost(grid, v, mi, [xi, yi], reach, (x, y), |j, _, _, r2| {
+                        ghosts.push((r2, r2.sqrt(), vol[j]));
+                    });
+                }
+            }
+            reach
+        };
+        // A support moves by a fraction of a per cent a step, so a list a little wider
+        // than l serves every sweep; one that outgrows it is gathered again.
+        let mut gathered = gather(*l * GATHER_MARGIN, real, ghosts);
+        let mut gamma_now = gamma0;
+        for sweep in 0..sweeps {
+            let l0 = *l;
+            if l0 > gathered {
+                gathered = gather(l0 * GATHER_MARGIN, real, ghosts);
+            }
+            let f = kernel.factors_at(l0);
+            let lim = l0 * l0;
+            let (mut s, mut d) = (0.0, 0.0);
+            for &(r2, r, vj) in real.iter().chain(ghosts.iter()) {
+                if r2 < lim {
+                    let (w, dw_r) = S::w_dw(f, r);
+                    s += vj * w;
+                    d += vj * (dim * w + r2 * dw_r);
+                }
+            }
+            // h = s/γ near a wall: ∂h/∂l = −d/(l γ) − s γ_l/γ², with γ_l = −∂Γ/∂l.
+            let (gamma, gamma_l) = match gamma_now {
+                Some(g) => (g.at_support(l0).gamma(), -g.dl),
+                None => (1.0, 0.0),
+            };
+            let hs = s / gamma;
+            let dh_dl = -d / (l0 * gamma) - s * gamma_l / (gamma * gamma);
+            let fl = hs * pow_d(l0) - base_d * depth0[i];
+            let df = pow_d(l0) * (dh_dl + dim * hs / l0);
+            // Newton where it is well posed; damped to ±25 % a step so a particle that
+            // lost its neighbours grows its support gradually instead of jumping.
+            let step = if df > 0.0 {
+                -fl / df
+            } else if fl < 0.0 {
+                0.25 * l0
+            } else {
+                -0.2 * l0
+            };
+            let ln = (l0 + step)
+                .clamp(0.8 * l0, 1.25 * l0)
+                .clamp(bounds.min, bounds.max);
+            *l = ln;
+            if ln == l0 && (ln == bounds.min || ln == bounds.max) {
+                // Held at a bound (a small particle among deep water, a lone one at a
+                // front): the support is fixed there, so the height is the sum itself
+                // and Ω = 1. The relation's h would disagree with the sum the forces
+                // differentiate, and energy would not be conserved (a stirred beach
+                // gained 9× its energy).
+                *h = hs;
+                *omega = 1.0;
+            } else {
+                *h = base_d * depth0[i] / pow_d(ln);
+                // Ω → 0 for a lone particle (its h is scale free); bounded so forces
+                // stay finite.
+                *omega = (1.0 + l0 * dh_dl / (dim * hs)).clamp(OMEGA_MIN, 2.0);
+            }
+            // Γ at the new support for the next sweep (exact, not first order: carrying
+            // it left the energy drifting 1.5e-3 in 1500 steps of a wave among islands).
+            if let (Some(at), true) = (gamma_at_l.as_mut(), sweep + 1 < sweeps) {
+                let g = at(ln);
+                gamma_now = (g.value > 0.0).then_some(g);
+            }
+        }
+    });
 }
 
 /// How much wider than the support the adapt sweeps' neighbour list is gathered.

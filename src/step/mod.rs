@@ -389,11 +389,9 @@ impl Stepper {
                 }
             }
             Smoothing::Adaptive { .. } => {
+                // With the variational walls this leaves Γ at the final supports, so the forces
+                // see the walls' exact mass.
                 self.adapt(p, walls, ADAPT_SWEEPS);
-                // Γ at the final supports, so the forces see the walls' exact mass.
-                if let (Some(w), Some(wm)) = (walls, &self.wall_mass) {
-                    boundary::update_wall_mass(wm, w, p, &mut self.views);
-                }
             }
         }
     }
@@ -407,7 +405,7 @@ impl Stepper {
                 max: max_ratio * l0,
             };
             let around = height::AdaptWalls {
-                views: self.terms.walls.then_some(&self.views),
+                views: self.terms.walls.then_some(&mut self.views),
                 mass: walls.zip(self.wall_mass.as_ref()).map(|(w, m)| (m, w)),
             };
             let kernel = &self.model.kernel;

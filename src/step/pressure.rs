@@ -712,7 +712,7 @@ mod tests {
             max: 4.0 * l0,
         };
         let (mut fused, mut apart) = (p.clone(), p.clone());
-        fn aw<'a>(v: &'a WallViews, wm: &'a WallMass, w: &'a Walls) -> height::AdaptWalls<'a> {
+        fn aw<'a>(v: &'a mut WallViews, wm: &'a WallMass, w: &'a Walls) -> height::AdaptWalls<'a> {
             height::AdaptWalls {
                 views: Some(v),
                 mass: Some((wm, w)),
@@ -721,31 +721,29 @@ mod tests {
         let mut grid = CellGrid::new(l0, m.period);
         grid.rebuild(&mut fused);
         grid.set_reach(&fused.l);
-        let views = st.views.clone();
+        let mut views = st.views.clone();
         height::adapt_support(
             &grid,
             &m.kernel,
             l0,
             bounds,
-            aw(&views, wm, &walls),
+            aw(&mut views, wm, &walls),
             2,
             &mut fused,
         );
-        // The same two sweeps apart, with Γ integrated again at the supports between them.
+        // The same two sweeps apart: each leaves Γ at the supports it found, which the next
+        // starts from.
         let mut views_apart = st.views.clone();
         let mut g2 = CellGrid::new(l0, m.period);
         g2.rebuild(&mut apart);
-        for sweep in 0..2 {
+        for _ in 0..2 {
             g2.set_reach(&apart.l);
-            if sweep == 1 {
-                crate::step::boundary::update_wall_mass(wm, &walls, &apart, &mut views_apart);
-            }
             height::adapt_support(
                 &g2,
                 &m.kernel,
                 l0,
                 bounds,
-                aw(&views_apart, wm, &walls),
+                aw(&mut views_apart, wm, &walls),
                 1,
                 &mut apart,
             );
@@ -753,6 +751,22 @@ mod tests {
         let same = |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits());
         assert!(same(&fused.l, &apart.l) && same(&fused.h, &apart.h));
         assert!(same(&fused.omega, &apart.omega));
+        // And Γ at the final supports: what boundary::update_wall_mass integrates afresh, bit
+        // for bit (the sweeps took it from one query of the segments for all the supports).
+        let mut fresh = views.clone();
+        crate::step::boundary::update_wall_mass(wm, &walls, &fused, &mut fresh);
+        let (mut checked, mut massive) = (0, 0);
+        for i in 0..p.len() {
+            let (a, b, c) = (views.gamma(i), fresh.gamma(i), views_apart.gamma(i));
+            assert_eq!(a, b, "particle {i}");
+            assert_eq!(a, c, "particle {i}");
+            checked += 1;
+            massive += usize::from(a.is_some());
+        }
+        assert!(
+            massive > 10,
+            "{massive} of {checked} particles with a wall mass"
+        );
         let moved = (0..p.len()).filter(|&i| fused.l[i] != p.l[i]).count();
         assert!(moved > p.len() / 2, "{moved}");
     }

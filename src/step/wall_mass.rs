@@ -56,33 +56,57 @@ fn turn(x: f64) -> f64 {
 
 /// A wall segment as Γ's quadrature sees it from the particle: the dual angles of its two
 /// ends (counter-clockwise order as seen from p), its line distance d and the direction φ of
-/// the perpendicular from p to its line.
+/// the perpendicular from p to its line, with its angular interval [lo, lo + width) packed
+/// for the search for the segment in front, and its distance from p (m), which decides
+/// whether it is within a support.
+#[derive(Clone, Copy)]
 struct Seg {
     lo: Dual,
     hi: Dual,
     d: Dual,
     phi: Dual,
+    arc: [f64; 2],
+    dist: f64,
+}
+
+/// One piece of the support between two neighbouring cuts, as far as it does not depend on
+/// the support: the segment in front along its middle ray (`usize::MAX`: none), that
+/// piece's ends in τ = θ − φ (φ that segment's, moved by whole turns next to the piece),
+/// and, once computed, the angle integrals at those ends.
+#[derive(Clone, Copy)]
+struct Piece {
+    front: usize,
+    w: [Dual; 2],
+    ints: [Option<[Dual; 8]>; 2],
 }
 
 /// Γ's working lists, one set per worker thread, reused from call to call: as arrays of
 /// [`MAX_SEGMENTS`] on the stack they were zeroed on every call (15 KB; 6.9 of the 24 million
 /// instructions a step the variational walls added to a 2·10⁴-particle lake in a circle).
+/// A particle's Newton sweeps ask Γ at the same point for two or three supports, and what
+/// depends on the point only (the end angles, the pieces, their angle integrals) is kept
+/// here between those calls ([`WallMass::gamma_at_supports`]).
 struct Scratch {
-    /// The segments that hide part of the support.
-    kept: Vec<Seg>,
-    /// Each kept segment's angular interval [lo, lo + width), packed apart: the search for the
-    /// segment in front tests every segment for every piece.
-    arcs: Vec<[f64; 2]>,
-    /// The breakpoints: every end's angle in [0, 2π), with its dual.
+    /// Every segment offered, prepared (`None`: it can hide nothing from anywhere).
+    prep: Vec<Option<Seg>>,
+    /// The indices into `prep` of the segments that hide part of the support.
+    kept: Vec<usize>,
+    /// `kept` of the pieces below, to tell when they can be reused.
+    pieces_for: Vec<usize>,
+    /// The breakpoints: every kept end's angle in [0, 2π), with its dual, sorted.
     cuts: Vec<(f64, Dual)>,
+    /// One per cut: the piece from it to the next.
+    pieces: Vec<Option<Piece>>,
 }
 
 thread_local! {
     static SCRATCH: std::cell::RefCell<Scratch> = const {
         std::cell::RefCell::new(Scratch {
+            prep: Vec::new(),
             kept: Vec::new(),
-            arcs: Vec::new(),
+            pieces_for: Vec::new(),
             cuts: Vec::new(),
+            pieces: Vec::new(),
         })
     };
 }
@@ -244,26 +268,29 @@ impl WallMass {
         (g, dg)
     }
 
-    /// ∫ G(c sec τ) dτ over [τ0, τ1] for one polynomial piece `g`: Σ_k g_k c^k ∫ secᵏ τ dτ,
-    /// with ∫ sec⁰ = τ, ∫ sec = ln((1 + sin τ)/cos τ) and ∫ secᵏ = secᵏ⁻² tan/(k − 1)
-    /// + (k − 2)/(k − 1) ∫ secᵏ⁻². Exact: a segment's kernel mass needs no quadrature.
-    fn piece(g: &[f64; 8], c: Dual, t0: End, t1: End) -> Dual {
-        let integrals = |e: End| {
-            let (t, s, co) = e.angle(c);
-            let sec = Dual::c(1.0) / co;
-            let tan = s * sec;
-            let mut i = [Dual::c(0.0); 8];
-            i[0] = t;
-            i[1] = ((s + 1.0) / co).ln();
-            let mut p = Dual::c(1.0);
-            for k in 2..8 {
-                i[k] =
-                    p * tan * (1.0 / (k - 1) as f64) + i[k - 2] * ((k - 2) as f64 / (k - 1) as f64);
-                p = p * sec;
-            }
-            i
-        };
-        let (a, b) = (integrals(t0), integrals(t1));
+    /// ∫ secᵏ τ dτ for k = 0 … 7 at the end `e` (an antiderivative, so a piece is the
+    /// difference at its two ends): ∫ sec⁰ = τ, ∫ sec = ln((1 + sin τ)/cos τ) and
+    /// ∫ secᵏ = secᵏ⁻² tan/(k − 1) + (k − 2)/(k − 1) ∫ secᵏ⁻². At an angle [`End::At`] it
+    /// does not depend on the support.
+    fn integrals(e: End, c: Dual) -> [Dual; 8] {
+        let (t, s, co) = e.angle(c);
+        let sec = Dual::c(1.0) / co;
+        let tan = s * sec;
+        let mut i = [Dual::c(0.0); 8];
+        i[0] = t;
+        i[1] = ((s + 1.0) / co).ln();
+        let mut p = Dual::c(1.0);
+        for k in 2..8 {
+            i[k] = p * tan * (1.0 / (k - 1) as f64) + i[k - 2] * ((k - 2) as f64 / (k - 1) as f64);
+            p = p * sec;
+        }
+        i
+    }
+
+    /// ∫ G(c sec τ) dτ between the ends whose [`WallMass::integrals`] are `a` and `b`, for
+    /// one polynomial piece `g`: Σ_k g_k c^k (b_k − a_k). Exact: a segment's kernel mass
+    /// needs no quadrature.
+    fn piece(g: &[f64; 8], c: Dual, a: &[Dual; 8], b: &[Dual; 8]) -> Dual {
         let mut total = Dual::c(0.0);
         let mut ck = Dual::c(1.0);
         for k in 0..8 {
@@ -279,30 +306,56 @@ impl WallMass {
     /// more than [`MAX_SEGMENTS`] are cut to the nearest). A segment on (or within 1e-6 l of)
     /// whose line `p` lies hides nothing and is skipped.
     pub fn gamma(&self, segs: &[[[f64; 2]; 2]], p: [f64; 2], l: f64) -> Gamma {
-        SCRATCH.with_borrow_mut(|scratch| self.gamma_in(scratch, segs, p, l))
+        let segs = segs
+            .iter()
+            .take(MAX_SEGMENTS)
+            .map(|&s| (s, f64::NEG_INFINITY));
+        self.gamma_at_supports(segs, p, |at| at(l))
     }
 
-    fn gamma_in(
+    /// Γ at `p` for any supports `f` asks (`f` gets a function from l to Γ), over the
+    /// segments of `segs` whose distance from `p` (the second of each pair, m) is below the
+    /// support asked: at each l the result is bit for bit [`WallMass::gamma`] over those
+    /// segments in the same order. What depends on the point only (each segment's end
+    /// angles, foot and φ, the pieces between the cuts, the segment in front of each, the
+    /// angle integrals at their ends) is computed once: a particle's support sweeps ask
+    /// Γ at one point for three supports, which differ by a fraction of a per cent and
+    /// usually keep the same segments.
+    pub fn gamma_at_supports<R>(
         &self,
-        Scratch { kept, arcs, cuts }: &mut Scratch,
-        segs: &[[[f64; 2]; 2]],
+        segs: impl IntoIterator<Item = ([[f64; 2]; 2], f64)>,
         p: [f64; 2],
-        l: f64,
-    ) -> Gamma {
-        let (x, y, ll) = (Dual::var(p[0], 0), Dual::var(p[1], 1), Dual::var(l, 2));
-        kept.clear();
-        arcs.clear();
-        cuts.clear();
-        for &[a, b] in segs.iter().take(MAX_SEGMENTS) {
+        f: impl FnOnce(&mut dyn FnMut(f64) -> Gamma) -> R,
+    ) -> R {
+        SCRATCH.with_borrow_mut(|scratch| {
+            Self::prepare(scratch, segs, p);
+            f(&mut |l| self.gamma_in(scratch, l))
+        })
+    }
+
+    /// Each segment's end angles, foot and φ as seen from `p`, into `prep`.
+    fn prepare(
+        scratch: &mut Scratch,
+        segs: impl IntoIterator<Item = ([[f64; 2]; 2], f64)>,
+        p: [f64; 2],
+    ) {
+        let (x, y) = (Dual::var(p[0], 0), Dual::var(p[1], 1));
+        scratch.prep.clear();
+        scratch.pieces_for.clear();
+        scratch.pieces.clear();
+        scratch.cuts.clear();
+        for ([a, b], dist) in segs {
             let (ax, ay) = (Dual::c(a[0]) - x, Dual::c(a[1]) - y);
             let (bx, by) = (Dual::c(b[0]) - x, Dual::c(b[1]) - y);
             let (ex, ey) = (b[0] - a[0], b[1] - a[1]);
             let len = ex.hypot(ey);
             if len == 0.0 {
+                scratch.prep.push(None);
                 continue;
             }
             let cross = ax * by - ay * bx;
             if cross.v.abs() <= 1e-12 * len * (ax.v.hypot(ay.v) + bx.v.hypot(by.v)) {
+                scratch.prep.push(None);
                 continue;
             }
             let (ta, tb) = (ay.atan2(ax), by.atan2(bx));
@@ -314,29 +367,50 @@ impl WallMass {
             let t = ax * ux + ay * uy;
             let (fx, fy) = (ax - t * ux, ay - t * uy);
             let d = (fx * fx + fy * fy).sqrt();
-            // Beyond the support no mass; a segment seen edge-on (p within 1e-6 l of its line)
-            // shadows a sliver of angle ~ d/l, whose closed form loses all its digits.
-            if d.v >= l || d.v < 1e-6 * l {
-                continue;
-            }
-            arcs.push([lo_v, width]);
-            kept.push(Seg {
+            scratch.prep.push(Some(Seg {
                 lo,
                 hi,
                 d,
                 phi: fy.atan2(fx),
-            });
+                arc: [lo_v, width],
+                dist,
+            }));
         }
-        let seg = |k: usize| &kept[k];
-        // The breakpoints: every end's angle, with its dual, sorted by value in [0, 2π).
-        for s in kept.iter() {
-            for a in [s.lo, s.hi] {
-                let v = turn(a.v);
-                cuts.push((v, a + (v - a.v)));
+    }
+
+    fn gamma_in(&self, scratch: &mut Scratch, l: f64) -> Gamma {
+        let Scratch {
+            prep,
+            kept,
+            pieces_for,
+            cuts,
+            pieces,
+        } = scratch;
+        let ll = Dual::var(l, 2);
+        // Beyond the support no mass; a segment seen edge-on (p within 1e-6 l of its line)
+        // shadows a sliver of angle ~ d/l, whose closed form loses all its digits.
+        kept.clear();
+        kept.extend(prep.iter().enumerate().filter_map(|(k, s)| {
+            s.filter(|s| s.dist < l && s.d.v < l && s.d.v >= 1e-6 * l)
+                .map(|_| k)
+        }));
+        let seg = |k: usize| prep[kept[k]].as_ref().expect("kept segments are prepared");
+        if kept != pieces_for {
+            pieces_for.clone_from(kept);
+            // The breakpoints: every end's angle, with its dual, sorted by value in [0, 2π).
+            cuts.clear();
+            for k in 0..kept.len() {
+                let s = seg(k);
+                for a in [s.lo, s.hi] {
+                    let v = turn(a.v);
+                    cuts.push((v, a + (v - a.v)));
+                }
             }
+            cuts.sort_by(|a, b| a.0.total_cmp(&b.0));
+            pieces.clear();
+            pieces.resize(cuts.len(), None);
         }
         let m = cuts.len();
-        cuts.sort_by(|a, b| a.0.total_cmp(&b.0));
         let mut total = Dual::c(0.0);
         for k in 0..m {
             let (v0, a0) = cuts[k];
@@ -348,36 +422,52 @@ impl WallMass {
             if v1 - v0 <= 1e-14 {
                 continue;
             }
-            let mid = 0.5 * (v0 + v1);
-            // The segment in front along the middle ray of this piece.
-            let (mut front, mut r_front) = (usize::MAX, f64::INFINITY);
-            for (j, &[lo_v, width]) in arcs.iter().enumerate() {
-                if turn(mid - lo_v) >= width {
-                    continue;
+            let piece = pieces[k].get_or_insert_with(|| {
+                let mid = 0.5 * (v0 + v1);
+                // The segment in front along the middle ray of this piece.
+                let (mut front, mut r_front) = (usize::MAX, f64::INFINITY);
+                for j in 0..kept.len() {
+                    let s = seg(j);
+                    let [lo_v, width] = s.arc;
+                    if turn(mid - lo_v) >= width {
+                        continue;
+                    }
+                    let c = (mid - s.phi.v).cos();
+                    if c <= 0.0 {
+                        continue;
+                    }
+                    let r = s.d.v / c;
+                    if r < r_front {
+                        (front, r_front) = (j, r);
+                    }
                 }
-                let s = seg(j);
-                let c = (mid - s.phi.v).cos();
-                if c <= 0.0 {
-                    continue;
+                if front == usize::MAX {
+                    return Piece {
+                        front,
+                        w: [Dual::c(0.0); 2],
+                        ints: [None; 2],
+                    };
                 }
-                let r = s.d.v / c;
-                if r < r_front {
-                    (front, r_front) = (j, r);
+                // φ moved by whole turns next to this piece.
+                let s = seg(front);
+                let turns = ((mid - s.phi.v) / (2.0 * PI)).round() * 2.0 * PI;
+                let phi = s.phi + turns;
+                Piece {
+                    front,
+                    w: [a0 - phi, a1 - phi],
+                    ints: [None; 2],
                 }
-            }
-            if front == usize::MAX {
+            });
+            if piece.front == usize::MAX {
                 continue;
             }
-            let s = seg(front);
-            // φ moved by whole turns next to this piece, and the rays within the support.
-            let turns = ((mid - s.phi.v) / (2.0 * PI)).round() * 2.0 * PI;
-            let phi = s.phi + turns;
+            let s = seg(piece.front);
             // In τ = θ − φ the ray meets the line at d sec τ: the piece is ∫ G(c sec τ) dτ
             // over the part of [a0, a1] within the support, |τ| < acos c (c = d/l), split
             // where c sec τ = ½ for a kernel of two polynomial pieces.
             let c = s.d / ll;
             let alpha = c.v.acos();
-            let (w0, w1) = (a0 - phi, a1 - phi);
+            let [w0, w1] = piece.w;
             let u0 = if w0.v > -alpha {
                 End::At(w0)
             } else {
@@ -391,7 +481,21 @@ impl WallMass {
             if u1.value(c.v) <= u0.value(c.v) {
                 continue;
             }
-            let piece = if self.split < 1.0 && 2.0 * c.v < 1.0 {
+            // The integrals at an end: kept with the piece where the end is one of its own
+            // (the same dual; ±β depends on l, so never matches).
+            let same = |a: Dual, b: Dual| a.v == b.v && a.d == b.d;
+            let mut ints = |e: End| -> [Dual; 8] {
+                match e {
+                    End::At(w) if same(w, w0) => {
+                        *piece.ints[0].get_or_insert_with(|| Self::integrals(e, c))
+                    }
+                    End::At(w) if same(w, w1) => {
+                        *piece.ints[1].get_or_insert_with(|| Self::integrals(e, c))
+                    }
+                    _ => Self::integrals(e, c),
+                }
+            };
+            let mass = if self.split < 1.0 && 2.0 * c.v < 1.0 {
                 let beta = (c * 2.0).acos();
                 let (lo, hi) = (End::At(-beta), End::At(beta));
                 let mut sum = Dual::c(0.0);
@@ -400,21 +504,23 @@ impl WallMass {
                 let i0 = if v0 > -beta.v { u0 } else { lo };
                 let i1 = if v1 < beta.v { u1 } else { hi };
                 if i1.value(c.v) > i0.value(c.v) {
-                    sum = sum + Self::piece(&self.low, c, i0, i1);
+                    sum = sum + Self::piece(&self.low, c, &ints(i0), &ints(i1));
                 }
                 if v0 < -beta.v {
-                    sum = sum + Self::piece(&self.high, c, u0, if v1 < -beta.v { u1 } else { lo });
+                    let e1 = if v1 < -beta.v { u1 } else { lo };
+                    sum = sum + Self::piece(&self.high, c, &ints(u0), &ints(e1));
                 }
                 if v1 > beta.v {
-                    sum = sum + Self::piece(&self.high, c, if v0 > beta.v { u0 } else { hi }, u1);
+                    let e0 = if v0 > beta.v { u0 } else { hi };
+                    sum = sum + Self::piece(&self.high, c, &ints(e0), &ints(u1));
                 }
                 sum
             } else {
-                Self::piece(&self.high, c, u0, u1)
+                Self::piece(&self.high, c, &ints(u0), &ints(u1))
             };
             // A piece's ends are shared with its neighbours, so along one wall the boundary
             // terms of the derivative cancel; they remain at a wall's tip, as they must.
-            total = total + piece;
+            total = total + mass;
         }
         if total.v > 1.0 - MIN_GAMMA {
             return Gamma {
