@@ -127,7 +127,11 @@ fn passes(c: &mut Criterion) {
     let mut walls = Walls::new(vec![clean(&ring, true, Interior::Water).expect("ring")]);
     walls.set_reach(kernel.support());
     let mut views = boundary::WallViews::default();
-    let options = |mirrors| boundary::ViewOptions { mirrors, dx: 0.05 };
+    let options = |mirrors| boundary::ViewOptions {
+        mirrors,
+        dx: 0.05,
+        gamma: true,
+    };
     g.bench_function("walls", |b| {
         b.iter(|| boundary::wall_views(&walls, &p, options(true), None, &mut views))
     });

@@ -150,8 +150,14 @@ pub fn segments_near(
 
 /// Γ at `p` for support `l` over the walls near it (B1 of the `tables` model).
 pub fn gamma_at(wm: &WallMass, walls: &Walls, p: [f64; 2], l: f64) -> Gamma {
+    gamma_within(wm, walls, p, l, l)
+}
+
+/// Γ at `p` for support `l` over the wall segments within `reach` of `p` (a view's Γ takes
+/// those within the fade past its support: the same Γ, with the cuts of a few more ends).
+pub fn gamma_within(wm: &WallMass, walls: &Walls, p: [f64; 2], l: f64, reach: f64) -> Gamma {
     let mut segs = [[[0.0; 2]; 2]; MAX_SEGMENTS];
-    let n = segments_near(walls, p, l, &mut segs, &mut [false; MAX_SEGMENTS]);
+    let n = segments_near(walls, p, reach, &mut segs, &mut [false; MAX_SEGMENTS]);
     if n == 0 {
         return Gamma::default();
     }
@@ -333,6 +339,12 @@ impl Mirror {
 }
 
 impl WallView {
+    /// How far past the support the view reaches (m): its fade past a segment's end.
+    #[inline]
+    pub fn reach_past(&self) -> f64 {
+        self.fade[1]
+    }
+
     /// True when a wall segment lies within the particle's support. Passes look a particle's
     /// view up only then, so particles far from walls pay one test, not one a neighbour.
     #[inline]
@@ -552,6 +564,10 @@ pub struct ViewOptions {
     pub mirrors: bool,
     /// The particle spacing Δx (m): views reach [`FADE_PAST`] Δx past the support.
     pub dx: f64,
+    /// Integrate Γ at the current supports into the views (with a wall mass): the fixed
+    /// support's heights and generation need it; the adaptive support sweeps integrate
+    /// their own from the same segments ([`crate::step::height::adapt_support`]).
+    pub gamma: bool,
 }
 
 /// Each particle's [`WallView`]: the segments within its support as occluders, and, when
@@ -569,6 +585,7 @@ pub fn wall_views(
     let ViewOptions {
         mirrors: images,
         dx,
+        gamma: with_gamma,
     } = options;
     let n = p.len();
     out.slot.resize(n, u32::MAX);
@@ -622,7 +639,7 @@ pub fn wall_views(
                 let mut segs = [[[0.0; 2]; 2]; MAX_SEGMENTS];
                 let mut hides = [false; MAX_SEGMENTS];
                 let n = segments_near(walls, pi, p.l[i] + FADE_PAST * dx, &mut segs, &mut hides);
-                *gm = if n > 0 {
+                *gm = if n > 0 && with_gamma {
                     wm.gamma(&segs[..n], pi, p.l[i])
                 } else {
                     Gamma::default()

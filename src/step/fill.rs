@@ -89,7 +89,7 @@ impl Stepper {
             let mut start = None;
             for _ in 0..MAX_ROUNDS {
                 self.grid.set_reach(&p.l);
-                self.wall_pass(p, walls);
+                self.wall_pass(p, walls, true);
                 let (h, _) = self.heights_with(p, &p.vol);
                 let r: Vec<f64> = unknown.iter().map(|&i| t[i] - h[i]).collect();
                 let worst = unknown

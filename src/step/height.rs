@@ -7,7 +7,7 @@
 //! gradient then needs the neighbours' new l_j and Ω_j, so it moves to the force pass.
 
 use crate::kernel::{Kernel, Shape};
-use crate::step::boundary::{WallView, WallViews, for_each_ghost, gamma_at};
+use crate::step::boundary::{WallView, WallViews, for_each_ghost, gamma_at, gamma_within};
 use crate::step::neighbours::CellGrid;
 use crate::step::wall_mass::{Gamma, MAX_SEGMENTS, WallMass};
 use crate::world::particles::Particles;
@@ -194,9 +194,11 @@ fn adapt_with<S: Shape>(
             }
             let pi = [x[i], y[i]];
             let (mut h, mut l, mut omega) = (hs[i], ls[i], omegas[i]);
-            let gamma0 = (g.value > 0.0).then_some(*g);
+            // Γ at the support the sweeps start from is integrated as the view's would be,
+            // over the segments within the fade past the support.
+            let start = l + v.reach_past();
             // (A part in 10⁹ more: the sweeps' own products round.)
-            let far = reach * l.max(bounds.min) * (1.0 + 1e-9);
+            let far = (reach * l.max(bounds.min) * (1.0 + 1e-9)).max(start);
             let segs = NEAR.with_borrow_mut(|segs| {
                 segs.clear();
                 w.for_each_segment_near(pi, far, |d, _, _, seg, _| segs.push((seg, d)));
@@ -205,15 +207,19 @@ fn adapt_with<S: Shape>(
             *g = match segs {
                 Some(segs) => {
                     let g = wm.gamma_at_supports(segs.iter().copied(), pi, |at| {
-                        // What boundary::gamma_at would give: no segment within l, no Γ.
-                        let mut exact = |l: f64| {
-                            debug_assert!(l <= far, "support {l} past the segments' reach {far}");
-                            if segs.iter().all(|s| s.1 >= l) {
+                        // What boundary::gamma_within would give: no segment within reach,
+                        // no Γ.
+                        let mut within = |l: f64, reach: f64| {
+                            debug_assert!(reach <= far, "{reach} past the segments' {far}");
+                            if segs.iter().all(|s| s.1 >= reach) {
                                 Gamma::default()
                             } else {
-                                at(l)
+                                at(l, reach)
                             }
                         };
+                        let g0 = within(l, start);
+                        let gamma0 = (g0.value > 0.0).then_some(g0);
+                        let mut exact = |l: f64| within(l, l);
                         let out = (&mut h, &mut l, &mut omega);
                         adapt_one::<S>(&ctx, cloud, i, Some(v), gamma0, Some(&mut exact), out);
                         exact(l)
@@ -222,6 +228,8 @@ fn adapt_with<S: Shape>(
                     g
                 }
                 None => {
+                    let g0 = gamma_within(wm, w, pi, l, start);
+                    let gamma0 = (g0.value > 0.0).then_some(g0);
                     let mut exact = |l: f64| gamma_at(wm, w, pi, l);
                     let out = (&mut h, &mut l, &mut omega);
                     adapt_one::<S>(&ctx, cloud, i, Some(v), gamma0, Some(&mut exact), out);

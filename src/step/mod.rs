@@ -343,7 +343,7 @@ impl Stepper {
             // Each sweep moves l by at most 25 %; 30 sweeps settle it to round-off. The walls
             // are seen again at each support (a step's sweeps carry Γ to first order only).
             for _ in 0..30 {
-                self.wall_pass(p, walls);
+                self.wall_pass(p, walls, false);
                 self.adapt(p, walls, 1);
             }
         }
@@ -353,7 +353,7 @@ impl Stepper {
             // (The first evaluation divided by Σ A W with areas V/depth; redo it.)
             self.grid.rebuild(p);
             let walls = domain.walls.filter(|_| self.terms.walls);
-            self.wall_pass(p, walls);
+            self.wall_pass(p, walls, false);
             self.raw_height(p, walls);
             for i in 0..p.len() {
                 p.area[i] = p.vol[i] / p.h[i];
@@ -362,8 +362,10 @@ impl Stepper {
         }
     }
 
-    /// Wall data for the current particle order: mirrors, or the B1/B2 table terms.
-    fn wall_pass(&mut self, p: &Particles, walls: Option<&Walls>) {
+    /// Wall data for the current particle order: mirrors, or the B1/B2 table terms; Γ at
+    /// the current supports when `gamma` or the support is fixed (the adaptive sweeps
+    /// integrate their own).
+    fn wall_pass(&mut self, p: &Particles, walls: Option<&Walls>, gamma: bool) {
         let Some(w) = walls.filter(|_| self.terms.walls) else {
             return;
         };
@@ -372,6 +374,7 @@ impl Stepper {
         let options = boundary::ViewOptions {
             mirrors: mirror,
             dx,
+            gamma: gamma || self.model.smoothing == Smoothing::Fixed,
         };
         boundary::wall_views(w, p, options, self.wall_mass.as_ref(), &mut self.views);
     }
@@ -420,7 +423,7 @@ impl Stepper {
         let t0 = Instant::now();
         self.grid.rebuild(p);
         let walls = domain.walls.filter(|_| self.terms.walls);
-        self.wall_pass(p, walls);
+        self.wall_pass(p, walls, false);
         let t1 = Instant::now();
         let c = self.model.corrections;
         // Plain E4 with a fixed support comes out of the height pass itself.

@@ -310,13 +310,13 @@ impl WallMass {
             .iter()
             .take(MAX_SEGMENTS)
             .map(|&s| (s, f64::NEG_INFINITY));
-        self.gamma_at_supports(segs, p, |at| at(l))
+        self.gamma_at_supports(segs, p, |at| at(l, l))
     }
 
-    /// Γ at `p` for any supports `f` asks (`f` gets a function from l to Γ), over the
-    /// segments of `segs` whose distance from `p` (the second of each pair, m) is below the
-    /// support asked: at each l the result is bit for bit [`WallMass::gamma`] over those
-    /// segments in the same order. What depends on the point only (each segment's end
+    /// Γ at `p` for any supports `f` asks (`f` gets a function from (l, reach) to Γ), over
+    /// the segments of `segs` whose distance from `p` (the second of each pair, m) is below
+    /// `reach`: at each l the result is bit for bit [`WallMass::gamma`] over those segments
+    /// in the same order. What depends on the point only (each segment's end
     /// angles, foot and φ, the pieces between the cuts, the segment in front of each, the
     /// angle integrals at their ends) is computed once: a particle's support sweeps ask
     /// Γ at one point for three supports, which differ by a fraction of a per cent and
@@ -325,11 +325,11 @@ impl WallMass {
         &self,
         segs: impl IntoIterator<Item = ([[f64; 2]; 2], f64)>,
         p: [f64; 2],
-        f: impl FnOnce(&mut dyn FnMut(f64) -> Gamma) -> R,
+        f: impl FnOnce(&mut dyn FnMut(f64, f64) -> Gamma) -> R,
     ) -> R {
         SCRATCH.with_borrow_mut(|scratch| {
             Self::prepare(scratch, segs, p);
-            f(&mut |l| self.gamma_in(scratch, l))
+            f(&mut |l, reach| self.gamma_in(scratch, l, reach))
         })
     }
 
@@ -378,7 +378,7 @@ impl WallMass {
         }
     }
 
-    fn gamma_in(&self, scratch: &mut Scratch, l: f64) -> Gamma {
+    fn gamma_in(&self, scratch: &mut Scratch, l: f64, reach: f64) -> Gamma {
         let Scratch {
             prep,
             kept,
@@ -391,7 +391,7 @@ impl WallMass {
         // shadows a sliver of angle ~ d/l, whose closed form loses all its digits.
         kept.clear();
         kept.extend(prep.iter().enumerate().filter_map(|(k, s)| {
-            s.filter(|s| s.dist < l && s.d.v < l && s.d.v >= 1e-6 * l)
+            s.filter(|s| s.dist < reach && s.d.v < l && s.d.v >= 1e-6 * l)
                 .map(|_| k)
         }));
         let seg = |k: usize| prep[kept[k]].as_ref().expect("kept segments are prepared");
@@ -717,6 +717,66 @@ mod tests {
     /// A particle almost on the line of a segment that it sees edge-on (found at the Faroe
     /// coast: 1e-5 m off the line of a 2 km segment) gives a finite Γ, equal to its value just
     /// off that line.
+    /// Γ at several supports from one prepared point, each over the segments within its
+    /// reach, is Γ integrated afresh over those segments, bit for bit, in any order of the
+    /// supports (the pieces and their integrals kept between calls must not leak).
+    #[test]
+    fn several_supports_at_one_point_are_fresh_integrations() {
+        // A jagged coast of 40 segments round p, some beyond every support tried.
+        let p = [0.03, -0.02];
+        let mut s = 7u64;
+        let mut rnd = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let ring: Vec<[f64; 2]> = (0..40)
+            .map(|k| {
+                let a = 2.0 * PI * k as f64 / 40.0;
+                let r = 0.25 + 0.7 * rnd();
+                [r * a.cos(), r * a.sin()]
+            })
+            .collect();
+        let segs: Vec<[[f64; 2]; 2]> = (0..40).map(|k| [ring[k], ring[(k + 1) % 40]]).collect();
+        let dist: Vec<f64> = segs
+            .iter()
+            .map(|s| crate::geometry::segment_distance(p, s[0], s[1]))
+            .collect();
+        for kind in [KernelKind::Wendland, KernelKind::CubicSpline] {
+            let wm = WallMass::new(&Kernel::new(kind, 0.5));
+            let tries = [
+                (0.8, 0.9),
+                (0.8, 0.8),
+                (0.85, 0.85),
+                (0.6, 1.2),
+                (0.8, 0.8),
+                (1.1, 1.1),
+            ];
+            let fresh = |l: f64, reach: f64| {
+                let within: Vec<_> = (0..40)
+                    .filter(|&k| dist[k] < reach)
+                    .map(|k| segs[k])
+                    .collect();
+                wm.gamma(&within, p, l)
+            };
+            // (Fresh integrations use the same per-thread scratch: after, not during.)
+            let kept: Vec<Gamma> =
+                wm.gamma_at_supports((0..40).map(|k| (segs[k], dist[k])), p, |at| {
+                    tries.iter().map(|&(l, reach)| at(l, reach)).collect()
+                });
+            let mut massive = 0;
+            for (&(l, reach), g) in tries.iter().zip(&kept) {
+                assert_eq!(*g, fresh(l, reach), "{kind:?}, l = {l}, reach = {reach}");
+                massive += usize::from(g.value > 0.01);
+            }
+            assert!(
+                massive >= 4,
+                "{kind:?}: the coast is in reach of the supports"
+            );
+        }
+    }
+
     #[test]
     fn a_segment_seen_edge_on_gives_a_finite_mass() {
         let (wm, k) = wm();
