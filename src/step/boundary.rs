@@ -288,10 +288,16 @@ fn blocking<const N: usize>(
     // fades from every point of the segment): the blocking below would come out exactly 0.
     // Most of a view's 16 occluders are that far from most pairs; the test saves their
     // square roots and divisions.
+    // (Plain comparisons, not f64::min/max: the points are finite, and those are NaN-aware,
+    // which was most of the test's instructions. The outcome is the same.)
     let m = 2.0 * fade[1];
-    let lo = |k: usize| a[k].v.min(b[k].v);
-    let hi = |k: usize| a[k].v.max(b[k].v);
-    if (0..2).any(|k| lo(k) > c[k].max(d[k]) + m || hi(k) < c[k].min(d[k]) - m) {
+    let (lo, hi) = (
+        |p: f64, q: f64| if p < q { p } else { q },
+        |p: f64, q: f64| if p < q { q } else { p },
+    );
+    if (0..2)
+        .any(|k| lo(a[k].v, b[k].v) > hi(c[k], d[k]) + m || hi(a[k].v, b[k].v) < lo(c[k], d[k]) - m)
+    {
         return zero;
     }
     let (ux, uy) = (d[0] - c[0], d[1] - c[1]);
