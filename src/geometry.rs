@@ -64,6 +64,20 @@ pub fn min_image(d: f64, len: f64) -> f64 {
     }
 }
 
+/// The larger of two numbers known not to be NaN. `f64::max` also handles NaN, at several
+/// instructions a call, which in the pair loops (two supports, a kernel's clamp) was a
+/// measurable part of a step; for numbers that are not NaN the result is the same.
+#[inline(always)]
+pub fn finite_max(a: f64, b: f64) -> f64 {
+    if a > b { a } else { b }
+}
+
+/// The smaller of two numbers known not to be NaN (see [`finite_max`]).
+#[inline(always)]
+pub fn finite_min(a: f64, b: f64) -> f64 {
+    if a < b { a } else { b }
+}
+
 /// The distance from `p` to the segment [a, b] (m).
 #[inline]
 pub fn segment_distance(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {

@@ -5,6 +5,7 @@
 //! the default because it has no pairing instability (Dehnen & Aly 2012); the cubic spline is
 //! the classical choice of Lee & Han (2010).
 
+use crate::geometry::finite_max;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
@@ -311,7 +312,7 @@ impl Shape for Wendland2 {
     fn w_dw(f: Factors, r: f64) -> (f64, f64) {
         let q = r * f.inv_h;
         let s2 = f.sigma * f.inv_h * f.inv_h;
-        let t = (1.0 - 0.5 * q).max(0.0);
+        let t = finite_max(1.0 - 0.5 * q, 0.0);
         let t2 = t * t;
         (f.sigma * t2 * t2 * (2.0 * q + 1.0), -5.0 * s2 * t2 * t)
     }
@@ -337,7 +338,7 @@ impl Shape for Wendland1 {
     fn w_dw(f: Factors, r: f64) -> (f64, f64) {
         let q = r * f.inv_h;
         let s2 = f.sigma * f.inv_h * f.inv_h;
-        let t = (1.0 - 0.5 * q).max(0.0);
+        let t = finite_max(1.0 - 0.5 * q, 0.0);
         let t2 = t * t;
         (f.sigma * t2 * t * (1.5 * q + 1.0), -3.0 * s2 * t2)
     }

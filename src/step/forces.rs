@@ -1,6 +1,7 @@
 //! Force pass: the acceleration of each particle (m/s²) from pressure (E4), the bed slope
 //! (E4b) and viscosity (E5). Only the terms the scene needs are evaluated.
 
+use crate::geometry::finite_min;
 use crate::kernel::{Kernel, Shape};
 use crate::step::boundary::{WallView, WallViews, for_each_ghost};
 use crate::step::neighbours::CellGrid;
@@ -298,7 +299,7 @@ impl ViscousPairs<'_> {
             if w < 0.0 {
                 // Capped at SHOCK_CAP l̄ c̄, so no single violent pair (water thrown at a wall,
                 // down a steep bed) can pull the viscous step limit below the CFL one.
-                let shock = (q * lij * (-w)).min(SHOCK_CAP * lij * c);
+                let shock = finite_min(q * lij * (-w), SHOCK_CAP * lij * c);
                 nu += beta * lij * (c - w) + shock;
                 // Non-negative f64s order as their bits; the max is the same in any order.
                 if let Some(m) = self.largest

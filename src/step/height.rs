@@ -6,6 +6,7 @@
 //! Newton step on l_i from its previous value and computes the grad-h factor Ω_i; the
 //! gradient then needs the neighbours' new l_j and Ω_j, so it moves to the force pass.
 
+use crate::geometry::finite_max;
 use crate::kernel::{Kernel, Shape};
 use crate::step::boundary::{WallView, WallViews, for_each_ghost, gamma_at, gamma_within};
 use crate::step::neighbours::CellGrid;
@@ -455,7 +456,7 @@ pub fn gradient_adaptive(
             for j in lo..hi {
                 let (dx, dy) = grid.image_if(wrap, xi - x[j], yi - y[j]);
                 let r2 = dx * dx + dy * dy;
-                let reach = l[i].max(l[j]);
+                let reach = finite_max(l[i], l[j]);
                 if r2 >= reach * reach {
                     continue;
                 }

@@ -12,7 +12,7 @@
 //! cell is within reach of the query point or the point is within reach of one of the
 //! cell's particles. With a fixed support this is exactly the usual 3 × 3 block.
 
-use crate::geometry::{min_image, period_length};
+use crate::geometry::{finite_max, min_image, period_length};
 use crate::world::particles::Particles;
 use rayon::prelude::*;
 
@@ -322,7 +322,7 @@ impl CellGrid {
                 };
                 let gap_x = self.gap(0, col_u, px, cell[0]);
                 let (s, e, lm) = self.cell(base + col as u64);
-                let lim = reach.max(lm);
+                let lim = finite_max(reach, lm);
                 if s == e || gap_x * gap_x + gap_y * gap_y >= lim * lim {
                     continue;
                 }
@@ -444,7 +444,7 @@ impl CellGrid {
             for j in lo..hi {
                 let (dx, dy) = self.image_if(wrap, px - x[j], py - y[j]);
                 let r2 = dx * dx + dy * dy;
-                let lim = reach.max(if l[j] > 0.0 { l[j] } else { self.support });
+                let lim = finite_max(reach, if l[j] > 0.0 { l[j] } else { self.support });
                 if r2 < lim * lim {
                     f(j, dx, dy, r2);
                 }

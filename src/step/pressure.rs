@@ -32,6 +32,7 @@
 //! (`tables`); mirror walls keep the exact balance at rest but are not variational.
 
 use crate::dual::Dual;
+use crate::geometry::finite_max;
 use crate::kernel::{Factors, Kernel, Shape};
 use crate::step::boundary::{WallViews, for_each_ghost};
 use crate::step::forces::{Flow, ViscousPairs};
@@ -249,7 +250,7 @@ fn accelerations_with<S: Shape>(
                     }
                     let (dx, dy) = grid.image_if(wrap, xi - x[j], yi - y[j]);
                     let r2 = dx * dx + dy * dy;
-                    let lmax = l[i].max(l[j]);
+                    let lmax = finite_max(l[i], l[j]);
                     if r2 >= lmax * lmax {
                         // Beyond both supports, so beyond the viscosity's mean one too.
                         continue;
