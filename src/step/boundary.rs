@@ -375,7 +375,7 @@ impl WallView {
     }
 
     /// How visible `b` is from `a` (the particle) through the walls near it, σ ∈ [0, 1]: the
-    /// product of 1 − the blocking of each segment ([`blocking`]), a smooth function of both
+    /// product of 1 − the blocking of each segment (`blocking`), a smooth function of both
     /// points. Sums weight each neighbour by it.
     #[inline]
     pub fn visibility(&self, a: [f64; 2], b: [f64; 2]) -> f64 {

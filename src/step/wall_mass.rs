@@ -19,7 +19,7 @@
 //! walls, islands, acute spikes and segments behind one another (a peninsula seen across a
 //! bay) are handled alike, and overlapping shadows are never counted twice.
 //!
-//! Every quantity is carried as a [`Dual`] number in (x, y, l), so the gradient ∇Γ and the
+//! Every quantity is carried as a [`Dual`](crate::dual::Dual) number in (x, y, l), so the gradient ∇Γ and the
 //! support derivative ∂Γ/∂l are the exact derivatives of the quadrature (forward-mode
 //! automatic differentiation), not a second approximation: the wall force is then exactly the
 //! gradient of the energy that the height defines (checked by finite differences in the
