@@ -190,9 +190,9 @@ pub fn coefficients(around: &Around, p: &Particles, href: &mut Vec<f64>, coef: &
 /// The balanced accelerations (module docs) into `p.ax`, `p.ay`, replacing what was there.
 /// `href` and `coef` are from [`coefficients`], `kf` holds each particle's kernel factors at
 /// its support ([`Kernel::factors_at`]), or one set for all when the support is fixed. With
-/// `viscous`, the same sweep adds E5's viscous acceleration ([`crate::step::forces::viscosity`], summed
-/// apart and added last, so the result is that pass's bit for bit) instead of walking the
-/// neighbourhood again.
+/// `viscous`, the same sweep adds E5's viscous acceleration
+/// ([`crate::step::forces::viscosity`], summed apart and added last, so the result is that
+/// pass's bit for bit) instead of walking the neighbourhood again.
 #[allow(clippy::too_many_arguments)]
 pub fn accelerations(
     grid: &CellGrid,
