@@ -58,6 +58,8 @@ pub mod scene;
 pub mod setup;
 pub mod sim;
 pub mod step;
+#[cfg(test)]
+mod testing;
 pub mod validate;
 pub mod world;
 

@@ -16,7 +16,9 @@
 //!   (free slip).
 
 use crate::dual::Dual;
-use crate::geometry::{nearest_on_segment, segment_distance, segments_cross, segments_meet};
+use crate::geometry::{
+    finite_max, finite_min, nearest_on_segment, segment_distance, segments_cross, segments_meet,
+};
 use crate::step::wall_mass::{Gamma, MAX_SEGMENTS, WallMass};
 use crate::world::particles::Particles;
 use crate::world::walls::Walls;
@@ -165,9 +167,11 @@ pub fn gamma_within(wm: &WallMass, walls: &Walls, p: [f64; 2], l: f64, reach: f6
 }
 
 /// Integrates each near-wall particle's Γ again at its current support, after the Newton
-/// sweeps moved the supports (they carried Γ to first order, [`Gamma::at_support`]), so the
-/// force is the exact gradient at the support the height has.
-pub fn update_wall_mass(wm: &WallMass, walls: &Walls, p: &Particles, views: &mut WallViews) {
+/// sweeps moved the supports, so the force is the exact gradient at the support the height
+/// has. The sweeps now do this themselves ([`crate::step::height::adapt_support`]); this
+/// stays as the reference their tests compare against.
+#[cfg(test)]
+pub(crate) fn update_wall_mass(wm: &WallMass, walls: &Walls, p: &Particles, views: &mut WallViews) {
     let WallViews {
         owner, gamma, near, ..
     } = views;
@@ -288,13 +292,10 @@ fn blocking<const N: usize>(
     // fades from every point of the segment): the blocking below would come out exactly 0.
     // Most of a view's 16 occluders are that far from most pairs; the test saves their
     // square roots and divisions.
-    // (Plain comparisons, not f64::min/max: the points are finite, and those are NaN-aware,
-    // which was most of the test's instructions. The outcome is the same.)
+    // (Not f64::min/max: the points are finite, and their NaN handling was most of the
+    // test's instructions.)
     let m = 2.0 * fade[1];
-    let (lo, hi) = (
-        |p: f64, q: f64| if p < q { p } else { q },
-        |p: f64, q: f64| if p < q { q } else { p },
-    );
+    let (lo, hi) = (finite_min, finite_max);
     if (0..2)
         .any(|k| lo(a[k].v, b[k].v) > hi(c[k], d[k]) + m || hi(a[k].v, b[k].v) < lo(c[k], d[k]) - m)
     {
@@ -529,7 +530,7 @@ impl WallViews {
     }
 
     /// The views' owners, the views, their Γ (to update) and a buffer of one (h, l, Ω) a
-    /// view, cleared, for the support sweeps of the particles near walls.
+    /// view for the support sweeps of the particles near walls.
     pub(crate) fn for_sweeps(&mut self) -> SweepParts<'_> {
         (&self.owner, &self.near, &mut self.gamma, &mut self.swept)
     }
@@ -560,7 +561,7 @@ pub(crate) type SweepParts<'a> = (
     &'a [u32],
     &'a [WallView],
     &'a mut [Gamma],
-    &'a mut Vec<[f64; 3]>,
+    &'a mut [[f64; 3]],
 );
 
 /// What [`wall_views`] builds.
@@ -621,10 +622,16 @@ pub fn wall_views(
     if out.gamma.capacity() < views {
         out.gamma.reserve_exact(views + views / 8 - out.gamma.len());
     }
+    // The sweeps' buffer only where they sweep by the views (with a wall mass).
+    let swept = if mass.is_some() { views } else { 0 };
+    if out.swept.capacity() < swept {
+        out.swept.reserve_exact(swept + swept / 8 - out.swept.len());
+    }
     out.near.resize(views, WallView::default());
     // Γ stays zero (no view reports one) unless the `tables` model computes it.
     out.gamma.clear();
     out.gamma.resize(views, Gamma::default());
+    out.swept.resize(swept, [0.0; 3]);
     let owner = &out.owner;
     let gammas = out.gamma.par_iter_mut();
     out.near

@@ -365,13 +365,8 @@ mod tests {
     /// kept where `keep(x, y)`; heights from the linear field h = 2 + 0.3 x − 0.7 y.
     fn patch(jitter: f64, keep: impl Fn(f64, f64) -> bool) -> Particles {
         let mut p = Particles::default();
-        let mut s = 12345u64;
-        let mut rnd = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
+        let mut uniform = crate::testing::uniform(12345);
+        let mut rnd = || uniform() - 0.5;
         for j in 0..40 {
             for i in 0..40 {
                 let x = 0.1 * (i as f64 + 0.5 * (j % 2) as f64) + 0.1 * jitter * rnd();

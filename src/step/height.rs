@@ -8,7 +8,7 @@
 
 use crate::geometry::finite_max;
 use crate::kernel::{Kernel, Shape};
-use crate::step::boundary::{WallView, WallViews, for_each_ghost, gamma_at, gamma_within};
+use crate::step::boundary::{WallView, WallViews, for_each_ghost, gamma_within};
 use crate::step::neighbours::CellGrid;
 use crate::step::wall_mass::{Gamma, MAX_SEGMENTS, WallMass};
 use crate::world::particles::Particles;
@@ -172,12 +172,6 @@ fn adapt_with<S: Shape>(
     };
     let (hs, ls, omegas) = (&p.h, &p.l, &p.omega);
     let (owner, near, gamma, swept) = views.for_sweeps();
-    swept.clear();
-    if swept.capacity() < owner.len() {
-        // The views' headroom ([`crate::step::boundary::wall_views`]).
-        swept.reserve_exact(owner.len() + owner.len() / 8);
-    }
-    swept.resize(owner.len(), [0.0; 3]);
     // A sweep takes l to at most max(1.25 l, the smallest support), so within `sweeps` of
     // them l stays below 1.25^sweeps max(l, smallest): the segments within that of the
     // particle hold those within every support it will try, one BVH query instead of one a
@@ -200,43 +194,34 @@ fn adapt_with<S: Shape>(
             let start = l + v.reach_past();
             // (A part in 10⁹ more: the sweeps' own products round.)
             let far = (reach * l.max(bounds.min) * (1.0 + 1e-9)).max(start);
-            let segs = NEAR.with_borrow_mut(|segs| {
+            *g = NEAR.with_borrow_mut(|segs| {
                 segs.clear();
                 w.for_each_segment_near(pi, far, |d, _, _, seg, _| segs.push((seg, d)));
-                (segs.len() <= MAX_SEGMENTS).then(|| std::mem::take(segs))
-            });
-            *g = match segs {
-                Some(segs) => {
-                    let g = wm.gamma_at_supports(segs.iter().copied(), pi, |at| {
-                        // What boundary::gamma_within would give: no segment within reach,
-                        // no Γ.
-                        let mut within = |l: f64, reach: f64| {
-                            debug_assert!(reach <= far, "{reach} past the segments' {far}");
-                            if segs.iter().all(|s| s.1 >= reach) {
-                                Gamma::default()
-                            } else {
-                                at(l, reach)
-                            }
-                        };
-                        let g0 = within(l, start);
-                        let gamma0 = (g0.value > 0.0).then_some(g0);
-                        let mut exact = |l: f64| within(l, l);
-                        let out = (&mut h, &mut l, &mut omega);
-                        adapt_one::<S>(&ctx, cloud, i, Some(v), gamma0, Some(&mut exact), out);
-                        exact(l)
-                    });
-                    NEAR.with_borrow_mut(|keep| *keep = segs);
-                    g
-                }
-                None => {
-                    let g0 = gamma_within(wm, w, pi, l, start);
+                // `within(l, reach)`: Γ at support l over the segments within reach.
+                let mut sweep = |within: &mut dyn FnMut(f64, f64) -> Gamma| {
+                    let g0 = within(l, start);
                     let gamma0 = (g0.value > 0.0).then_some(g0);
-                    let mut exact = |l: f64| gamma_at(wm, w, pi, l);
+                    let mut exact = |l: f64| within(l, l);
                     let out = (&mut h, &mut l, &mut omega);
                     adapt_one::<S>(&ctx, cloud, i, Some(v), gamma0, Some(&mut exact), out);
                     exact(l)
+                };
+                if segs.len() > MAX_SEGMENTS {
+                    // More than Γ integrates: each support keeps its nearest, as a query does.
+                    return sweep(&mut |l, reach| gamma_within(wm, w, pi, l, reach));
                 }
-            };
+                wm.gamma_at_supports(segs.iter().copied(), pi, |at| {
+                    sweep(&mut |l, reach| {
+                        debug_assert!(reach <= far, "{reach} past the segments' {far}");
+                        // What boundary::gamma_within gives: no segment within reach, no Γ.
+                        if segs.iter().all(|s| s.1 >= reach) {
+                            Gamma::default()
+                        } else {
+                            at(l, reach)
+                        }
+                    })
+                })
+            });
             *out = [h, l, omega];
         });
     for ((&i, v), &[h, l, omega]) in owner.iter().zip(near.iter()).zip(swept.iter()) {

@@ -376,7 +376,9 @@ impl CellGrid {
         lim2: f64,
         mut f: impl FnMut(usize, f64, f64, f64),
     ) {
-        // Two copies of the loop, so that the one most walks take has no minimum image in it.
+        // Two copies of the loop, so that the one most walks take has no minimum image in it
+        // (one loop with `image_if` inside, which the compiler does not unswitch, took 1.5 %
+        // more instructions of `shallows bench`).
         if self.wraps(px, py, lim2.sqrt()) {
             for ((j, &xj), &yj) in (lo..hi).zip(&x[lo..hi]).zip(&y[lo..hi]) {
                 let (dx, dy) = self.min_image(px - xj, py - yj);
@@ -592,12 +594,9 @@ mod tests {
     fn variable_supports_match_brute_force() {
         for period in [[None, None], [Some([0.0, 12.0]), Some([0.0, 12.0])]] {
             let mut p = scattered(700, 12.0, 21);
-            let mut s = 99u64;
+            let mut rnd = crate::testing::uniform(99);
             for l in p.l.iter_mut() {
-                s = s
-                    .wrapping_mul(6364136223846793005)
-                    .wrapping_add(1442695040888963407);
-                *l = 0.5 + 2.0 * ((s >> 11) as f64 / (1u64 << 53) as f64);
+                *l = 0.5 + 2.0 * rnd();
             }
             let mut g = CellGrid::new(0.5, period);
             g.rebuild(&mut p);
@@ -626,13 +625,10 @@ mod tests {
     fn wraps_only_near_seams() {
         let side = 30.0;
         let mut p = scattered(3000, side, 17);
-        let mut s = 5u64;
+        let mut rnd = crate::testing::uniform(5);
         for l in p.l.iter_mut() {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
             // Largest support ≈ 1.5 m, half a cell short of the three cells a walk spans.
-            *l = 0.6 + 0.9 * ((s >> 11) as f64 / (1u64 << 53) as f64);
+            *l = 0.6 + 0.9 * rnd();
         }
         let mut g = CellGrid::new(0.6, [Some([0.0, side]), Some([0.0, side])]);
         g.rebuild(&mut p);

@@ -470,13 +470,8 @@ mod tests {
     fn setup(smoothing: Smoothing) -> (Model, Terrain, Walls, RestLevel, Particles) {
         let dx = 0.1;
         let mut p = Particles::default();
-        let mut seed = 7u64;
-        let mut rnd = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
+        let mut uniform = crate::testing::uniform(7);
+        let mut rnd = || uniform() - 0.5;
         let a = dx * 1.0746;
         for j in 0..22 {
             for i in 0..20 {

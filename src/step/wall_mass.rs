@@ -19,12 +19,12 @@
 //! walls, islands, acute spikes and segments behind one another (a peninsula seen across a
 //! bay) are handled alike, and overlapping shadows are never counted twice.
 //!
-//! Every quantity is carried as a [`Dual`](crate::dual::Dual) number in (x, y, l), so the gradient ∇Γ and the
-//! support derivative ∂Γ/∂l are the exact derivatives of the quadrature (forward-mode
-//! automatic differentiation), not a second approximation: the wall force is then exactly the
-//! gradient of the energy that the height defines (checked by finite differences in the
-//! tests). By the divergence theorem ∇Γ = −Λ n along a long straight wall, with Λ = ∫ W dS
-//! the paper's line integral (B2).
+//! Every quantity is carried as a [`Dual`](crate::dual::Dual) number in (x, y, l), so the
+//! gradient ∇Γ and the support derivative ∂Γ/∂l are the exact derivatives of the quadrature
+//! (forward-mode automatic differentiation), not a second approximation: the wall force is
+//! then exactly the gradient of the energy that the height defines (checked by finite
+//! differences in the tests). By the divergence theorem ∇Γ = −Λ n along a long straight
+//! wall, with Λ = ∫ W dS the paper's line integral (B2).
 
 use crate::kernel::{Kernel, KernelKind};
 use std::f64::consts::PI;
@@ -724,13 +724,7 @@ mod tests {
     fn several_supports_at_one_point_are_fresh_integrations() {
         // A jagged coast of 40 segments round p, some beyond every support tried.
         let p = [0.03, -0.02];
-        let mut s = 7u64;
-        let mut rnd = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rnd = crate::testing::uniform(7);
         let ring: Vec<[f64; 2]> = (0..40)
             .map(|k| {
                 let a = 2.0 * PI * k as f64 / 40.0;
