@@ -12,7 +12,7 @@
 //! cell is within reach of the query point or the point is within reach of one of the
 //! cell's particles. With a fixed support this is exactly the usual 3 × 3 block.
 
-use crate::geometry::{finite_max, min_image, period_length};
+use crate::geometry::{finite_max, finite_min, min_image, period_length};
 use crate::world::particles::Particles;
 use rayon::prelude::*;
 
@@ -344,14 +344,17 @@ impl CellGrid {
     /// The distance along `axis` from the coordinate `at` to the cell of (unwrapped) index
     /// `k`, of side `side`: on a periodic axis, to the cell's nearest image, since each cell
     /// is visited once whichever image the offset loop reached it by.
+    ///
+    /// (Plain comparisons, not the NaN-aware `f64::max`/`min`, which cost several
+    /// instructions a call: the coordinates are finite, so the result is the same.)
     fn gap(&self, axis: usize, k: i64, at: f64, side: f64) -> f64 {
         let to = |k: i64| {
             let lo = self.origin[axis] + k as f64 * side;
-            (lo - at).max(at - (lo + side)).max(0.0)
+            finite_max(finite_max(lo - at, at - (lo + side)), 0.0)
         };
         if self.period[axis].is_some() {
             let n = self.dims[axis];
-            to(k).min(to(k - n)).min(to(k + n))
+            finite_min(finite_min(to(k), to(k - n)), to(k + n))
         } else {
             to(k)
         }
