@@ -244,13 +244,16 @@ fn accelerations_with<S: Shape>(
             grid.for_each_run(xi, yi, reach, |lo, hi| {
                 // Local sums: the closure's captures live in memory, these in registers.
                 let (mut fx_, mut fy_, mut sx_, mut sy_) = (fx, fy, sx, sy);
-                for j in lo..hi {
+                // The run's slices iterated together, so a candidate costs no bounds checks
+                // (zipping the pairs' volumes and coefficients as well measured slower).
+                let run = x[lo..hi].iter().zip(&y[lo..hi]).zip(&l[lo..hi]);
+                for (j, ((&xj, &yj), &lj)) in (lo..hi).zip(run) {
                     if j == i {
                         continue;
                     }
-                    let (dx, dy) = grid.image_if(wrap, xi - x[j], yi - y[j]);
+                    let (dx, dy) = grid.image_if(wrap, xi - xj, yi - yj);
                     let r2 = dx * dx + dy * dy;
-                    let lmax = finite_max(l[i], l[j]);
+                    let lmax = finite_max(reach, lj);
                     if r2 >= lmax * lmax {
                         // Beyond both supports, so beyond the viscosity's mean one too.
                         continue;
@@ -277,7 +280,7 @@ fn accelerations_with<S: Shape>(
                     }
                     // i's sum holds j weighted by σ_ij (i's view), j's holds i by σ_ji
                     // (j's): a_i −= V_j c_i ∂(W_ij σ_ij)/∂p_i + V_j c_j ∂(W_ji σ_ji)/∂p_i.
-                    if r < l[i] {
+                    if r < reach {
                         let (w, dw) = S::w_dw(ki, r);
                         match view {
                             None => {
@@ -291,7 +294,7 @@ fn accelerations_with<S: Shape>(
                             }
                         }
                     }
-                    if r < l[j] {
+                    if r < lj {
                         let (w, dw) = S::w_dw(factors(j), r);
                         let cj = coef[j];
                         match views.and_then(|v| v.get(j)) {
