@@ -64,6 +64,30 @@ pub fn min_image(d: f64, len: f64) -> f64 {
     }
 }
 
+/// `v.floor() as i64`, the same integer for every f64 (NaN, infinities and saturation
+/// included), without the call: x86-64's baseline has no rounding instruction, so `floor`
+/// is a library function, which the cell walks called four times a walk.
+#[inline(always)]
+pub fn floor_i64(v: f64) -> i64 {
+    let t = v as i64;
+    if (t as f64) > v {
+        t.saturating_sub(1)
+    } else {
+        t
+    }
+}
+
+/// `v.ceil() as i64`, as [`floor_i64`] is the floor's.
+#[inline(always)]
+pub fn ceil_i64(v: f64) -> i64 {
+    let t = v as i64;
+    if (t as f64) < v {
+        t.saturating_add(1)
+    } else {
+        t
+    }
+}
+
 /// The larger of two numbers known not to be NaN. `f64::max` also handles NaN, at several
 /// instructions a call, which in the pair loops (two supports, a kernel's clamp) was a
 /// measurable part of a step; for numbers that are not NaN the result is the same.
@@ -256,6 +280,46 @@ fn mark(p: &[[f64; 2]], a: usize, b: usize, tol: f64, keep: &mut [bool]) {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn floor_and_ceil_are_the_library_ones() {
+        let mut v = vec![
+            0.0,
+            -0.0,
+            0.5,
+            -0.5,
+            1.0,
+            -1.0,
+            2.5,
+            -2.5,
+            1e-300,
+            -1e-300,
+            4503599627370495.5,
+            -4503599627370495.5,
+            9.3e18,
+            -9.3e18,
+            9.2e18,
+            -9.2e18,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+            f64::MAX,
+            f64::MIN,
+            f64::MIN_POSITIVE,
+        ];
+        let mut s = 1u64;
+        for _ in 0..10_000 {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            v.push(f64::from_bits(s));
+            v.push(((s >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 1e4);
+        }
+        for x in v {
+            assert_eq!(floor_i64(x), x.floor() as i64, "floor {x:e}");
+            assert_eq!(ceil_i64(x), x.ceil() as i64, "ceil {x:e}");
+        }
+    }
+
     use super::*;
 
     #[test]

@@ -12,7 +12,7 @@
 //! cell is within reach of the query point or the point is within reach of one of the
 //! cell's particles. With a fixed support this is exactly the usual 3 × 3 block.
 
-use crate::geometry::{finite_max, finite_min, min_image, period_length};
+use crate::geometry::{ceil_i64, finite_max, finite_min, floor_i64, min_image, period_length};
 use crate::world::particles::Particles;
 use rayon::prelude::*;
 
@@ -238,8 +238,8 @@ impl CellGrid {
             return;
         }
         let cell = [1.0 / self.inv_cell[0], 1.0 / self.inv_cell[1]];
-        let ix = ((px - self.origin[0]) * self.inv_cell[0]).floor() as i64;
-        let iy = ((py - self.origin[1]) * self.inv_cell[1]).floor() as i64;
+        let ix = floor_i64((px - self.origin[0]) * self.inv_cell[0]);
+        let iy = floor_i64((py - self.origin[1]) * self.inv_cell[1]);
         let [nx, ny] = self.dims;
         let far = reach.max(self.lmax);
         // Fast path, all supports equal and x not wrapping here: three rows of three cells,
@@ -277,7 +277,7 @@ impl CellGrid {
         let at = [px, py];
         let home = [ix, iy];
         for (axis, r) in rings.iter_mut().enumerate() {
-            let reach = (far * self.inv_cell[axis]).ceil() as i64;
+            let reach = ceil_i64(far * self.inv_cell[axis]);
             *r = [reach, reach];
             if self.period[axis].is_some() {
                 let lo = reach.min((self.dims[axis] - 1) / 2);
@@ -289,8 +289,7 @@ impl CellGrid {
             // Not where a periodic axis is shorter than the window: there one offset stands
             // for a cell on both sides (the brute-force test's two-cell period).
             if self.period[axis].is_none() || 2 * reach < self.dims[axis] {
-                let cell_of =
-                    |c: f64| ((c - self.origin[axis]) * self.inv_cell[axis]).floor() as i64;
+                let cell_of = |c: f64| floor_i64((c - self.origin[axis]) * self.inv_cell[axis]);
                 r[0] = r[0].min(home[axis] - cell_of(at[axis] - far));
                 r[1] = r[1].min(cell_of(at[axis] + far) - home[axis]);
             }
@@ -468,8 +467,8 @@ impl CellGrid {
 
 #[inline]
 fn key_of(origin: [f64; 2], inv: [f64; 2], dims: [i64; 2], x: f64, y: f64) -> u64 {
-    let ix = (((x - origin[0]) * inv[0]).floor() as i64).clamp(0, dims[0] - 1);
-    let iy = (((y - origin[1]) * inv[1]).floor() as i64).clamp(0, dims[1] - 1);
+    let ix = floor_i64((x - origin[0]) * inv[0]).clamp(0, dims[0] - 1);
+    let iy = floor_i64((y - origin[1]) * inv[1]).clamp(0, dims[1] - 1);
     iy as u64 * dims[0] as u64 + ix as u64
 }
 
