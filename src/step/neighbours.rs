@@ -257,7 +257,7 @@ impl CellGrid {
             for dr in -1..=1 {
                 let mut row = iy + dr;
                 if self.period[1].is_some() {
-                    row = row.rem_euclid(ny);
+                    row = wrap_index(row, ny);
                 } else if row < 0 || row >= ny {
                     continue;
                 }
@@ -301,7 +301,7 @@ impl CellGrid {
                 continue;
             }
             let row = if self.period[1].is_some() {
-                row_u.rem_euclid(ny)
+                wrap_index(row_u, ny)
             } else if row_u < 0 || row_u >= ny {
                 continue;
             } else {
@@ -313,7 +313,7 @@ impl CellGrid {
             for dc in -rings[0][0]..=rings[0][1] {
                 let col_u = ix + dc;
                 let col = if self.period[0].is_some() {
-                    col_u.rem_euclid(nx)
+                    wrap_index(col_u, nx)
                 } else if col_u < 0 || col_u >= nx {
                     continue;
                 } else {
@@ -462,6 +462,22 @@ impl CellGrid {
     pub fn min_image(&self, dx: f64, dy: f64) -> (f64, f64) {
         let [px, py] = self.period_len;
         (min_image(dx, px), min_image(dy, py))
+    }
+}
+
+/// `c.rem_euclid(n)` for n > 0, without the integer division where one period suffices: a
+/// walk's cell offsets span at most one period, so c lies in [−n, 2n) and this is an add or a
+/// subtract instead of a 64-bit division (two per cell visited on a periodic axis).
+#[inline(always)]
+fn wrap_index(c: i64, n: i64) -> i64 {
+    if c < 0 && c >= -n {
+        c + n
+    } else if c >= n && c < 2 * n {
+        c - n
+    } else if c >= 0 && c < n {
+        c
+    } else {
+        c.rem_euclid(n)
     }
 }
 
@@ -623,6 +639,17 @@ mod tests {
 
     /// Where `wraps` says no, every candidate a walk visits is its own minimum image (so the
     /// passes may skip it); and it says no for most of a wide period, or the skip buys nothing.
+    #[test]
+    fn wrap_index_is_rem_euclid() {
+        for n in 1..40 {
+            for c in -3 * n..3 * n {
+                assert_eq!(wrap_index(c, n), c.rem_euclid(n), "{c} mod {n}");
+            }
+        }
+        assert_eq!(wrap_index(i64::MIN, 7), i64::MIN.rem_euclid(7));
+        assert_eq!(wrap_index(i64::MAX, 7), i64::MAX.rem_euclid(7));
+    }
+
     #[test]
     fn wraps_only_near_seams() {
         let side = 30.0;
