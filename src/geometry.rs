@@ -54,7 +54,12 @@ pub fn period_length(period: Option<[f64; 2]>) -> f64 {
 /// passes' loops.
 #[inline(always)]
 pub fn min_image(d: f64, len: f64) -> f64 {
-    let half = 0.5 * len;
+    min_image_half(d, len, 0.5 * len)
+}
+
+/// [`min_image`] with the half period `half` = `len`/2 at hand (a product fewer a call).
+#[inline(always)]
+pub fn min_image_half(d: f64, len: f64, half: f64) -> f64 {
     if d > half {
         d - len
     } else if d < -half {

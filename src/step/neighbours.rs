@@ -12,7 +12,7 @@
 //! cell is within reach of the query point or the point is within reach of one of the
 //! cell's particles. With a fixed support this is exactly the usual 3 × 3 block.
 
-use crate::geometry::{ceil_i64, finite_max, finite_min, floor_i64, min_image, period_length};
+use crate::geometry::{ceil_i64, finite_max, finite_min, floor_i64, min_image_half, period_length};
 use crate::world::particles::Particles;
 use rayon::prelude::*;
 
@@ -24,6 +24,8 @@ pub struct CellGrid {
     period: [Option<[f64; 2]>; 2],
     /// Per axis: the period b − a, or +∞ on an open axis (so minimum-image is a no-op).
     period_len: [f64; 2],
+    /// Half of `period_len`, kept for the minimum image of every candidate near a seam.
+    half_period: [f64; 2],
     origin: [f64; 2],
     inv_cell: [f64; 2],
     dims: [i64; 2],
@@ -52,6 +54,7 @@ impl CellGrid {
             support,
             period,
             period_len: period.map(period_length),
+            half_period: period.map(|p| 0.5 * period_length(p)),
             ..Default::default()
         }
     }
@@ -460,8 +463,8 @@ impl CellGrid {
     /// ([`crate::geometry::min_image`] on each).
     #[inline(always)]
     pub fn min_image(&self, dx: f64, dy: f64) -> (f64, f64) {
-        let [px, py] = self.period_len;
-        (min_image(dx, px), min_image(dy, py))
+        let ([px, py], [hx, hy]) = (self.period_len, self.half_period);
+        (min_image_half(dx, px, hx), min_image_half(dy, py, hy))
     }
 }
 
