@@ -285,6 +285,10 @@ fn mark(p: &[[f64; 2]], a: usize, b: usize, tol: f64, keep: &mut [bool]) {
 
 #[cfg(test)]
 mod tests {
+    use super::*;
+
+    /// The integer floor and ceil agree with the library's on the edge cases and on random
+    /// bit patterns and numbers.
     #[test]
     fn floor_and_ceil_are_the_library_ones() {
         let mut v = vec![
@@ -311,21 +315,17 @@ mod tests {
             f64::MIN,
             f64::MIN_POSITIVE,
         ];
-        let mut s = 1u64;
+        let mut next = crate::testing::uniform(1);
         for _ in 0..10_000 {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            v.push(f64::from_bits(s));
-            v.push(((s >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 1e4);
+            // Bit patterns (every sign and exponent), and numbers of a cell walk's size.
+            v.push(f64::from_bits((next() * 2f64.powi(64)) as u64));
+            v.push((next() - 0.5) * 1e4);
         }
         for x in v {
             assert_eq!(floor_i64(x), x.floor() as i64, "floor {x:e}");
             assert_eq!(ceil_i64(x), x.ceil() as i64, "ceil {x:e}");
         }
     }
-
-    use super::*;
 
     #[test]
     fn predicates_on_a_unit_square() {

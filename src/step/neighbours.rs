@@ -640,8 +640,7 @@ mod tests {
         }
     }
 
-    /// Where `wraps` says no, every candidate a walk visits is its own minimum image (so the
-    /// passes may skip it); and it says no for most of a wide period, or the skip buys nothing.
+    /// `wrap_index` is `rem_euclid` within a period either side and beyond.
     #[test]
     fn wrap_index_is_rem_euclid() {
         for n in 1..40 {
@@ -653,6 +652,8 @@ mod tests {
         assert_eq!(wrap_index(i64::MAX, 7), i64::MAX.rem_euclid(7));
     }
 
+    /// Where `wraps` says no, every candidate a walk visits is its own minimum image (so the
+    /// passes may skip it); and it says no for most of a wide period, or the skip buys nothing.
     #[test]
     fn wraps_only_near_seams() {
         let side = 30.0;
