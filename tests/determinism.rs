@@ -1,7 +1,9 @@
 //! Determinism (issue 7): the same scene gives bitwise the same state on 1 and on 2 threads.
 //! Every pass writes per particle and sums its neighbours in the grid's order, which the
-//! binning keeps stable (a counting sort, or a sort of unique (cell, index) keys), so no
-//! floating-point sum depends on how the work was split.
+//! binning keeps stable (a counting sort, or a sort of unique (cell, index) keys), and the
+//! force walk, which evaluates a pair once for both particles, does so in blocks of particles
+//! whose length depends on the particle count alone, so no floating-point sum depends on how
+//! the work was split.
 mod common;
 use common::*;
 use shallows::Simulation;
@@ -48,10 +50,16 @@ fn one_and_two_threads_give_bitwise_the_same_state() {
     let walled = "[terrain]\nkind = \"flat\"\n[model]\ndx = 0.04\nshifting = 0.02\n[time]\nend = 1.0\n[[wall]]\nloop = [[0.0, 0.0], [2.0, 0.3], [1.8, 1.2], [0.1, 1.0]]\n[[fluid]]\nrectangle = { min = [0.0, 0.0], max = [0.8, 1.2] }\ndepth = 0.5\n";
     // The same dam break with splitting and merging: the passes scan in index order.
     let refined = open.replace("[time]", "refinement = {}\n[time]");
+    // Finer, and twice as long, so that the force walk has several blocks (2 500 particles,
+    // blocks of 512): pairs are evaluated once across blocks, the even blocks before the odd.
+    let blocks = open
+        .replace("dx = 0.04", "dx = 0.02")
+        .replace("max = [1.0, 0.5]", "max = [2.0, 0.5]");
     for (name, text) in [
         ("open", open),
         ("walled", walled),
         ("refined", refined.as_str()),
+        ("blocks", blocks.as_str()),
     ] {
         let one = run(text, 1, 200);
         let two = run(text, 2, 200);

@@ -150,27 +150,46 @@ fn without_gravity_a_uniform_flow_translates_exactly() {
     assert!(worst < 1e-12, "off uniform translation by {worst:.2e}");
 }
 
-/// Two bodies filling the same rectangle put two particles on every site. Coincident
-/// particles have identical neighbourhoods, so they move together, exactly as the
-/// particles of one body of twice the depth: that run is the reference. (With a fixed
-/// support: an adaptive one, l ∝ √(V/h), would give the half-volume twins a smaller one.)
+/// Two bodies filling the same rectangle put two particles on every site. The force walk
+/// takes each pair once, for both particles, so the twins' sums run in different orders and
+/// differ in their last bits; the short-range repulsion, which pushes at its full strength at
+/// any r > 0, then parts them, and the energy it held (largest at r = 0) goes into the flow.
+/// What must hold: nothing breaks (finite states, volume exact), the twins part, and the
+/// flow stays that of one body of twice the depth to within its particle scale: the front
+/// within 0.1 Δx of that body's (measured: 0.038 Δx). (With a fixed support: an adaptive
+/// one, l ∝ √(V/h), would give the half-volume twins a smaller one.)
 #[test]
-fn coincident_particles_move_as_one_body_of_twice_the_volume() {
+fn coincident_particles_part_and_flow_as_one_body_of_twice_the_volume() {
     let one = |depth: f64| {
         format!(
             "[[fluid]]\nrectangle = {{ min = [0.0, 0.0], max = [1.0, 0.5] }}\ndepth = {depth}\n"
         )
     };
+    let dx = 0.025;
     let head = "[terrain]\nkind = \"flat\"\n[model]\ndx = 0.025\nsmoothing = { kind = \"fixed\" }\nperiodic_y = [0.0, 0.5]\n[time]\nend = 1.0\n";
     let twin = run(&format!("{head}{}{}", one(0.5), one(0.5)), 0.2);
     let single = run(&format!("{head}{}", one(1.0)), 0.2);
     assert_sane(&twin, "coincident");
     let front = |sim: &Simulation| sim.particles().x.iter().cloned().fold(f64::MIN, f64::max);
     let (a, b) = (front(&twin), front(&single));
-    println!("front: twins {a:.9}, single body {b:.9}");
-    assert!((a - b).abs() < 1e-6, "twins' front {a}, single body's {b}");
-    let h = |sim: &Simulation| sim.height_at(1.2, 0.25);
-    assert!((h(&twin) - h(&single)).abs() < 1e-6 * h(&single));
+    let p = twin.particles();
+    let mut sites: Vec<[u64; 2]> = (0..p.len())
+        .map(|i| [p.x[i].to_bits(), p.y[i].to_bits()])
+        .collect();
+    sites.sort();
+    sites.dedup();
+    println!(
+        "front: twins {a:.9}, single body {b:.9} ({:.3} Δx); {} sites for {} particles",
+        (a - b).abs() / dx,
+        sites.len(),
+        p.len()
+    );
+    assert_eq!(p.len(), 2 * single.particles().len());
+    assert!(sites.len() > p.len() / 2, "the twins did not part");
+    assert!(
+        (a - b).abs() < 0.1 * dx,
+        "twins' front {a}, single body's {b}"
+    );
 }
 
 /// One particle alone: its neighbourhood is itself, so by symmetry it feels no force. The

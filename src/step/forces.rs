@@ -262,6 +262,28 @@ impl ViscousPairs<'_> {
         Some([k * (f.u[j] - f.u[i]), k * (f.v[j] - f.v[i])])
     }
 
+    /// Both particles' viscous accelerations from one evaluation of the pair: F_ij (u_j − u_i)
+    /// for i and F_ji (u_i − u_j) for j, F_ij V_i / σ_ij = F_ji V_j / σ_ji, where σ_ij = `seen[0]`
+    /// is how visible j is through i's view and σ_ji = `seen[1]` the converse (1 without a
+    /// view). Each is the [`ViscousPairs::pull`] that particle would take, the same bits, or
+    /// zero where it sees nothing.
+    #[inline(always)]
+    pub fn pair<S: Shape>(
+        &self,
+        f: &Flow,
+        (i, j): (usize, usize),
+        [dx, dy]: [f64; 2],
+        r: f64,
+        [si, sj]: [f64; 2],
+    ) -> [[f64; 2]; 2] {
+        let (nu, dw) = self.nu_dw::<S>(f, i, j, dx, dy, r);
+        let hs = f.h[i] + f.h[j];
+        let ki = -2.0 * nu * si * dw * 2.0 * f.vol[j] / hs;
+        let kj = -2.0 * nu * sj * dw * 2.0 * f.vol[i] / hs;
+        let (du, dv) = (f.u[j] - f.u[i], f.v[j] - f.v[i]);
+        [[ki * du, ki * dv], [kj * -du, kj * -dv]]
+    }
+
     /// The factor F with a_i += F (u_j − u_i) for a pair at distance `r` within reach, of
     /// visibility `seen`.
     #[inline(always)]
@@ -276,6 +298,22 @@ impl ViscousPairs<'_> {
         r: f64,
         seen: f64,
     ) -> f64 {
+        let (nu, dw) = self.nu_dw::<S>(f, i, j, dx, dy, r);
+        -2.0 * nu * seen * dw * 2.0 * f.vol[j] / (f.h[i] + f.h[j])
+    }
+
+    /// The pair's viscosity ν_ij (m²/s) and the kernel's W'(r)/r at the mean support: the
+    /// parts of its factor symmetric in i and j.
+    #[inline(always)]
+    fn nu_dw<S: Shape>(
+        &self,
+        f: &Flow,
+        i: usize,
+        j: usize,
+        dx: f64,
+        dy: f64,
+        r: f64,
+    ) -> (f64, f64) {
         let Viscosity {
             mu,
             alpha,
@@ -283,7 +321,7 @@ impl ViscousPairs<'_> {
             q,
             g,
         } = self.c;
-        let (u, v, h, vol, l) = (f.u, f.v, f.h, f.vol, f.l);
+        let (u, v, h, l) = (f.u, f.v, f.h, f.l);
         let lij = 0.5 * (l[i] + l[j]);
         let k = S::factors(&self.kernel, lij);
         let mut a = alpha;
@@ -309,7 +347,7 @@ impl ViscousPairs<'_> {
                 }
             }
         }
-        -2.0 * nu * seen * S::dw(k, r) * 2.0 * vol[j] / (h[i] + h[j])
+        (nu, S::dw(k, r))
     }
 }
 

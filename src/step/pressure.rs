@@ -190,9 +190,15 @@ pub fn coefficients(around: &Around, p: &Particles, href: &mut Vec<f64>, coef: &
 /// The balanced accelerations (module docs) into `p.ax`, `p.ay`, replacing what was there.
 /// `href` and `coef` are from [`coefficients`], `kf` holds each particle's kernel factors at
 /// its support ([`Kernel::factors_at`]), or one set for all when the support is fixed. With
-/// `viscous`, the same sweep adds E5's viscous acceleration
-/// ([`crate::step::forces::viscosity`], summed apart and added last, so the result is that
-/// pass's bit for bit) instead of walking the neighbourhood again.
+/// `viscous`, the same walk adds E5's viscous acceleration
+/// ([`crate::step::forces::viscosity`]'s, to round-off: the sums run in another order) instead
+/// of walking the neighbourhood again.
+///
+/// A pair is evaluated once for both particles (without walls its terms are antisymmetric;
+/// beside them each side takes the terms its own walk would, from the same two visibilities)
+/// where the two lie in one block of [`block_len`] consecutive particles or in two
+/// neighbouring ones, which halves most of the pair work; the blocks depend on the particle
+/// count only, so the result is the same on any number of threads.
 #[allow(clippy::too_many_arguments)]
 pub fn accelerations(
     grid: &CellGrid,
@@ -204,19 +210,74 @@ pub fn accelerations(
     viscous: Option<&ViscousPairs>,
     p: &mut Particles,
 ) {
-    crate::kernel::with_shape!(kernel, S => accelerations_with::<S>(grid, around, href, coef, kf, viscous, p))
+    let block = Some(block_len(p.len()));
+    accelerations_in(grid, kernel, around, href, coef, kf, viscous, block, p);
+}
+
+/// [`accelerations`] with blocks of `block` particles, or with every pair evaluated from both
+/// of its sides (`None`: the reference the tests hold the blocks to).
+#[allow(clippy::too_many_arguments)]
+fn accelerations_in(
+    grid: &CellGrid,
+    kernel: &Kernel,
+    around: &Around,
+    href: &[f64],
+    coef: &[f64],
+    kf: &[Factors],
+    viscous: Option<&ViscousPairs>,
+    block: Option<usize>,
+    p: &mut Particles,
+) {
+    // Without walls the pair walk is compiled knowing it: no view lookups a pair.
+    if around.views.is_some() {
+        crate::kernel::with_shape!(kernel, S => accelerations_with::<S, true>(grid, around, href, coef, kf, viscous, block, p))
+    } else {
+        crate::kernel::with_shape!(kernel, S => accelerations_with::<S, false>(grid, around, href, coef, kf, viscous, block, p))
+    }
+}
+
+/// The length of the force walk's blocks. A thread takes a block of consecutive
+/// (cell-sorted) particles and walks them in index order, and a pair is evaluated once, by
+/// the lower index, for both, when the higher lies in the same block or the next: the even blocks walk first, then the odd, so that in each pass
+/// the blocks write to disjoint spans. The length depends on the particle count alone, so the
+/// order of every sum, and so the result, does not depend on the thread count. With the cells
+/// in rows, a block of n/32 particles spans more than the rows of cells a neighbourhood does
+/// from about 10⁴ particles on; pairs farther apart in index are evaluated from both sides.
+fn block_len(n: usize) -> usize {
+    (n / 32).clamp(512, 8192)
+}
+
+/// Calls `f(j, x_j, y_j, l_j)` for j in lo..hi, iterating the slices together (no bounds check
+/// a candidate).
+#[inline(always)]
+fn each(
+    (x, y, l): (&[f64], &[f64], &[f64]),
+    lo: usize,
+    hi: usize,
+    mut f: impl FnMut(usize, f64, f64, f64),
+) {
+    if lo >= hi {
+        return;
+    }
+    let run = x[lo..hi].iter().zip(&y[lo..hi]).zip(&l[lo..hi]);
+    for (j, ((&xj, &yj), &lj)) in (lo..hi).zip(run) {
+        f(j, xj, yj, lj);
+    }
 }
 
 #[allow(clippy::too_many_arguments)]
-fn accelerations_with<S: Shape>(
+fn accelerations_with<S: Shape, const WALLS: bool>(
     grid: &CellGrid,
     around: &Around,
     href: &[f64],
     coef: &[f64],
     kf: &[Factors],
     viscous: Option<&ViscousPairs>,
+    block: Option<usize>,
     p: &mut Particles,
 ) {
+    let n = p.len();
+    let (block, pairs_once) = (block.unwrap_or(block_len(n)), block.is_some());
     let flow = Flow {
         u: &p.u,
         v: &p.v,
@@ -225,93 +286,223 @@ fn accelerations_with<S: Shape>(
         l: &p.l,
     };
     let (x, y, vol, l, h) = (&p.x, &p.y, &p.vol, &p.l, &p.h);
-    let (g, views, rep) = (around.g, around.views, around.repulsion);
+    let (g, rep) = (around.g, around.repulsion);
+    let views = if WALLS { around.views } else { None };
     let flat = around.terrain.is_flat();
-    p.ax.par_iter_mut()
-        .zip(p.ay.par_iter_mut())
-        .enumerate()
-        .for_each(|(i, (ax, ay))| {
+    let uniform = kf.len() == 1;
+    let factors = |j: usize| if uniform { kf[0] } else { kf[j] };
+    // Block b's walk, writing into `bx`, `by`, which start at b's first particle and hold b
+    // and the next block: b takes its pairs within itself and with the next block once, and
+    // the previous block took those with b.
+    let walk = |b: usize, bx: &mut [f64], by: &mut [f64]| {
+        let c0 = b * block;
+        let c1 = (c0 + block).min(n);
+        let c2 = c0 + bx.len();
+        let d0 = c0.saturating_sub(block);
+        for i in c0..c1 {
             let (xi, yi) = (x[i], y[i]);
             let view = views.and_then(|v| v.get(i));
-            let uniform = kf.len() == 1;
-            let factors = |j: usize| if uniform { kf[0] } else { kf[j] };
             let ki = factors(i);
             let ci = coef[i];
-            let (mut fx, mut fy) = (0.0, 0.0);
-            let (mut sx, mut sy) = (0.0, 0.0);
             let reach = l[i];
             let wrap = grid.wraps(xi, yi, reach);
-            grid.for_each_run(xi, yi, reach, |lo, hi| {
-                // Local sums: the closure's captures live in memory, these in registers.
-                let (mut fx_, mut fy_, mut sx_, mut sy_) = (fx, fy, sx, sy);
-                // The run's slices iterated together, so a candidate costs no bounds checks
-                // (zipping the pairs' volumes and coefficients as well measured slower).
-                let run = x[lo..hi].iter().zip(&y[lo..hi]).zip(&l[lo..hi]);
-                for (j, ((&xj, &yj), &lj)) in (lo..hi).zip(run) {
-                    if j == i {
-                        continue;
-                    }
-                    let (dx, dy) = grid.image_if(wrap, xi - xj, yi - yj);
-                    let r2 = dx * dx + dy * dy;
-                    let lmax = finite_max(reach, lj);
-                    if r2 >= lmax * lmax {
-                        // Beyond both supports, so beyond the viscosity's mean one too.
-                        continue;
-                    }
-                    let r = r2.sqrt();
-                    let pj = [xi - dx, yi - dy];
-                    if let Some(vp) = viscous
-                        && vp.reaches(&flow, i, j, r2)
-                        && let Some([ex, ey]) =
-                            vp.pull::<S>(&flow, view, (i, j), [xi, yi], [dx, dy], r)
-                    {
-                        sx_ += ex;
-                        sy_ += ey;
-                    }
-                    if r2 == 0.0 {
-                        continue;
-                    }
-                    if r < rep.pair_range {
-                        // −∂E_rep/∂r pushes i away from j: a_i += f/V_i (p_i − p_j)/r. (No
-                        // two particles are this close across a wall: both keep 0.25 Δx.)
-                        let (_, f) = rep.pair(g, vol[i], vol[j], r);
-                        fx_ += f / (vol[i] * r) * dx;
-                        fy_ += f / (vol[i] * r) * dy;
-                    }
-                    // i's sum holds j weighted by σ_ij (i's view), j's holds i by σ_ji
-                    // (j's): a_i −= V_j c_i ∂(W_ij σ_ij)/∂p_i + V_j c_j ∂(W_ji σ_ji)/∂p_i.
-                    if r < reach {
-                        let (w, dw) = S::w_dw(ki, r);
-                        match view {
-                            None => {
-                                fx_ -= vol[j] * ci * dw * dx;
-                                fy_ -= vol[j] * ci * dw * dy;
-                            }
-                            Some(v) => {
-                                let (sg, ga, _) = v.visibility_grad([xi, yi], pj);
-                                fx_ -= vol[j] * ci * (dw * dx * sg + w * ga[0]);
-                                fy_ -= vol[j] * ci * (dw * dy * sg + w * ga[1]);
-                            }
+            // i's side of a pair alone, for pairs farther apart than the next block (whose
+            // other side j's walk takes) and for the reference walk.
+            let gather = |j: usize, xj: f64, yj: f64, lj: f64, a: &mut [f64; 4]| {
+                let (dx, dy) = grid.image_if(wrap, xi - xj, yi - yj);
+                let r2 = dx * dx + dy * dy;
+                let lmax = finite_max(reach, lj);
+                if r2 >= lmax * lmax {
+                    // Beyond both supports, so beyond the viscosity's mean one too.
+                    return;
+                }
+                let r = r2.sqrt();
+                let pj = [xi - dx, yi - dy];
+                if let Some(vp) = viscous
+                    && vp.reaches(&flow, i, j, r2)
+                    && let Some([ex, ey]) = vp.pull::<S>(&flow, view, (i, j), [xi, yi], [dx, dy], r)
+                {
+                    a[2] += ex;
+                    a[3] += ey;
+                }
+                if r2 == 0.0 {
+                    return;
+                }
+                if r < rep.pair_range {
+                    // −∂E_rep/∂r pushes i away from j: a_i += f/V_i (p_i − p_j)/r. (No
+                    // two particles are this close across a wall: both keep 0.25 Δx.)
+                    let (_, f) = rep.pair(g, vol[i], vol[j], r);
+                    a[0] += f / (vol[i] * r) * dx;
+                    a[1] += f / (vol[i] * r) * dy;
+                }
+                // i's sum holds j weighted by σ_ij (i's view), j's holds i by σ_ji
+                // (j's): a_i −= V_j c_i ∂(W_ij σ_ij)/∂p_i + V_j c_j ∂(W_ji σ_ji)/∂p_i.
+                if r < reach {
+                    let (w, dw) = S::w_dw(ki, r);
+                    match view {
+                        None => {
+                            a[0] -= vol[j] * ci * dw * dx;
+                            a[1] -= vol[j] * ci * dw * dy;
                         }
-                    }
-                    if r < lj {
-                        let (w, dw) = S::w_dw(factors(j), r);
-                        let cj = coef[j];
-                        match views.and_then(|v| v.get(j)) {
-                            None => {
-                                fx_ -= vol[j] * cj * dw * dx;
-                                fy_ -= vol[j] * cj * dw * dy;
-                            }
-                            Some(v) => {
-                                let (sg, _, gb) = v.visibility_grad(pj, [xi, yi]);
-                                fx_ -= vol[j] * cj * (dw * dx * sg + w * gb[0]);
-                                fy_ -= vol[j] * cj * (dw * dy * sg + w * gb[1]);
-                            }
+                        Some(v) => {
+                            let (sg, ga, _) = v.visibility_grad([xi, yi], pj);
+                            a[0] -= vol[j] * ci * (dw * dx * sg + w * ga[0]);
+                            a[1] -= vol[j] * ci * (dw * dy * sg + w * ga[1]);
                         }
                     }
                 }
-                (fx, fy, sx, sy) = (fx_, fy_, sx_, sy_);
+                if r < lj {
+                    let (w, dw) = S::w_dw(factors(j), r);
+                    let cj = coef[j];
+                    match views.and_then(|v| v.get(j)) {
+                        None => {
+                            a[0] -= vol[j] * cj * dw * dx;
+                            a[1] -= vol[j] * cj * dw * dy;
+                        }
+                        Some(v) => {
+                            let (sg, _, gb) = v.visibility_grad(pj, [xi, yi]);
+                            a[0] -= vol[j] * cj * (dw * dx * sg + w * gb[0]);
+                            a[1] -= vol[j] * cj * (dw * dy * sg + w * gb[1]);
+                        }
+                    }
+                }
+            };
+            // A pair taken once, j > i: both sides at once, j's into the block's sums. The
+            // pressure and repulsion terms are antisymmetric without walls (V_i a_i =
+            // −V_j a_j), the viscous ones too (`ViscousPairs::pair`); beside a wall each
+            // side's terms are the ones its own walk would take, from the same two
+            // visibilities.
+            let once = |j: usize,
+                        xj: f64,
+                        yj: f64,
+                        lj: f64,
+                        a: &mut [f64; 4],
+                        bx: &mut [f64],
+                        by: &mut [f64]| {
+                let (dx, dy) = grid.image_if(wrap, xi - xj, yi - yj);
+                let r2 = dx * dx + dy * dy;
+                let lmax = finite_max(reach, lj);
+                if r2 >= lmax * lmax {
+                    return;
+                }
+                let r = r2.sqrt();
+                let k = j - c0;
+                let (pi, pj) = ([xi, yi], [xi - dx, yi - dy]);
+                let jview = views.and_then(|v| v.get(j));
+                let open = view.is_none() && jview.is_none();
+                if let Some(vp) = viscous
+                    && vp.reaches(&flow, i, j, r2)
+                {
+                    let seen = if open {
+                        [1.0, 1.0]
+                    } else {
+                        [
+                            view.map_or(1.0, |w| w.visibility(pi, pj)),
+                            jview.map_or(1.0, |w| w.visibility(pj, pi)),
+                        ]
+                    };
+                    if seen != [0.0, 0.0] {
+                        let [ei, ej] = vp.pair::<S>(&flow, (i, j), [dx, dy], r, seen);
+                        a[2] += ei[0];
+                        a[3] += ei[1];
+                        bx[k] += ej[0];
+                        by[k] += ej[1];
+                    }
+                }
+                if r2 == 0.0 {
+                    return;
+                }
+                let (vi, vj) = (vol[i], vol[j]);
+                if r < rep.pair_range {
+                    let (_, f) = rep.pair(g, vi, vj, r);
+                    let f = f / r;
+                    a[0] += f / vi * dx;
+                    a[1] += f / vi * dy;
+                    bx[k] -= f / vj * dx;
+                    by[k] -= f / vj * dy;
+                }
+                let cj = coef[j];
+                if open {
+                    // a_i = −V_j (c_i ∇W(r, l_i) + c_j ∇W(r, l_j)), a_j = −(V_i/V_j) a_i.
+                    let mut s = 0.0;
+                    if r < reach {
+                        s += ci * S::dw(ki, r);
+                    }
+                    if r < lj {
+                        s += cj * S::dw(factors(j), r);
+                    }
+                    a[0] -= vj * s * dx;
+                    a[1] -= vj * s * dy;
+                    bx[k] += vi * s * dx;
+                    by[k] += vi * s * dy;
+                    return;
+                }
+                // i's term, W_ij σ_ij through i's view: ∇_i W = W' d/r, ∇_j W = −W' d/r.
+                if r < reach {
+                    let (w, dw) = S::w_dw(ki, r);
+                    match view {
+                        None => {
+                            a[0] -= vj * ci * dw * dx;
+                            a[1] -= vj * ci * dw * dy;
+                            bx[k] -= vi * ci * dw * -dx;
+                            by[k] -= vi * ci * dw * -dy;
+                        }
+                        Some(v) => {
+                            let (sg, ga, gb) = v.visibility_grad(pi, pj);
+                            a[0] -= vj * ci * (dw * dx * sg + w * ga[0]);
+                            a[1] -= vj * ci * (dw * dy * sg + w * ga[1]);
+                            bx[k] -= vi * ci * (dw * -dx * sg + w * gb[0]);
+                            by[k] -= vi * ci * (dw * -dy * sg + w * gb[1]);
+                        }
+                    }
+                }
+                // j's term, W_ji σ_ji through j's view.
+                if r < lj {
+                    let (w, dw) = S::w_dw(factors(j), r);
+                    match jview {
+                        None => {
+                            a[0] -= vj * cj * dw * dx;
+                            a[1] -= vj * cj * dw * dy;
+                            bx[k] -= vi * cj * dw * -dx;
+                            by[k] -= vi * cj * dw * -dy;
+                        }
+                        Some(v) => {
+                            let (sg, ga, gb) = v.visibility_grad(pj, pi);
+                            a[0] -= vj * cj * (dw * dx * sg + w * gb[0]);
+                            a[1] -= vj * cj * (dw * dy * sg + w * gb[1]);
+                            bx[k] -= vi * cj * (dw * -dx * sg + w * ga[0]);
+                            by[k] -= vi * cj * (dw * -dy * sg + w * ga[1]);
+                        }
+                    }
+                }
+            };
+            let mut acc = [0.0; 4];
+            grid.for_each_run(xi, yi, reach, |lo, hi| {
+                // Local sums: the closure's captures live in memory, these in registers.
+                let mut a = acc;
+                let slices = (&x[..], &y[..], &l[..]);
+                if pairs_once {
+                    // Before the previous block; from its start up to i (those pairs are
+                    // taken); after i, to the end of the next block; after that.
+                    each(slices, lo, hi.min(d0), |j, xj, yj, lj| {
+                        gather(j, xj, yj, lj, &mut a)
+                    });
+                    each(slices, lo.max(i + 1), hi.min(c2), |j, xj, yj, lj| {
+                        once(j, xj, yj, lj, &mut a, bx, by)
+                    });
+                    each(slices, lo.max(c2), hi, |j, xj, yj, lj| {
+                        gather(j, xj, yj, lj, &mut a)
+                    });
+                } else {
+                    each(slices, lo, hi, |j, xj, yj, lj| {
+                        if j != i {
+                            gather(j, xj, yj, lj, &mut a)
+                        }
+                    });
+                }
+                acc = a;
             });
+            let [mut fx, mut fy, sx, sy] = acc;
             if let Some(v) = view {
                 // Mirror ghosts carry their source's volume, support and coefficient. They
                 // keep the exact balance (every term ∝ c) but are not variational.
@@ -338,18 +529,26 @@ fn accelerations_with<S: Shape>(
                 }
             }
             if !flat {
-                let [bx, by] = around.terrain.gradient(xi, yi);
+                let [gx, gy] = around.terrain.gradient(xi, yi);
                 let s = g * (1.0 - href[i] / h[i]);
-                fx -= s * bx;
-                fy -= s * by;
+                fx -= s * gx;
+                fy -= s * gy;
             }
-            *ax = fx;
-            *ay = fy;
-            if viscous.is_some() {
-                *ax += sx;
-                *ay += sy;
-            }
-        });
+            let k = i - c0;
+            bx[k] += fx + sx;
+            by[k] += fy + sy;
+        }
+    };
+    p.ax.fill(0.0);
+    p.ay.fill(0.0);
+    // The even blocks, then the odd: in each pass the blocks write to disjoint spans.
+    for first in [0, block.min(n)] {
+        p.ax[first..]
+            .par_chunks_mut(2 * block)
+            .zip(p.ay[first..].par_chunks_mut(2 * block))
+            .enumerate()
+            .for_each(|(k, (bx, by))| walk(first / block + 2 * k, bx, by));
+    }
 }
 
 /// The energies of a state, each summed in particle order (J per unit density, m⁵/s²).
@@ -631,11 +830,10 @@ mod tests {
         (st, terrain, walls, rest, p)
     }
 
-    /// The force walk that carries E5 gives the accelerations of the pressure walk followed by
-    /// the separate viscosity pass, bit for bit, beside walls (visibility, mirrors, Γ) and with
-    /// the bore sensor on.
-    #[test]
-    fn the_force_walk_carries_the_viscosity_bit_for_bit() {
+    /// The stirred scene's coefficients, kernel factors and bore sensor, and its
+    /// accelerations from the force walk with blocks of `block` particles, carrying E5
+    /// (`fused`) or not.
+    fn force_walk(block: Option<usize>, fused: bool) -> (Particles, Vec<f64>) {
         let (st, terrain, walls, rest, p) = stirred();
         let m = st.model.clone();
         let views = Some(&st.views);
@@ -655,39 +853,83 @@ mod tests {
             bore.iter().any(|&s| s > 0.0),
             "the bore sensor must act somewhere"
         );
-        let c = st.viscosity();
+        // Every viscous term on: α, the bore sensor, Rusanov's and the shock viscosity.
+        let mut c = st.viscosity();
+        (c.beta, c.q) = (0.1, 1.0);
         let pairs = ViscousPairs {
             c,
             bore: Some((m.bore_viscosity, &bore[..])),
             kernel: m.kernel,
             largest: None,
         };
-        let (mut fused, mut apart) = (p.clone(), p.clone());
-        accelerations(
-            &st.grid,
-            &m.kernel,
-            &around,
-            &href,
-            &coef,
-            &kf,
-            Some(&pairs),
-            &mut fused,
+        let mut q = p.clone();
+        let viscous = fused.then_some(&pairs);
+        accelerations_in(
+            &st.grid, &m.kernel, &around, &href, &coef, &kf, viscous, block, &mut q,
         );
-        accelerations(
-            &st.grid, &m.kernel, &around, &href, &coef, &kf, None, &mut apart,
-        );
-        let b = Some((m.bore_viscosity, &bore[..]));
-        crate::step::forces::viscosity(&st.grid, &m.kernel, c, b, views, None, &mut apart);
-        let differ = (0..p.len())
+        if !fused {
+            let b = Some((m.bore_viscosity, &bore[..]));
+            crate::step::forces::viscosity(&st.grid, &m.kernel, c, b, views, None, &mut q);
+        }
+        (q, p.ax.clone())
+    }
+
+    /// With every pair evaluated from both of its sides, in the cells' order, as the
+    /// separate viscosity pass takes them, the force walk that carries
+    /// E5 then gives the accelerations of the pressure walk followed by that pass, bit for
+    /// bit, beside walls (visibility, mirrors, Γ) and with the bore sensor on.
+    #[test]
+    fn the_force_walk_carries_the_viscosity_bit_for_bit() {
+        let ((fused, before), (apart, _)) = (force_walk(None, true), force_walk(None, false));
+        let differ = (0..fused.len())
             .filter(|&i| {
                 fused.ax[i].to_bits() != apart.ax[i].to_bits()
                     || fused.ay[i].to_bits() != apart.ay[i].to_bits()
             })
             .count();
-        assert_eq!(differ, 0, "{differ} of {} particles", p.len());
+        assert_eq!(differ, 0, "{differ} of {} particles", fused.len());
         // And the viscosity is really in it.
-        let moved = (0..p.len()).filter(|&i| fused.ax[i] != p.ax[i]).count();
-        assert!(moved > p.len() / 2, "{moved}");
+        let moved = (0..fused.len())
+            .filter(|&i| fused.ax[i] != before[i])
+            .count();
+        assert!(moved > fused.len() / 2, "{moved}");
+    }
+
+    /// Pairs evaluated once for both particles give what evaluating them from both sides
+    /// gives (above), to round-off: blocks of 37 particles (many
+    /// pairs lie farther apart than the next block, and are evaluated from both sides), of
+    /// all of them (every pair of two particles without a view is evaluated once), and the
+    /// default length, with and without E5, beside walls. The sums
+    /// only run in another order, so the difference is a few ε times the terms, which near
+    /// walls and on the slope reach ~10× the resulting acceleration: bounded by 1e-14 of the
+    /// largest |a|.
+    #[test]
+    fn pairs_evaluated_once_are_pairs_evaluated_twice() {
+        for fused in [true, false] {
+            let (twice, _) = force_walk(None, fused);
+            let n = twice.len();
+            let scale = (0..n)
+                .map(|i| twice.ax[i].hypot(twice.ay[i]))
+                .fold(0.0, f64::max);
+            assert!(scale > 0.0);
+            for block in [1, 37, n, block_len(n)] {
+                let (once, _) = force_walk(Some(block), fused);
+                let worst = (0..n)
+                    .map(|i| (once.ax[i] - twice.ax[i]).hypot(once.ay[i] - twice.ay[i]))
+                    .fold(0.0, f64::max)
+                    / scale;
+                let moved = (0..n)
+                    .filter(|&i| once.ax[i].to_bits() != twice.ax[i].to_bits())
+                    .count();
+                println!(
+                    "block {block}, E5 {fused}: {moved} of {n} differ in bits, largest |Δa| / max |a| = {worst:.2e}"
+                );
+                assert!(worst < 1e-14, "block {block}, E5 {fused}: {worst:e}");
+                // The pairs really were evaluated once: the order of the sums changed (for
+                // 103–108 of the 360, the rest seeing a wall or summing alike).
+                assert!(moved > n / 8, "block {block}: {moved}");
+            }
+        }
     }
 
     /// Two Newton sweeps fused over one walk (with Γ integrated again between them) give the
