@@ -258,7 +258,8 @@ impl ViscousPairs<'_> {
         if seen == 0.0 {
             return None;
         }
-        let k = self.factor::<S>(f, i, j, dx, dy, r, seen);
+        let (nu, dw) = self.nu_dw::<S>(f, i, j, dx, dy, r);
+        let k = -2.0 * nu * seen * dw * 2.0 * f.vol[j] / (f.h[i] + f.h[j]);
         Some([k * (f.u[j] - f.u[i]), k * (f.v[j] - f.v[i])])
     }
 
@@ -284,26 +285,9 @@ impl ViscousPairs<'_> {
         [[ki * du, ki * dv], [kj * -du, kj * -dv]]
     }
 
-    /// The factor F with a_i += F (u_j − u_i) for a pair at distance `r` within reach, of
-    /// visibility `seen`.
-    #[inline(always)]
-    #[allow(clippy::too_many_arguments)]
-    fn factor<S: Shape>(
-        &self,
-        f: &Flow,
-        i: usize,
-        j: usize,
-        dx: f64,
-        dy: f64,
-        r: f64,
-        seen: f64,
-    ) -> f64 {
-        let (nu, dw) = self.nu_dw::<S>(f, i, j, dx, dy, r);
-        -2.0 * nu * seen * dw * 2.0 * f.vol[j] / (f.h[i] + f.h[j])
-    }
-
     /// The pair's viscosity ν_ij (m²/s) and the kernel's W'(r)/r at the mean support: the
-    /// parts of its factor symmetric in i and j.
+    /// parts of the factor F = −4 ν_ij σ_ij (W'/r) V_j / (h_i + h_j) (a_i += F (u_j − u_i))
+    /// that are symmetric in i and j.
     #[inline(always)]
     fn nu_dw<S: Shape>(
         &self,

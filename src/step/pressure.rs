@@ -265,6 +265,36 @@ fn each(
     }
 }
 
+/// One kernel term of a pair taken once beside a wall: −V_j c ∂(W σ)/∂p_i into i's sums
+/// `a` and −V_i c ∂(W σ)/∂p_j into j's `b`, with `w_dw` = (W, W'/r) at r, d = p_i − p_j (so
+/// ∇_i W = W' d/r and ∇_j W = −W' d/r), and `seen` = σ with its gradients by p_i and by p_j
+/// (σ = 1 without a view). The same products as each particle's own walk would take.
+#[inline(always)]
+fn pair_term(
+    c: f64,
+    (w, dw): (f64, f64),
+    seen: Option<(f64, [f64; 2], [f64; 2])>,
+    [dx, dy]: [f64; 2],
+    (vi, vj): (f64, f64),
+    a: &mut [f64; 4],
+    b: &mut [f64; 2],
+) {
+    match seen {
+        None => {
+            a[0] -= vj * c * dw * dx;
+            a[1] -= vj * c * dw * dy;
+            b[0] -= vi * c * dw * -dx;
+            b[1] -= vi * c * dw * -dy;
+        }
+        Some((sg, gi, gj)) => {
+            a[0] -= vj * c * (dw * dx * sg + w * gi[0]);
+            a[1] -= vj * c * (dw * dy * sg + w * gi[1]);
+            b[0] -= vi * c * (dw * -dx * sg + w * gj[0]);
+            b[1] -= vi * c * (dw * -dy * sg + w * gj[1]);
+        }
+    }
+}
+
 #[allow(clippy::too_many_arguments)]
 fn accelerations_with<S: Shape, const WALLS: bool>(
     grid: &CellGrid,
@@ -306,16 +336,20 @@ fn accelerations_with<S: Shape, const WALLS: bool>(
             let ci = coef[i];
             let reach = l[i];
             let wrap = grid.wraps(xi, yi, reach);
-            // i's side of a pair alone, for pairs farther apart than the next block (whose
-            // other side j's walk takes) and for the reference walk.
-            let gather = |j: usize, xj: f64, yj: f64, lj: f64, a: &mut [f64; 4]| {
+            // The offset p_i − p_j and r² of a candidate within either support (so within
+            // the viscosity's mean one too).
+            let near = |xj: f64, yj: f64, lj: f64| {
                 let (dx, dy) = grid.image_if(wrap, xi - xj, yi - yj);
                 let r2 = dx * dx + dy * dy;
                 let lmax = finite_max(reach, lj);
-                if r2 >= lmax * lmax {
-                    // Beyond both supports, so beyond the viscosity's mean one too.
+                (r2 < lmax * lmax).then_some((dx, dy, r2))
+            };
+            // i's side of a pair alone, for pairs farther apart than the next block (whose
+            // other side j's walk takes) and for the reference walk.
+            let gather = |j: usize, xj: f64, yj: f64, lj: f64, a: &mut [f64; 4]| {
+                let Some((dx, dy, r2)) = near(xj, yj, lj) else {
                     return;
-                }
+                };
                 let r = r2.sqrt();
                 let pj = [xi - dx, yi - dy];
                 if let Some(vp) = viscous
@@ -379,12 +413,9 @@ fn accelerations_with<S: Shape, const WALLS: bool>(
                         a: &mut [f64; 4],
                         bx: &mut [f64],
                         by: &mut [f64]| {
-                let (dx, dy) = grid.image_if(wrap, xi - xj, yi - yj);
-                let r2 = dx * dx + dy * dy;
-                let lmax = finite_max(reach, lj);
-                if r2 >= lmax * lmax {
+                let Some((dx, dy, r2)) = near(xj, yj, lj) else {
                     return;
-                }
+                };
                 let r = r2.sqrt();
                 let k = j - c0;
                 let (pi, pj) = ([xi, yi], [xi - dx, yi - dy]);
@@ -437,44 +468,23 @@ fn accelerations_with<S: Shape, const WALLS: bool>(
                     by[k] += vi * s * dy;
                     return;
                 }
-                // i's term, W_ij σ_ij through i's view: ∇_i W = W' d/r, ∇_j W = −W' d/r.
+                // i's term, W_ij σ_ij through i's view; j's, W_ji σ_ji through j's.
+                let mut b = [bx[k], by[k]];
                 if r < reach {
-                    let (w, dw) = S::w_dw(ki, r);
-                    match view {
-                        None => {
-                            a[0] -= vj * ci * dw * dx;
-                            a[1] -= vj * ci * dw * dy;
-                            bx[k] -= vi * ci * dw * -dx;
-                            by[k] -= vi * ci * dw * -dy;
-                        }
-                        Some(v) => {
-                            let (sg, ga, gb) = v.visibility_grad(pi, pj);
-                            a[0] -= vj * ci * (dw * dx * sg + w * ga[0]);
-                            a[1] -= vj * ci * (dw * dy * sg + w * ga[1]);
-                            bx[k] -= vi * ci * (dw * -dx * sg + w * gb[0]);
-                            by[k] -= vi * ci * (dw * -dy * sg + w * gb[1]);
-                        }
-                    }
+                    let seen = view.map(|v| v.visibility_grad(pi, pj));
+                    let vv = (vi, vj);
+                    pair_term(ci, S::w_dw(ki, r), seen, [dx, dy], vv, a, &mut b);
                 }
-                // j's term, W_ji σ_ji through j's view.
                 if r < lj {
-                    let (w, dw) = S::w_dw(factors(j), r);
-                    match jview {
-                        None => {
-                            a[0] -= vj * cj * dw * dx;
-                            a[1] -= vj * cj * dw * dy;
-                            bx[k] -= vi * cj * dw * -dx;
-                            by[k] -= vi * cj * dw * -dy;
-                        }
-                        Some(v) => {
-                            let (sg, ga, gb) = v.visibility_grad(pj, pi);
-                            a[0] -= vj * cj * (dw * dx * sg + w * gb[0]);
-                            a[1] -= vj * cj * (dw * dy * sg + w * gb[1]);
-                            bx[k] -= vi * cj * (dw * -dx * sg + w * ga[0]);
-                            by[k] -= vi * cj * (dw * -dy * sg + w * ga[1]);
-                        }
-                    }
+                    // σ_ji's gradients by p_j and by p_i, in the order i's has them.
+                    let seen = jview.map(|v| {
+                        let (sg, ga, gb) = v.visibility_grad(pj, pi);
+                        (sg, gb, ga)
+                    });
+                    let vv = (vi, vj);
+                    pair_term(cj, S::w_dw(factors(j), r), seen, [dx, dy], vv, a, &mut b);
                 }
+                [bx[k], by[k]] = b;
             };
             let mut acc = [0.0; 4];
             grid.for_each_run(xi, yi, reach, |lo, hi| {
