@@ -196,7 +196,7 @@ pub fn coefficients(around: &Around, p: &Particles, href: &mut Vec<f64>, coef: &
 ///
 /// A pair is evaluated once for both particles (without walls its terms are antisymmetric;
 /// beside them each side takes the terms its own walk would, from the same two visibilities)
-/// where the two lie in one block of [`block_len`] consecutive particles or in two
+/// where the two lie in one block of `block_len` consecutive particles or in two
 /// neighbouring ones, which halves most of the pair work; the blocks depend on the particle
 /// count only, so the result is the same on any number of threads.
 #[allow(clippy::too_many_arguments)]
