@@ -297,13 +297,18 @@ impl CellGrid {
                 r[1] = r[1].min(cell_of(at[axis] + far) - home[axis]);
             }
         }
+        // Away from the seams (see `wraps`) every cell of the walk lies inside the grid and
+        // is its own nearest image: the gaps need no images and the indices no wrapping, the
+        // same cells and gaps bit for bit. (The images and the wrapping were 7 % of the
+        // instructions of `shallows bench`, on the walks of periodic lakes that never wrap.)
+        let seam = self.wraps(px, py, reach);
         for dr in -rings[1][0]..=rings[1][1] {
             let row_u = iy + dr;
-            let gap_y = self.gap(1, row_u, py, cell[1]);
+            let gap_y = self.gap(1, row_u, py, cell[1], seam);
             if gap_y >= far {
                 continue;
             }
-            let row = if self.period[1].is_some() {
+            let row = if seam && self.period[1].is_some() {
                 wrap_index(row_u, ny)
             } else if row_u < 0 || row_u >= ny {
                 continue;
@@ -315,14 +320,14 @@ impl CellGrid {
             let mut open: Option<(usize, usize)> = None;
             for dc in -rings[0][0]..=rings[0][1] {
                 let col_u = ix + dc;
-                let col = if self.period[0].is_some() {
+                let col = if seam && self.period[0].is_some() {
                     wrap_index(col_u, nx)
                 } else if col_u < 0 || col_u >= nx {
                     continue;
                 } else {
                     col_u
                 };
-                let gap_x = self.gap(0, col_u, px, cell[0]);
+                let gap_x = self.gap(0, col_u, px, cell[0], seam);
                 let (s, e, lm) = self.cell(base + col as u64);
                 let lim = finite_max(reach, lm);
                 if s == e || gap_x * gap_x + gap_y * gap_y >= lim * lim {
@@ -345,16 +350,18 @@ impl CellGrid {
 
     /// The distance along `axis` from the coordinate `at` to the cell of (unwrapped) index
     /// `k`, of side `side`: on a periodic axis, to the cell's nearest image, since each cell
-    /// is visited once whichever image the offset loop reached it by.
+    /// is visited once whichever image the offset loop reached it by. `seam`: the walk may
+    /// cross a seam ([`CellGrid::wraps`]); if not, the cell itself is the nearest image.
     ///
     /// (Plain comparisons, not the NaN-aware `f64::max`/`min`, which cost several
     /// instructions a call: the coordinates are finite, so the result is the same.)
-    fn gap(&self, axis: usize, k: i64, at: f64, side: f64) -> f64 {
+    #[inline(always)]
+    fn gap(&self, axis: usize, k: i64, at: f64, side: f64, seam: bool) -> f64 {
         let to = |k: i64| {
             let lo = self.origin[axis] + k as f64 * side;
             finite_max(finite_max(lo - at, at - (lo + side)), 0.0)
         };
-        if self.period[axis].is_some() {
+        if seam && self.period[axis].is_some() {
             let n = self.dims[axis];
             finite_min(finite_min(to(k), to(k - n)), to(k + n))
         } else {
