@@ -762,7 +762,7 @@ pub fn for_each_ghost(
     mut f: impl FnMut(usize, f64, f64, f64),
 ) {
     let [qx, qy] = m.q;
-    grid.for_each_run(qx, qy, reach, |lo, hi| {
+    grid.for_each_run_within(qx, qy, reach, |lo, hi| {
         grid.scan(qx, qy, x, y, lo, hi, reach * reach, |j, dx, dy, r2| {
             let (gx, gy) = (m.l[0] * dx + m.l[1] * dy, m.l[2] * dx + m.l[3] * dy);
             if view.sees(at, [x[j], y[j]]) && view.behind(at, [at[0] - gx, at[1] - gy], m) {

@@ -173,7 +173,7 @@ pub fn shepard(grid: &CellGrid, kernel: &Kernel, views: Option<&WallViews>, p: &
         let (xi, yi) = (x[i], y[i]);
         let view = views.and_then(|v| v.get(i));
         let mut s = 0.0;
-        grid.for_each_run(xi, yi, l[i], |lo, hi| {
+        grid.for_each_run_within(xi, yi, l[i], |lo, hi| {
             grid.scan(xi, yi, x, y, lo, hi, l[i] * l[i], |j, dx, dy, r2| {
                 let seen = view.map_or(1.0, |v| v.visibility([xi, yi], [xi - dx, yi - dy]));
                 s += seen * area[j] * k.w(r2.sqrt());
@@ -263,7 +263,7 @@ pub fn gradient(
                         d += a * ((uj - u[i]) * wx + (vj - v[i]) * wy);
                     }
                 };
-            grid.for_each_run(xi, yi, l[i], |lo, hi| {
+            grid.for_each_run_within(xi, yi, l[i], |lo, hi| {
                 grid.scan(xi, yi, x, y, lo, hi, l[i] * l[i], |j, dx, dy, r2| {
                     if j != i {
                         let seen = view.map_or(1.0, |w| w.visibility([xi, yi], [xi - dx, yi - dy]));

@@ -66,7 +66,7 @@ fn bore_sensor_with<S: Shape>(
         let k = kernel.factors_at(l[i]);
         let (xi, yi, ui, vi) = (x[i], y[i], u[i], v[i]);
         let mut div = 0.0;
-        grid.for_each_run(xi, yi, l[i], |lo, hi| {
+        grid.for_each_run_within(xi, yi, l[i], |lo, hi| {
             let mut d = div;
             grid.scan(xi, yi, x, y, lo, hi, l[i] * l[i], |j, dx, dy, r2| {
                 let seen = view.map_or(1.0, |w| w.visibility([xi, yi], [xi - dx, yi - dy]));

@@ -33,7 +33,7 @@ pub fn height_and_gradient(
             let (xi, yi) = (x[i], y[i]);
             let view = views.and_then(|v| v.get(i));
             let (mut hs, mut gx, mut gy) = (0.0, 0.0, 0.0);
-            grid.for_each_run(xi, yi, l, |lo, hi| {
+            grid.for_each_run_within(xi, yi, l, |lo, hi| {
                 grid.scan(xi, yi, x, y, lo, hi, l2, |j, dx, dy, r2| {
                     let seen = view.map_or(1.0, |v| v.visibility([xi, yi], [xi - dx, yi - dy]));
                     if seen == 0.0 {
@@ -277,7 +277,7 @@ fn adapt_one<S: Shape>(
         let gather = |reach: f64, real: &mut Vec<Seen>, ghosts: &mut Vec<Seen>| {
             real.clear();
             ghosts.clear();
-            grid.for_each_run(xi, yi, reach, |lo, hi| {
+            grid.for_each_run_within(xi, yi, reach, |lo, hi| {
                 grid.scan(xi, yi, x, y, lo, hi, reach * reach, |j, dx, dy, r2| {
                     let seen = view.map_or(1.0, |v| v.visibility([xi, yi], [xi - dx, yi - dy]));
                     if seen != 0.0 {
@@ -390,7 +390,7 @@ fn support_sums_with<S: Shape>(
     let dim = k.dim() as f64;
     let (xi, yi) = (x[i], y[i]);
     let (mut s, mut d) = (0.0, 0.0);
-    grid.for_each_run(xi, yi, l0, |lo, hi| {
+    grid.for_each_run_within(xi, yi, l0, |lo, hi| {
         // Local sums: the closure's captures live in memory, these in registers.
         let (mut s_, mut d_) = (s, d);
         grid.scan(xi, yi, x, y, lo, hi, l0 * l0, |j, dx, dy, r2| {

@@ -236,7 +236,30 @@ impl CellGrid {
     /// Passes scan the runs themselves, so their inner loop is one function the compiler can
     /// keep in registers; kernels vanish beyond their support, so no distance test is needed.
     #[inline]
-    pub fn for_each_run(&self, px: f64, py: f64, reach: f64, mut run: impl FnMut(usize, usize)) {
+    pub fn for_each_run(&self, px: f64, py: f64, reach: f64, run: impl FnMut(usize, usize)) {
+        self.walk::<false>(px, py, reach, run);
+    }
+
+    /// Calls `run(lo, hi)` for runs of particles that together hold every particle j with
+    /// |p − p_j| < `reach`, among others farther away: [`CellGrid::for_each_run`] for a pass
+    /// that sums over its own support only (with [`CellGrid::scan`]), which need not visit
+    /// the cells that only a larger support elsewhere reaches into. (Where fronts have grown
+    /// their supports to 4 l₀, the walk with the neighbours' supports visits 81 cells.)
+    #[inline]
+    pub fn for_each_run_within(&self, px: f64, py: f64, reach: f64, run: impl FnMut(usize, usize)) {
+        self.walk::<true>(px, py, reach, run);
+    }
+
+    /// The cell walk of [`CellGrid::for_each_run`] (`OWN` false: out to max(`reach`, l_j))
+    /// and of [`CellGrid::for_each_run_within`] (`OWN` true: out to `reach`).
+    #[inline]
+    fn walk<const OWN: bool>(
+        &self,
+        px: f64,
+        py: f64,
+        reach: f64,
+        mut run: impl FnMut(usize, usize),
+    ) {
         if self.cell_start.len() < 2 && self.occupied.len() < 2 {
             return;
         }
@@ -244,7 +267,7 @@ impl CellGrid {
         let ix = floor_i64((px - self.origin[0]) * self.inv_cell[0]);
         let iy = floor_i64((py - self.origin[1]) * self.inv_cell[1]);
         let [nx, ny] = self.dims;
-        let far = reach.max(self.lmax);
+        let far = if OWN { reach } else { reach.max(self.lmax) };
         // Fast path, all supports equal and x not wrapping here: three rows of three cells,
         // each row one run of memory, with no per-cell tests.
         if far <= self.support
@@ -329,7 +352,7 @@ impl CellGrid {
                 };
                 let gap_x = self.gap(0, col_u, px, cell[0], seam);
                 let (s, e, lm) = self.cell(base + col as u64);
-                let lim = finite_max(reach, lm);
+                let lim = if OWN { reach } else { finite_max(reach, lm) };
                 if s == e || gap_x * gap_x + gap_y * gap_y >= lim * lim {
                     continue;
                 }
@@ -614,6 +637,50 @@ mod tests {
         check(&mut p, 0.9, [Some([0.0, 6.0]), None]);
         check(&mut p, 0.9, [None, Some([0.0, 6.0])]);
         check(&mut p, 1.9, [Some([0.0, 6.0]), Some([0.0, 6.0])]);
+    }
+
+    /// A walk within its own reach among larger supports (0.5–4.5 m, cells of 0.5 m) finds
+    /// every j within reach, in the order the wider walk finds them (so sums over the two are
+    /// bit for bit the same), and visits fewer candidates.
+    #[test]
+    fn walks_within_their_own_reach_find_what_the_wide_walk_finds_there() {
+        for period in [[None, None], [Some([0.0, 12.0]), Some([0.0, 12.0])]] {
+            let mut p = scattered(700, 12.0, 22);
+            let mut rnd = crate::testing::uniform(7);
+            for l in p.l.iter_mut() {
+                *l = 0.5 + 4.0 * rnd() * rnd();
+            }
+            let mut g = CellGrid::new(0.5, period);
+            g.rebuild(&mut p);
+            let (mut seen_own, mut seen_wide) = (0, 0);
+            for i in 0..p.len() {
+                let (px, py, reach) = (p.x[i], p.y[i], 0.6);
+                let within = |wide: bool, count: &mut usize| {
+                    let mut found = Vec::new();
+                    let mut take = |lo: usize, hi: usize| {
+                        *count += hi - lo;
+                        g.scan(px, py, &p.x, &p.y, lo, hi, reach * reach, |j, _, _, _| {
+                            found.push(p.id[j])
+                        });
+                    };
+                    if wide {
+                        g.for_each_run(px, py, reach, &mut take);
+                    } else {
+                        g.for_each_run_within(px, py, reach, &mut take);
+                    }
+                    found
+                };
+                let own = within(false, &mut seen_own);
+                assert_eq!(own, within(true, &mut seen_wide), "particle {i}");
+                let mut sorted = own.clone();
+                sorted.sort();
+                assert_eq!(sorted, brute(&p, i, reach, &g), "particle {i}");
+            }
+            assert!(
+                2 * seen_own < seen_wide,
+                "{seen_own} candidates, {seen_wide} wide"
+            );
+        }
     }
 
     /// With per-particle supports, a query of reach r must find every j with

@@ -53,7 +53,7 @@ pub fn compute(
             gx += a * dw * dx;
             gy += a * dw * dy;
         };
-        grid.for_each_run(xi, yi, l[i], |lo, hi| {
+        grid.for_each_run_within(xi, yi, l[i], |lo, hi| {
             grid.scan(xi, yi, x, y, lo, hi, l[i] * l[i], |j, dx, dy, r2| {
                 let seen = view.map_or(1.0, |v| v.visibility([xi, yi], [xi - dx, yi - dy]));
                 if seen > 0.0 {
