@@ -277,13 +277,18 @@ fn adapt_one<S: Shape>(
         let gather = |reach: f64, real: &mut Vec<Seen>, ghosts: &mut Vec<Seen>| {
             real.clear();
             ghosts.clear();
-            grid.for_each_run_within(xi, yi, reach, |lo, hi| {
-                grid.scan(xi, yi, x, y, lo, hi, reach * reach, |j, dx, dy, r2| {
-                    let seen = view.map_or(1.0, |v| v.visibility([xi, yi], [xi - dx, yi - dy]));
+            let lim = reach * reach;
+            grid.for_each_run_within(xi, yi, reach, |lo, hi| match view {
+                // Open water, every neighbour wholly seen: its volume as it is (V·1 = V).
+                None => grid.scan(xi, yi, x, y, lo, hi, lim, |j, _, _, r2| {
+                    real.push((r2, r2.sqrt(), vol[j]));
+                }),
+                Some(v) => grid.scan(xi, yi, x, y, lo, hi, lim, |j, dx, dy, r2| {
+                    let seen = v.visibility([xi, yi], [xi - dx, yi - dy]);
                     if seen != 0.0 {
                         real.push((r2, r2.sqrt(), vol[j] * seen));
                     }
-                });
+                }),
             });
             if let Some(v) = view {
                 for mi in v.images() {
