@@ -237,7 +237,24 @@ impl CellGrid {
     /// keep in registers; kernels vanish beyond their support, so no distance test is needed.
     #[inline]
     pub fn for_each_run(&self, px: f64, py: f64, reach: f64, run: impl FnMut(usize, usize)) {
-        self.walk::<false>(px, py, reach, run);
+        self.walk::<false>(px, py, reach, 0..0, run);
+    }
+
+    /// [`CellGrid::for_each_run`] for a walk that takes nothing from the particles in `skip`:
+    /// the rows and cells whose particles all lie there are left out before any test (a
+    /// force walk that takes each pair once skips the particles before it in its block and
+    /// the one before, which on a dense grid hold the whole row below it). The runs left
+    /// hold the same particles outside `skip`, in the same order.
+    #[inline]
+    pub fn for_each_run_skipping(
+        &self,
+        px: f64,
+        py: f64,
+        reach: f64,
+        skip: std::ops::Range<usize>,
+        run: impl FnMut(usize, usize),
+    ) {
+        self.walk::<false>(px, py, reach, skip, run);
     }
 
     /// Calls `run(lo, hi)` for runs of particles that together hold every particle j with
@@ -247,19 +264,22 @@ impl CellGrid {
     /// their supports to 4 l₀, the walk with the neighbours' supports visits 81 cells.)
     #[inline]
     pub fn for_each_run_within(&self, px: f64, py: f64, reach: f64, run: impl FnMut(usize, usize)) {
-        self.walk::<true>(px, py, reach, run);
+        self.walk::<true>(px, py, reach, 0..0, run);
     }
 
     /// The cell walk of [`CellGrid::for_each_run`] (`OWN` false: out to max(`reach`, l_j))
-    /// and of [`CellGrid::for_each_run_within`] (`OWN` true: out to `reach`).
+    /// and of [`CellGrid::for_each_run_within`] (`OWN` true: out to `reach`), leaving out
+    /// the rows and cells wholly inside `skip`.
     #[inline]
     fn walk<const OWN: bool>(
         &self,
         px: f64,
         py: f64,
         reach: f64,
+        skip: std::ops::Range<usize>,
         mut run: impl FnMut(usize, usize),
     ) {
+        let skipped = |s: usize, e: usize| skip.start <= s && e <= skip.end;
         if self.cell_start.len() < 2 && self.occupied.len() < 2 {
             return;
         }
@@ -290,7 +310,7 @@ impl CellGrid {
                 let base = (row * nx) as usize;
                 let lo = self.cell_start[base + c0 as usize] as usize;
                 let hi = self.cell_start[base + c1 as usize + 1] as usize;
-                if lo < hi {
+                if lo < hi && !skipped(lo, hi) {
                     run(lo, hi);
                 }
             }
@@ -339,6 +359,20 @@ impl CellGrid {
                 row_u
             };
             let base = row as u64 * nx as u64;
+            // A row whose cells in reach hold only skipped particles (dense and in one piece:
+            // away from the seams).
+            if self.dense && !seam {
+                let first = (ix - rings[0][0]).max(0);
+                let last = (ix + rings[0][1]).min(nx - 1);
+                if first > last {
+                    continue;
+                }
+                let s = self.cell_start[(base + first as u64) as usize] as usize;
+                let e = self.cell_start[(base + last as u64) as usize + 1] as usize;
+                if skipped(s, e) {
+                    continue;
+                }
+            }
             // Neighbouring cells of a row merge into one run of memory.
             let mut open: Option<(usize, usize)> = None;
             for dc in -rings[0][0]..=rings[0][1] {
@@ -350,10 +384,13 @@ impl CellGrid {
                 } else {
                     col_u
                 };
-                let gap_x = self.gap(0, col_u, px, cell[0], seam);
                 let (s, e, lm) = self.cell(base + col as u64);
+                if s == e || skipped(s, e) {
+                    continue;
+                }
+                let gap_x = self.gap(0, col_u, px, cell[0], seam);
                 let lim = if OWN { reach } else { finite_max(reach, lm) };
-                if s == e || gap_x * gap_x + gap_y * gap_y >= lim * lim {
+                if gap_x * gap_x + gap_y * gap_y >= lim * lim {
                     continue;
                 }
                 match open {
@@ -680,6 +717,57 @@ mod tests {
                 2 * seen_own < seen_wide,
                 "{seen_own} candidates, {seen_wide} wide"
             );
+        }
+    }
+
+    /// A walk that skips a range of particles hands over the same particles outside it, in
+    /// the same order, as the walk that skips none, and leaves out cells (dense, periodic
+    /// and sparse grids; ranges before, around and after the particle).
+    #[test]
+    fn skipping_walks_keep_every_particle_outside_the_skip_in_order() {
+        let grids = [
+            ([None, None], 12.0, 700),
+            ([Some([0.0, 12.0]), Some([0.0, 12.0])], 12.0, 700),
+            ([None, None], 1e5, 300),
+        ];
+        for (period, spread, n) in grids {
+            let mut p = scattered(n, spread, 23);
+            let mut rnd = crate::testing::uniform(8);
+            for l in p.l.iter_mut() {
+                *l = 0.5 + 0.8 * rnd();
+            }
+            let mut g = CellGrid::new(0.5, period);
+            g.rebuild(&mut p);
+            let (mut all, mut kept) = (0, 0);
+            for i in 0..p.len() {
+                let (px, py, reach) = (p.x[i], p.y[i], p.l[i]);
+                for skip in [i.saturating_sub(150)..i + 1, 0..i, i..i + 300, 0..0] {
+                    // What a walk hands over, less the skipped particles (which the
+                    // skipping walk may still hand over in a cell it keeps).
+                    let walk = |skipping: bool, count: &mut usize| {
+                        let mut found = Vec::new();
+                        let mut take = |lo: usize, hi: usize| {
+                            *count += hi - lo;
+                            found.extend((lo..hi).filter(|j| !skip.contains(j)));
+                        };
+                        if skipping {
+                            g.for_each_run_skipping(px, py, reach, skip.clone(), &mut take);
+                        } else {
+                            g.for_each_run(px, py, reach, &mut take);
+                        }
+                        found
+                    };
+                    let skipping = walk(true, &mut kept);
+                    let reference = walk(false, &mut all);
+                    assert_eq!(skipping, reference, "particle {i}, skip {skip:?}");
+                }
+            }
+            if period[0].is_none() && spread < 100.0 {
+                assert!(
+                    kept < all,
+                    "{kept} candidates against {all}: nothing skipped"
+                );
+            }
         }
     }
 

@@ -487,7 +487,10 @@ fn accelerations_with<S: Shape, const WALLS: bool>(
                 [bx[k], by[k]] = b;
             };
             let mut acc = [0.0; 4];
-            grid.for_each_run(xi, yi, reach, |lo, hi| {
+            // With pairs once, the particles from the previous block's start up to i take
+            // nothing here: their cells are left out of the walk.
+            let skip = if pairs_once { d0..i + 1 } else { 0..0 };
+            grid.for_each_run_skipping(xi, yi, reach, skip, |lo, hi| {
                 // Local sums: the closure's captures live in memory, these in registers.
                 let mut a = acc;
                 let slices = (&x[..], &y[..], &l[..]);
