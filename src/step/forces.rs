@@ -255,6 +255,20 @@ impl ViscousPairs<'_> {
         r: f64,
     ) -> Option<[f64; 2]> {
         let seen = view.map_or(1.0, |w| w.visibility(at, [at[0] - dx, at[1] - dy]));
+        self.pull_seen::<S>(f, seen, (i, j), [dx, dy], r)
+    }
+
+    /// [`ViscousPairs::pull`] with j's visibility σ_ij through i's view given (1 without a
+    /// view), for a walk that has it already.
+    #[inline(always)]
+    pub fn pull_seen<S: Shape>(
+        &self,
+        f: &Flow,
+        seen: f64,
+        (i, j): (usize, usize),
+        [dx, dy]: [f64; 2],
+        r: f64,
+    ) -> Option<[f64; 2]> {
         if seen == 0.0 {
             return None;
         }

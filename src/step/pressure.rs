@@ -34,7 +34,7 @@
 use crate::dual::Dual;
 use crate::geometry::finite_max;
 use crate::kernel::{Factors, Kernel, Shape};
-use crate::step::boundary::{WallViews, for_each_ghost};
+use crate::step::boundary::{WallView, WallViews, for_each_ghost};
 use crate::step::forces::{Flow, ViscousPairs};
 use crate::step::neighbours::CellGrid;
 use crate::world::particles::Particles;
@@ -265,6 +265,9 @@ fn each(
     }
 }
 
+/// A visibility σ with its gradients by the two points (`WallView::visibility_grad`).
+type Seen = (f64, [f64; 2], [f64; 2]);
+
 /// One kernel term of a pair taken once beside a wall: −V_j c ∂(W σ)/∂p_i into i's sums
 /// `a` and −V_i c ∂(W σ)/∂p_j into j's `b`, with `w_dw` = (W, W'/r) at r, d = p_i − p_j (so
 /// ∇_i W = W' d/r and ∇_j W = −W' d/r), and `seen` = σ with its gradients by p_i and by p_j
@@ -273,7 +276,7 @@ fn each(
 fn pair_term(
     c: f64,
     (w, dw): (f64, f64),
-    seen: Option<(f64, [f64; 2], [f64; 2])>,
+    seen: Option<Seen>,
     [dx, dy]: [f64; 2],
     (vi, vj): (f64, f64),
     a: &mut [f64; 4],
@@ -352,12 +355,23 @@ fn accelerations_with<S: Shape, const WALLS: bool>(
                 };
                 let r = r2.sqrt();
                 let pj = [xi - dx, yi - dy];
+                // σ_ij with its gradients where the pressure term takes them; the viscosity
+                // reads its σ there rather than computing it again (the same bits).
+                let gi = view
+                    .filter(|_| r2 != 0.0 && r < reach)
+                    .map(|v| v.visibility_grad([xi, yi], pj));
                 if let Some(vp) = viscous
                     && vp.reaches(&flow, i, j, r2)
-                    && let Some([ex, ey]) = vp.pull::<S>(&flow, view, (i, j), [xi, yi], [dx, dy], r)
                 {
-                    a[2] += ex;
-                    a[3] += ey;
+                    let seen = match (view, gi) {
+                        (None, _) => 1.0,
+                        (Some(_), Some((sg, _, _))) => sg,
+                        (Some(v), None) => v.visibility([xi, yi], pj),
+                    };
+                    if let Some([ex, ey]) = vp.pull_seen::<S>(&flow, seen, (i, j), [dx, dy], r) {
+                        a[2] += ex;
+                        a[3] += ey;
+                    }
                 }
                 if r2 == 0.0 {
                     return;
@@ -373,13 +387,12 @@ fn accelerations_with<S: Shape, const WALLS: bool>(
                 // (j's): a_i −= V_j c_i ∂(W_ij σ_ij)/∂p_i + V_j c_j ∂(W_ji σ_ji)/∂p_i.
                 if r < reach {
                     let (w, dw) = S::w_dw(ki, r);
-                    match view {
+                    match gi {
                         None => {
                             a[0] -= vol[j] * ci * dw * dx;
                             a[1] -= vol[j] * ci * dw * dy;
                         }
-                        Some(v) => {
-                            let (sg, ga, _) = v.visibility_grad([xi, yi], pj);
+                        Some((sg, ga, _)) => {
                             a[0] -= vol[j] * ci * (dw * dx * sg + w * ga[0]);
                             a[1] -= vol[j] * ci * (dw * dy * sg + w * ga[1]);
                         }
@@ -421,16 +434,29 @@ fn accelerations_with<S: Shape, const WALLS: bool>(
                 let (pi, pj) = ([xi, yi], [xi - dx, yi - dy]);
                 let jview = views.and_then(|v| v.get(j));
                 let open = view.is_none() && jview.is_none();
+                // σ_ij and σ_ji with their gradients where the pressure terms take them (σ_ji's
+                // by p_j and by p_i in the order i's has them); the viscosity reads its σ
+                // there rather than computing it again (the same bits).
+                let pressed = r2 != 0.0 && !open;
+                let gi = view
+                    .filter(|_| pressed && r < reach)
+                    .map(|v| v.visibility_grad(pi, pj));
+                let gj = jview.filter(|_| pressed && r < lj).map(|v| {
+                    let (sg, ga, gb) = v.visibility_grad(pj, pi);
+                    (sg, gb, ga)
+                });
                 if let Some(vp) = viscous
                     && vp.reaches(&flow, i, j, r2)
                 {
+                    let sigma = |v: Option<&WallView>, g: Option<Seen>, (a, b)| match (v, g) {
+                        (None, _) => 1.0,
+                        (Some(_), Some((sg, _, _))) => sg,
+                        (Some(v), None) => v.visibility(a, b),
+                    };
                     let seen = if open {
                         [1.0, 1.0]
                     } else {
-                        [
-                            view.map_or(1.0, |w| w.visibility(pi, pj)),
-                            jview.map_or(1.0, |w| w.visibility(pj, pi)),
-                        ]
+                        [sigma(view, gi, (pi, pj)), sigma(jview, gj, (pj, pi))]
                     };
                     if seen != [0.0, 0.0] {
                         let [ei, ej] = vp.pair::<S>(&flow, (i, j), [dx, dy], r, seen);
@@ -471,18 +497,12 @@ fn accelerations_with<S: Shape, const WALLS: bool>(
                 // i's term, W_ij σ_ij through i's view; j's, W_ji σ_ji through j's.
                 let mut b = [bx[k], by[k]];
                 if r < reach {
-                    let seen = view.map(|v| v.visibility_grad(pi, pj));
                     let vv = (vi, vj);
-                    pair_term(ci, S::w_dw(ki, r), seen, [dx, dy], vv, a, &mut b);
+                    pair_term(ci, S::w_dw(ki, r), gi, [dx, dy], vv, a, &mut b);
                 }
                 if r < lj {
-                    // σ_ji's gradients by p_j and by p_i, in the order i's has them.
-                    let seen = jview.map(|v| {
-                        let (sg, ga, gb) = v.visibility_grad(pj, pi);
-                        (sg, gb, ga)
-                    });
                     let vv = (vi, vj);
-                    pair_term(cj, S::w_dw(factors(j), r), seen, [dx, dy], vv, a, &mut b);
+                    pair_term(cj, S::w_dw(factors(j), r), gj, [dx, dy], vv, a, &mut b);
                 }
                 [bx[k], by[k]] = b;
             };
