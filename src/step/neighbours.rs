@@ -589,6 +589,23 @@ mod tests {
         p
     }
 
+    /// A scattered cloud whose supports are `support(u, v)` of two uniform numbers, binned
+    /// on a grid of 0.5 m cells.
+    fn supported_cloud(
+        (n, spread, seed): (usize, f64, u64),
+        period: [Option<[f64; 2]>; 2],
+        support: impl Fn(f64, f64) -> f64,
+    ) -> (Particles, CellGrid) {
+        let mut p = scattered(n, spread, seed);
+        let mut rnd = crate::testing::uniform(seed + 77);
+        for l in p.l.iter_mut() {
+            *l = support(rnd(), rnd());
+        }
+        let mut g = CellGrid::new(0.5, period);
+        g.rebuild(&mut p);
+        (p, g)
+    }
+
     fn brute(p: &Particles, i: usize, l: f64, grid: &CellGrid) -> Vec<u32> {
         let mut v: Vec<u32> = (0..p.len())
             .filter(|&j| {
@@ -682,13 +699,7 @@ mod tests {
     #[test]
     fn walks_within_their_own_reach_find_what_the_wide_walk_finds_there() {
         for period in [[None, None], [Some([0.0, 12.0]), Some([0.0, 12.0])]] {
-            let mut p = scattered(700, 12.0, 22);
-            let mut rnd = crate::testing::uniform(7);
-            for l in p.l.iter_mut() {
-                *l = 0.5 + 4.0 * rnd() * rnd();
-            }
-            let mut g = CellGrid::new(0.5, period);
-            g.rebuild(&mut p);
+            let (p, g) = supported_cloud((700, 12.0, 22), period, |u, v| 0.5 + 4.0 * u * v);
             let (mut seen_own, mut seen_wide) = (0, 0);
             for i in 0..p.len() {
                 let (px, py, reach) = (p.x[i], p.y[i], 0.6);
@@ -731,13 +742,7 @@ mod tests {
             ([None, None], 1e5, 300),
         ];
         for (period, spread, n) in grids {
-            let mut p = scattered(n, spread, 23);
-            let mut rnd = crate::testing::uniform(8);
-            for l in p.l.iter_mut() {
-                *l = 0.5 + 0.8 * rnd();
-            }
-            let mut g = CellGrid::new(0.5, period);
-            g.rebuild(&mut p);
+            let (p, g) = supported_cloud((n, spread, 23), period, |u, _| 0.5 + 0.8 * u);
             let (mut all, mut kept) = (0, 0);
             for i in 0..p.len() {
                 let (px, py, reach) = (p.x[i], p.y[i], p.l[i]);
