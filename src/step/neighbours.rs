@@ -16,6 +16,10 @@ use crate::geometry::{ceil_i64, finite_max, finite_min, floor_i64, min_image_hal
 use crate::world::particles::Particles;
 use rayon::prelude::*;
 
+/// Columns whose index and gap a cell walk keeps for all its rows (a walk out to 4 l₀ spans
+/// 9 cells of l₀; 1D walks at `max_ratio = 32` span more and compute the rest per row).
+const COLUMNS_CACHED: usize = 12;
+
 /// Cell structure over the particles. Rebuilt (and the particles reordered) every step.
 #[derive(Debug, Default)]
 pub struct CellGrid {
@@ -345,6 +349,28 @@ impl CellGrid {
         // same cells and gaps bit for bit. (The images and the wrapping were 7 % of the
         // instructions of `shallows bench`, on the walks of periodic lakes that never wrap.)
         let seam = self.wraps(px, py, reach);
+        // Each column's index (−1 off the grid) and gap, once a walk instead of once a row;
+        // as many as the cache holds (the widest walks, at 4 l₀ fronts, compute the rest in
+        // the row loop).
+        let column = |dc: i64| -> (i64, f64) {
+            let col_u = ix + dc;
+            let col = if seam && self.period[0].is_some() {
+                wrap_index(col_u, nx)
+            } else if col_u < 0 || col_u >= nx {
+                return (-1, 0.0);
+            } else {
+                col_u
+            };
+            (col, self.gap(0, col_u, px, cell[0], seam))
+        };
+        let mut columns = [(0i64, 0.0f64); COLUMNS_CACHED];
+        for (k, c) in columns.iter_mut().enumerate() {
+            let dc = k as i64 - rings[0][0];
+            if dc > rings[0][1] {
+                break;
+            }
+            *c = column(dc);
+        }
         for dr in -rings[1][0]..=rings[1][1] {
             let row_u = iy + dr;
             let gap_y = self.gap(1, row_u, py, cell[1], seam);
@@ -376,19 +402,19 @@ impl CellGrid {
             // Neighbouring cells of a row merge into one run of memory.
             let mut open: Option<(usize, usize)> = None;
             for dc in -rings[0][0]..=rings[0][1] {
-                let col_u = ix + dc;
-                let col = if seam && self.period[0].is_some() {
-                    wrap_index(col_u, nx)
-                } else if col_u < 0 || col_u >= nx {
-                    continue;
+                let k = (dc + rings[0][0]) as usize;
+                let (col, gap_x) = if k < COLUMNS_CACHED {
+                    columns[k]
                 } else {
-                    col_u
+                    column(dc)
                 };
+                if col < 0 {
+                    continue;
+                }
                 let (s, e, lm) = self.cell(base + col as u64);
                 if s == e || skipped(s, e) {
                     continue;
                 }
-                let gap_x = self.gap(0, col_u, px, cell[0], seam);
                 let lim = if OWN { reach } else { finite_max(reach, lm) };
                 if gap_x * gap_x + gap_y * gap_y >= lim * lim {
                     continue;
