@@ -108,8 +108,13 @@ fn passes(c: &mut Criterion) {
     };
     g.bench_function("force_walk", |b| {
         b.iter(|| {
-            let v = Some(&viscous);
-            pressure::accelerations(&grid, &kernel, &around, &href, &coef, &kf, v, &mut p)
+            let inputs = pressure::ForceInputs {
+                href: &href,
+                coef: &coef,
+                kf: &kf,
+                viscous: Some(&viscous),
+            };
+            pressure::accelerations(&grid, &kernel, &around, inputs, &mut p)
         })
     });
     // A circular wall of 10⁴ segments just inside the lake's square: most particles are far

@@ -545,16 +545,13 @@ impl Stepper {
             kernel,
             largest: (self.model.shock_viscosity > 0.0).then_some(shock_nu),
         });
-        pressure::accelerations(
-            &self.grid,
-            &kernel,
-            &around,
-            &self.href,
-            &self.coef,
-            &self.kf,
-            viscous.as_ref(),
-            p,
-        );
+        let inputs = pressure::ForceInputs {
+            href: &self.href,
+            coef: &self.coef,
+            kf: &self.kf,
+            viscous: viscous.as_ref(),
+        };
+        pressure::accelerations(&self.grid, &kernel, &around, inputs, p);
         self.shifting(p);
         let t3 = Instant::now();
         self.times.neighbours += (t1 - t0).as_secs_f64();

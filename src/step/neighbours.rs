@@ -386,8 +386,8 @@ impl CellGrid {
             };
             let base = row as u64 * nx as u64;
             // A row whose cells in reach hold only skipped particles (dense and in one piece:
-            // away from the seams).
-            if self.dense && !seam {
+            // away from the seams; walks that skip nothing do not look).
+            if self.dense && !seam && !skip.is_empty() {
                 let first = (ix - rings[0][0]).max(0);
                 let last = (ix + rings[0][1]).min(nx - 1);
                 if first > last {

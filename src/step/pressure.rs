@@ -187,10 +187,22 @@ pub fn coefficients(around: &Around, p: &Particles, href: &mut Vec<f64>, coef: &
         });
 }
 
+/// What the force walk reads besides the particles, the grid and the walls.
+#[derive(Clone, Copy)]
+pub struct ForceInputs<'a> {
+    /// The rest depths H_i (m), from [`coefficients`].
+    pub href: &'a [f64],
+    /// The coefficients c_i (m/s²), from [`coefficients`].
+    pub coef: &'a [f64],
+    /// Each particle's kernel factors at its support ([`Kernel::factors_at`]), or one set
+    /// for all when the support is fixed.
+    pub kf: &'a [Factors],
+    /// E5's viscous pair term, if it rides in the walk.
+    pub viscous: Option<&'a ViscousPairs<'a>>,
+}
+
 /// The balanced accelerations (module docs) into `p.ax`, `p.ay`, replacing what was there.
-/// `href` and `coef` are from [`coefficients`], `kf` holds each particle's kernel factors at
-/// its support ([`Kernel::factors_at`]), or one set for all when the support is fixed. With
-/// `viscous`, the same walk adds E5's viscous acceleration
+/// With `inputs.viscous`, the same walk adds E5's viscous acceleration
 /// ([`crate::step::forces::viscosity`]'s, to round-off: the sums run in another order) instead
 /// of walking the neighbourhood again.
 ///
@@ -199,40 +211,32 @@ pub fn coefficients(around: &Around, p: &Particles, href: &mut Vec<f64>, coef: &
 /// where the two lie in one block of `block_len` consecutive particles or in two
 /// neighbouring ones, which halves most of the pair work; the blocks depend on the particle
 /// count only, so the result is the same on any number of threads.
-#[allow(clippy::too_many_arguments)]
 pub fn accelerations(
     grid: &CellGrid,
     kernel: &Kernel,
     around: &Around,
-    href: &[f64],
-    coef: &[f64],
-    kf: &[Factors],
-    viscous: Option<&ViscousPairs>,
+    inputs: ForceInputs,
     p: &mut Particles,
 ) {
     let block = Some(block_len(p.len()));
-    accelerations_in(grid, kernel, around, href, coef, kf, viscous, block, p);
+    accelerations_in(grid, kernel, around, inputs, block, p);
 }
 
 /// [`accelerations`] with blocks of `block` particles, or with every pair evaluated from both
 /// of its sides (`None`: the reference the tests hold the blocks to).
-#[allow(clippy::too_many_arguments)]
 fn accelerations_in(
     grid: &CellGrid,
     kernel: &Kernel,
     around: &Around,
-    href: &[f64],
-    coef: &[f64],
-    kf: &[Factors],
-    viscous: Option<&ViscousPairs>,
+    inputs: ForceInputs,
     block: Option<usize>,
     p: &mut Particles,
 ) {
     // Without walls the pair walk is compiled knowing it: no view lookups a pair.
     if around.views.is_some() {
-        crate::kernel::with_shape!(kernel, S => accelerations_with::<S, true>(grid, around, href, coef, kf, viscous, block, p))
+        crate::kernel::with_shape!(kernel, S => accelerations_with::<S, true>(grid, around, inputs, block, p))
     } else {
-        crate::kernel::with_shape!(kernel, S => accelerations_with::<S, false>(grid, around, href, coef, kf, viscous, block, p))
+        crate::kernel::with_shape!(kernel, S => accelerations_with::<S, false>(grid, around, inputs, block, p))
     }
 }
 
@@ -266,7 +270,18 @@ fn each(
 }
 
 /// A visibility σ with its gradients by the two points (`WallView::visibility_grad`).
-type Seen = (f64, [f64; 2], [f64; 2]);
+type SeenGrad = (f64, [f64; 2], [f64; 2]);
+
+/// σ of b from a through `view` (1 without one): the σ of `grad` where the walk has taken
+/// it with its gradients already (the same bits as [`WallView::visibility`]), else computed.
+#[inline(always)]
+fn sigma(view: Option<&WallView>, grad: Option<SeenGrad>, a: [f64; 2], b: [f64; 2]) -> f64 {
+    match (view, grad) {
+        (None, _) => 1.0,
+        (Some(_), Some((sg, _, _))) => sg,
+        (Some(v), None) => v.visibility(a, b),
+    }
+}
 
 /// One kernel term of a pair taken once beside a wall: −V_j c ∂(W σ)/∂p_i into i's sums
 /// `a` and −V_i c ∂(W σ)/∂p_j into j's `b`, with `w_dw` = (W, W'/r) at r, d = p_i − p_j (so
@@ -276,7 +291,7 @@ type Seen = (f64, [f64; 2], [f64; 2]);
 fn pair_term(
     c: f64,
     (w, dw): (f64, f64),
-    seen: Option<Seen>,
+    seen: Option<SeenGrad>,
     [dx, dy]: [f64; 2],
     (vi, vj): (f64, f64),
     a: &mut [f64; 4],
@@ -298,17 +313,19 @@ fn pair_term(
     }
 }
 
-#[allow(clippy::too_many_arguments)]
 fn accelerations_with<S: Shape, const WALLS: bool>(
     grid: &CellGrid,
     around: &Around,
-    href: &[f64],
-    coef: &[f64],
-    kf: &[Factors],
-    viscous: Option<&ViscousPairs>,
+    inputs: ForceInputs,
     block: Option<usize>,
     p: &mut Particles,
 ) {
+    let ForceInputs {
+        href,
+        coef,
+        kf,
+        viscous,
+    } = inputs;
     let n = p.len();
     let (block, pairs_once) = (block.unwrap_or(block_len(n)), block.is_some());
     let flow = Flow {
@@ -363,11 +380,7 @@ fn accelerations_with<S: Shape, const WALLS: bool>(
                 if let Some(vp) = viscous
                     && vp.reaches(&flow, i, j, r2)
                 {
-                    let seen = match (view, gi) {
-                        (None, _) => 1.0,
-                        (Some(_), Some((sg, _, _))) => sg,
-                        (Some(v), None) => v.visibility([xi, yi], pj),
-                    };
+                    let seen = sigma(view, gi, [xi, yi], pj);
                     if let Some([ex, ey]) = vp.pull_seen::<S>(&flow, seen, (i, j), [dx, dy], r) {
                         a[2] += ex;
                         a[3] += ey;
@@ -448,15 +461,10 @@ fn accelerations_with<S: Shape, const WALLS: bool>(
                 if let Some(vp) = viscous
                     && vp.reaches(&flow, i, j, r2)
                 {
-                    let sigma = |v: Option<&WallView>, g: Option<Seen>, (a, b)| match (v, g) {
-                        (None, _) => 1.0,
-                        (Some(_), Some((sg, _, _))) => sg,
-                        (Some(v), None) => v.visibility(a, b),
-                    };
                     let seen = if open {
                         [1.0, 1.0]
                     } else {
-                        [sigma(view, gi, (pi, pj)), sigma(jview, gj, (pj, pi))]
+                        [sigma(view, gi, pi, pj), sigma(jview, gj, pj, pi)]
                     };
                     if seen != [0.0, 0.0] {
                         let [ei, ej] = vp.pair::<S>(&flow, (i, j), [dx, dy], r, seen);
@@ -897,9 +905,13 @@ mod tests {
         };
         let mut q = p.clone();
         let viscous = fused.then_some(&pairs);
-        accelerations_in(
-            &st.grid, &m.kernel, &around, &href, &coef, &kf, viscous, block, &mut q,
-        );
+        let inputs = ForceInputs {
+            href: &href,
+            coef: &coef,
+            kf: &kf,
+            viscous,
+        };
+        accelerations_in(&st.grid, &m.kernel, &around, inputs, block, &mut q);
         if !fused {
             let b = Some((m.bore_viscosity, &bore[..]));
             crate::step::forces::viscosity(&st.grid, &m.kernel, c, b, views, None, &mut q);
