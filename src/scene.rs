@@ -156,6 +156,10 @@ pub struct ModelSpec {
     /// reference depths (so its supports) are graded up to the deeper one's over this many
     /// spacings from the contact (`world::contact`; 0 = off). Default 40.
     pub contact_band: f64,
+    /// Bodies that are not at rest generated finer towards their dry edges, `{ band = 10.0,
+    /// finest = 0.25 }` (`world::dry_edges`; README, "Refinement and contacts"): for dam
+    /// breaks onto dry land. Absent: off.
+    pub dry_edges: Option<crate::world::dry_edges::DryEdges>,
 }
 
 impl Default for ModelSpec {
@@ -183,6 +187,7 @@ impl Default for ModelSpec {
             manning: None,
             refinement: None,
             contact_band: 40.0,
+            dry_edges: None,
         }
     }
 }
@@ -776,6 +781,23 @@ impl Scene {
                 ),
                 "40 (0 switches the grading off)",
             ));
+        }
+        if let Some(e) = m.dry_edges {
+            let band_ok = e.band.is_finite() && e.band > 0.0 && e.band <= 1000.0;
+            let finest_ok = e
+                .finest
+                .is_none_or(|f| f.is_finite() && (1.0 / 64.0..=1.0).contains(&f));
+            if !(band_ok && finest_ok) {
+                return Err(bad(
+                    "model",
+                    "dry_edges",
+                    format!(
+                        "band = {}, finest = {:?}: the band must lie in (0, 1000] spacings and finest in [1/64, 1]",
+                        e.band, e.finest
+                    ),
+                    "dry_edges = { band = 10.0 } (remove it to switch the grading off)",
+                ));
+            }
         }
         if let Some(r) = m.refinement {
             let max_ratio = match m.smoothing {

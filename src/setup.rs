@@ -326,15 +326,36 @@ impl Simulation {
         // The particles of each body, to tell a body the walls leave empty.
         let mut bodies = Vec::new();
         let walls = scene_walls(scene, &terrain)?;
+        let (rest, rest_bodies) = scene_rest(scene, &terrain, walls.as_ref());
+        let dim = scene.model.dimensions;
         for (k, body) in scene.fluid.iter().enumerate() {
             let before = particles.len();
             off_the_terrain(scene, k, &terrain, origin)?;
+            // A body at rest keeps its edges where they are: grading them buys nothing and
+            // its finest particles would set the step.
+            let others = |q: [f64; 2]| {
+                scene
+                    .fluid
+                    .iter()
+                    .enumerate()
+                    .any(|(j, f)| j != k && fluid::wets(f, dim, &terrain, q))
+            };
+            let grading = scene
+                .model
+                .dry_edges
+                .filter(|_| !rest_bodies.get(k).is_some_and(|r| r.at_rest))
+                .map(|edges| fluid::Grading {
+                    edges,
+                    others: &others,
+                    period: [scene.model.periodic_x, scene.model.periodic_y],
+                });
             if fluid::fill_between(
                 body,
                 scene.model.dx,
-                scene.model.dimensions,
+                dim,
                 &terrain,
                 walls.as_ref(),
+                grading.as_ref(),
                 &mut particles,
             ) == 0
                 && fluid::fill(
@@ -393,7 +414,6 @@ impl Simulation {
         }
         let openings = scene_openings(scene, &terrain);
         check_openings_inside(scene, &openings, walls.as_ref())?;
-        let (rest, rest_bodies) = scene_rest(scene, &terrain, walls.as_ref());
         let mut model = scene.model.model();
         model.friction = friction;
         let mut sim = Simulation::with_rest(terrain, walls, rest, particles, model)?;

@@ -130,3 +130,62 @@ fn ritter_2d_splitting_thins_the_front() {
     assert!(f1.abs() < 0.7 * f0.abs(), "front {f0} → {f1}");
     assert!(dv < 1e-13 && stats.momentum_error < 1e-13, "{dv} {stats:?}");
 }
+
+/// Generation finer towards the dry edges (issue 18, `world::dry_edges`) in the 1D channel
+/// at four resolutions: the 1 %-depth front within 2 Δx of Ritter's (measured −0.94, −1.05,
+/// −0.89, +0.14 Δx) and its error falling with each refinement, the fan's mean error falling
+/// too (0.39, 0.19, 0.11, 0.073 %) and within the 0.7 % goal at Δx = 0.05 m. The uniform
+/// lattice's front falls 6 Δx short at the finest (its tip particle holds more water than
+/// lies beyond the 1 % point).
+#[test]
+fn ritter_1d_dry_edges_place_the_front() {
+    let run = |dx: f64, graded: bool| {
+        let mut s = ritter_scene(1, dx, 32.0, 1.0);
+        if graded {
+            s.model.dry_edges = Some(Default::default());
+        }
+        let mut sim = Simulation::from_scene(&s).unwrap();
+        let v0 = sim.particles().total_volume();
+        sim.advance_to(0.4).unwrap();
+        let (f, a) = ritter_front_at(&sim, 0.0, 0.01);
+        assert!((sim.particles().total_volume() - v0).abs() < 1e-13 * v0);
+        (ritter_error(&sim, 0.0), (f - a) / dx)
+    };
+    let dxs = [0.05, 0.025, 0.0125, 0.00625];
+    let graded: Vec<(f64, f64)> = dxs.iter().map(|&dx| run(dx, true)).collect();
+    let (_, uniform_front) = run(0.00625, false);
+    println!("graded 1D: {graded:?}; uniform front at the finest {uniform_front:.2} dx");
+    assert!(graded.iter().all(|&(_, f)| f.abs() < 2.0), "{graded:?}");
+    for (w, d) in graded.windows(2).zip(dxs.windows(2)) {
+        assert!(w[1].0 < w[0].0, "the fan's error must fall: {graded:?}");
+        assert!(
+            (w[1].1 * d[1]).abs() < (w[0].1 * d[0]).abs(),
+            "the front's error must fall: {graded:?}"
+        );
+    }
+    assert!(graded[0].0 < 0.007, "{graded:?}");
+    assert!(uniform_front.abs() > 2.0, "{uniform_front}");
+}
+
+/// The same in the 2D strip at Δx = 0.05 m: the fan's mean error within the 0.7 % goal
+/// (measured 0.48 % against 0.85 % uniform) and the front within 2 Δx (−0.42 Δx against
+/// −5.3 Δx), volume exact.
+#[test]
+fn ritter_2d_dry_edges_place_the_front() {
+    let dx = 0.05;
+    let mut s = ritter_scene(2, dx, 4.0, 0.5);
+    s.model.dry_edges = Some(Default::default());
+    let mut sim = Simulation::from_scene(&s).unwrap();
+    let v0 = sim.particles().total_volume();
+    assert!((v0 - 1.0).abs() < 1e-12, "{v0}");
+    sim.advance_to(0.4).unwrap();
+    let e = ritter_error(&sim, 0.25);
+    let (f, a) = ritter_front_at(&sim, 0.25, 0.01);
+    println!(
+        "graded 2D dx = 0.05: L1 {e:.5}, front {:.2} dx",
+        (f - a) / dx
+    );
+    assert!(e < 0.007, "{e}");
+    assert!((f - a).abs() < 2.0 * dx, "{f} {a}");
+    assert!((sim.particles().total_volume() - v0).abs() < 1e-13 * v0);
+}

@@ -16,6 +16,7 @@ use crate::sim::Simulation;
 use crate::step::WallModel;
 use crate::step::correction::Corrections;
 use crate::step::refine::Refinement;
+use crate::world::dry_edges::DryEdges;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -40,6 +41,8 @@ pub struct Mode {
     pub riemann_dissipation: f64,
     /// The shock viscosity q (`[model] shock_viscosity`); `None` for the default of the form.
     pub shock_viscosity: Option<f64>,
+    /// Generation finer towards dry edges (`[model] dry_edges`); `None`: off.
+    pub dry_edges: Option<DryEdges>,
 }
 
 /// The correction modes every case runs with: the default (the balanced form, its walls and
@@ -56,6 +59,7 @@ pub fn modes() -> Vec<Mode> {
         refinement: None,
         riemann_dissipation: 0.0,
         shock_viscosity: None,
+        dry_edges: None,
     };
     let by = |n: &str| Corrections::named(n).expect("a named mode");
     let mirror = Some(WallModel::Mirror);
@@ -70,6 +74,10 @@ pub fn modes() -> Vec<Mode> {
         Mode {
             refinement: Some(Refinement::default()),
             ..mode("refined", Corrections::BALANCED, None, 0.0)
+        },
+        Mode {
+            dry_edges: Some(DryEdges::default()),
+            ..mode("graded", Corrections::BALANCED, None, 0.0)
         },
         no_shock(Mode {
             riemann_dissipation: 0.25,
@@ -99,6 +107,7 @@ pub fn wall_variants() -> Vec<Mode> {
             refinement: None,
             riemann_dissipation: 0.0,
             shock_viscosity: None,
+            dry_edges: None,
         })
         .collect()
 }
@@ -180,6 +189,11 @@ impl Case {
             Case::LakeBumpyWalls => "lake_bumpy_walls",
             Case::Cylindrical => "cylindrical",
         }
+    }
+
+    /// True for the dam breaks onto dry land, the cases generation towards dry edges changes.
+    pub fn has_dry_front(self) -> bool {
+        matches!(self, Case::Ritter1d | Case::Ritter2d | Case::Cylindrical)
     }
 
     /// True for the cases with walls, which also run every wall variant.
@@ -321,6 +335,9 @@ pub fn suite(quick: bool) -> Vec<Job> {
         } else if case.has_walls() {
             ms.extend(wall_variants());
         }
+        // Grading towards dry edges changes only bodies that are not at rest and have a dry
+        // edge: the dry-bed dam breaks.
+        ms.retain(|m| m.dry_edges.is_none() || case.has_dry_front());
         for mode in ms {
             for dx in case.resolutions(quick) {
                 jobs.push(Job { case, mode, dx });
@@ -375,6 +392,7 @@ impl Mode {
         spec.refinement = self.refinement;
         spec.riemann_dissipation = self.riemann_dissipation;
         spec.shock_viscosity = self.shock_viscosity;
+        spec.dry_edges = self.dry_edges;
     }
 }
 

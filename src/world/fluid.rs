@@ -13,6 +13,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::geometry::{Rect, point_in_ring};
+use crate::world::dry_edges::{DryEdges, EdgeMap, Ground};
 use crate::world::particles::Particles;
 use crate::world::terrain::Terrain;
 use crate::world::walls::Walls;
@@ -81,7 +82,18 @@ const CROWD: f64 = 0.5;
 /// Appends the particles of one fluid body; returns how many were added. In 1D
 /// (`dim` = 1) the body's x-extent is filled along y = 0 and V_i is a volume per unit width.
 pub fn fill(spec: &FluidSpec, dx: f64, dim: u8, terrain: &Terrain, out: &mut Particles) -> usize {
-    fill_between(spec, dx, dim, terrain, None, out)
+    fill_between(spec, dx, dim, terrain, None, None, out)
+}
+
+/// How a body is generated finer towards its dry edges (`world::dry_edges`): the choice, and
+/// what lies round the body.
+pub struct Grading<'a> {
+    /// The band and the finest spacing.
+    pub edges: DryEdges,
+    /// True where another body has water (its edge there is a contact, not a dry edge).
+    pub others: &'a dyn Fn([f64; 2]) -> bool,
+    /// The periodic axes (m): a body cut by a seam continues across it.
+    pub period: [Option<[f64; 2]>; 2],
 }
 
 /// [`fill`] inside walls, so that the particles tile the water up to the walls: the lattice
@@ -89,12 +101,15 @@ pub fn fill(spec: &FluidSpec, dx: f64, dim: u8, terrain: &Terrain, out: &mut Par
 /// wall, one every Δx along it. A lattice merely clipped at the walls leaves a strip of
 /// 0.4–1.3 Δx without particles along them, and water filled to a level there was missing:
 /// 2.8 % of a 3 m box at Δx = 5 cm, 3.3 % of the Faroe sea at Δx = 1 km.
+///
+/// With `grading`, the lattice cells within its band of a dry edge are halved towards it.
 pub fn fill_between(
     spec: &FluidSpec,
     dx: f64,
     dim: u8,
     terrain: &Terrain,
     walls: Option<&Walls>,
+    grading: Option<&Grading>,
     out: &mut Particles,
 ) -> usize {
     let before = out.len();
@@ -108,6 +123,19 @@ pub fn fill_between(
     } else {
         (n[1], s[0] * s[1])
     };
+    let graded = grading.and_then(|g| {
+        let edges = dry_edges(spec, dx, dim, terrain, walls, g, (min, max));
+        (!edges.is_empty()).then_some(Graded {
+            spec,
+            terrain,
+            walls,
+            dx,
+            dim,
+            choice: g.edges,
+            levels: g.edges.levels(dim),
+            edges,
+        })
+    });
     for j in 0..rows {
         for i in 0..n[0] {
             let shift = if dim == 2 && j % 2 == 1 { 0.25 } else { -0.25 };
@@ -119,6 +147,10 @@ pub fn fill_between(
                     min[1] + (j as f64 + 0.5) * s[1]
                 },
             ];
+            if let Some(g) = &graded {
+                g.place(p, s, 0, out);
+                continue;
+            }
             if let Some(poly) = &spec.polygon
                 && !point_in_ring(poly, p)
             {
@@ -139,6 +171,116 @@ pub fn fill_between(
         wall_layer(spec, dx, terrain, w, (min, max), out, before);
     }
     out.len() - before
+}
+
+/// The dry edges of a body: where its water (inside its outline, with a depth, in the walls'
+/// water) borders land that is dry (no other body's water, clear of the walls).
+fn dry_edges(
+    spec: &FluidSpec,
+    dx: f64,
+    dim: u8,
+    terrain: &Terrain,
+    walls: Option<&Walls>,
+    g: &Grading,
+    bounds: ([f64; 2], [f64; 2]),
+) -> EdgeMap {
+    let wrap = |q: [f64; 2]| {
+        let mut q = q;
+        for (k, per) in g.period.iter().enumerate() {
+            if let Some([a, b]) = *per {
+                q[k] = a + (q[k] - a).rem_euclid(b - a);
+            }
+        }
+        q
+    };
+    let ground = |q: [f64; 2]| {
+        let q = wrap(q);
+        if walls.is_some_and(|w| !w.contains(q)) {
+            Ground::Other
+        } else if wets(spec, dim, terrain, q) {
+            Ground::Water
+        } else if (g.others)(q) || walls.is_some_and(|w| !w.admits(q, 0.5 * dx)) {
+            Ground::Other
+        } else {
+            Ground::Dry
+        }
+    };
+    EdgeMap::find(bounds, dx, dim, g.edges.reach(dx), ground)
+}
+
+/// A body's lattice being generated finer towards its dry edges.
+struct Graded<'a> {
+    spec: &'a FluidSpec,
+    terrain: &'a Terrain,
+    walls: Option<&'a Walls>,
+    dx: f64,
+    dim: u8,
+    choice: DryEdges,
+    levels: u32,
+    edges: EdgeMap,
+}
+
+impl Graded<'_> {
+    /// Places the cell of `size` (m) centred at `c`, of halving `level`: halved again while
+    /// its spacing exceeds the target at its centre, else one particle with the cell's water
+    /// and the reference depth of the target spacing.
+    fn place(&self, c: [f64; 2], size: [f64; 2], level: u32, out: &mut Particles) {
+        let frac = self
+            .choice
+            .fraction(self.edges.distance(c), self.dx, self.dim);
+        if level < self.levels && frac < 0.5f64.powi(level as i32) {
+            let half = [0.5 * size[0], 0.5 * size[1]];
+            if self.dim == 1 {
+                for o in [-0.25, 0.25] {
+                    self.place([c[0] + o * size[0], 0.0], half, level + 1, out);
+                }
+            } else {
+                // Two rows, the upper shifted by half a child's spacing against the lower:
+                // the hexagonal pattern of the lattice (module doc), at half its spacing.
+                for (oy, shift) in [(-0.25, -0.25), (0.25, 0.25)] {
+                    for ox in [-0.25, 0.25] {
+                        let q = [c[0] + ox * size[0] + shift * half[0], c[1] + oy * size[1]];
+                        self.place(q, half, level + 1, out);
+                    }
+                }
+            }
+            return;
+        }
+        if let Some(poly) = &self.spec.polygon
+            && !point_in_ring(poly, c)
+        {
+            return;
+        }
+        if let Some(w) = self.walls
+            && !w.admits(c, LATTICE_CLEARANCE * self.dx)
+        {
+            return;
+        }
+        let depth = depth_at(self.spec, self.terrain, c);
+        if depth > 0.0 {
+            let area = if self.dim == 1 {
+                size[0]
+            } else {
+                size[0] * size[1]
+            };
+            out.push(c, self.spec.velocity, depth * area, depth);
+            *out.depth0.last_mut().expect("just pushed") = depth * frac.powi(self.dim as i32);
+        }
+    }
+}
+
+/// True when the body has water at `q`: inside its outline (in 1D, its x-extent) with a
+/// depth there.
+pub fn wets(spec: &FluidSpec, dim: u8, terrain: &Terrain, q: [f64; 2]) -> bool {
+    let Some((min, max)) = bounds(spec) else {
+        return false;
+    };
+    (0..dim as usize).all(|k| q[k] >= min[k] && q[k] <= max[k])
+        && spec
+            .polygon
+            .as_ref()
+            .is_none_or(|poly| point_in_ring(poly, q))
+        && depth_at(spec, terrain, q) > 0.0
 }
 
 /// The water depth a body gives at `p` (m): its `depth`, or its level (with any hump) above
@@ -374,6 +516,71 @@ mod tests {
         // a = 0.03 · 1.0746 = 0.03224 m: 62 columns, rows 0.02792 m apart: 25 → 26 rows.
         assert_eq!(n, 62 * 26);
         assert!((p.total_volume() - 1.5 * 2.0 * 0.7).abs() < 1e-12);
+    }
+
+    /// A 2 m × 0.5 m body, periodic across y, dry beyond x = 2 and another body's water
+    /// beyond x = 0: only the edge at x = 2 is graded. The volume stays exact (each child
+    /// carries its share of its parent's cell), the cells near the edge are halved to the
+    /// finest level, and the reference depths follow the target spacing.
+    #[test]
+    fn grading_halves_the_cells_at_the_dry_edge_only() {
+        let dx = 0.05;
+        let spec = body(
+            Some(Rect {
+                min: [0.0, 0.0],
+                max: [2.0, 0.5],
+            }),
+            None,
+            Some(1.0),
+            None,
+        );
+        let others = |q: [f64; 2]| q[0] < 0.0;
+        let grading = Grading {
+            edges: DryEdges::default(),
+            others: &others,
+            period: [None, Some([0.0, 0.5])],
+        };
+        let flat = Terrain::Flat(0.0);
+        let mut uniform = Particles::default();
+        fill(&spec, dx, 2, &flat, &mut uniform);
+        let mut p = Particles::default();
+        fill_between(&spec, dx, 2, &flat, None, Some(&grading), &mut p);
+        assert!(
+            (p.total_volume() - 1.0).abs() < 1e-12,
+            "{}",
+            p.total_volume()
+        );
+        let band = DryEdges::default().reach(dx);
+        for i in 0..p.len() {
+            let (x, y, area) = (p.x[i], p.y[i], p.vol[i]);
+            // A lattice cell holds dx² of water; the finest a sixteenth of it.
+            let level = (dx * dx / area).log(4.0).round() as i32;
+            assert!((0..=2).contains(&level), "({x}, {y}): area {area}");
+            if x < 2.0 - band - dx {
+                assert_eq!(level, 0, "({x}, {y}) is a band from the edge");
+                assert_eq!(p.depth0[i], 1.0);
+            }
+            if x > 2.0 - 0.2 * band {
+                assert_eq!(level, 2, "({x}, {y}) is at the edge");
+            }
+            // The reference depth follows the target spacing, (d / band)² within the band.
+            let target = ((2.0 - x) / band).clamp(0.25, 1.0);
+            assert!(
+                (p.depth0[i] - target * target).abs() < 0.03,
+                "({x}, {y}): {} against {}",
+                p.depth0[i],
+                target * target
+            );
+        }
+        // The band at x = 2 adds particles; the y seams and the contact at x = 0 add none.
+        let near_edge = |q: &Particles| (0..q.len()).filter(|&i| q.x[i] > 2.0 - band).count();
+        assert!(near_edge(&p) > 4 * near_edge(&uniform));
+        assert_eq!(
+            (0..p.len()).filter(|&i| p.x[i] < 2.0 - band - dx).count(),
+            (0..uniform.len())
+                .filter(|&i| uniform.x[i] < 2.0 - band - dx)
+                .count()
+        );
     }
 
     #[test]

@@ -3,6 +3,7 @@
 
 pub mod contact;
 pub mod dem;
+pub mod dry_edges;
 pub mod fluid;
 pub mod heightmap;
 pub mod openings;
