@@ -323,6 +323,8 @@ impl Simulation {
         // Per particle (by id, which is the push order): its body and its lattice depth.
         let mut body_of = Vec::new();
         let mut depth = Vec::new();
+        // Per particle: settled to its depth although its body is not at rest.
+        let mut settled = Vec::new();
         // The particles of each body, to tell a body the walls leave empty.
         let mut bodies = Vec::new();
         let walls = scene_walls(scene, &terrain)?;
@@ -344,10 +346,15 @@ impl Simulation {
                 .model
                 .dry_edges
                 .filter(|_| !rest_bodies.get(k).is_some_and(|r| r.at_rest))
-                .map(|edges| fluid::Grading {
-                    edges,
-                    others: &others,
-                    period: [scene.model.periodic_x, scene.model.periodic_y],
+                .map(|edges| {
+                    let g = fluid::Grading {
+                        edges,
+                        others: &others,
+                        period: [scene.model.periodic_x, scene.model.periodic_y],
+                    };
+                    let map =
+                        fluid::edge_map(body, scene.model.dx, dim, &terrain, walls.as_ref(), &g);
+                    (edges, map)
                 });
             if fluid::fill_between(
                 body,
@@ -355,7 +362,7 @@ impl Simulation {
                 dim,
                 &terrain,
                 walls.as_ref(),
-                grading.as_ref(),
+                grading.as_ref().map(|(e, m)| (*e, m)),
                 &mut particles,
             ) == 0
                 && fluid::fill(
@@ -376,6 +383,15 @@ impl Simulation {
             bodies.push(before..particles.len());
             body_of.resize(particles.len(), k);
             depth.extend_from_slice(&particles.h[before..]);
+            // A graded body's levels meet at seams where the sums are a few per cent off its
+            // depth (2.1 % on the shipped dam break); its particles two supports or more from
+            // a dry edge are settled to their depth below, those nearer keep the taper.
+            let clear = 2.0 * scene.model.smoothing_ratio * scene.model.dx;
+            settled.extend((before..particles.len()).map(|i| {
+                grading.as_ref().is_some_and(|(_, map)| {
+                    !map.is_empty() && map.distance([particles.x[i], particles.y[i]]) >= clear
+                })
+            }));
         }
         // Where bodies of different depths meet, the shallow side's supports are graded up
         // (world::contact); the walls' filter below keeps what it set.
@@ -411,6 +427,7 @@ impl Simulation {
             }
             body_of = kept(&body_of, &keep);
             depth = kept(&depth, &keep);
+            settled = kept(&settled, &keep);
         }
         let openings = scene_openings(scene, &terrain);
         check_openings_inside(scene, &openings, walls.as_ref())?;
@@ -473,7 +490,7 @@ impl Simulation {
         let mut targets: Vec<f64> = (0..depth.len())
             .map(|id| {
                 let k = body_of[id];
-                if at_rest[k] {
+                if at_rest[k] || settled[id] {
                     depth[id]
                 } else if open_level[k] {
                     depth[id] * coverage[id] / full[k]

@@ -132,9 +132,9 @@ fn ritter_2d_splitting_thins_the_front() {
 }
 
 /// Generation finer towards the dry edges (issue 18, `world::dry_edges`) in the 1D channel
-/// at four resolutions: the 1 %-depth front within 2 Δx of Ritter's (measured −0.94, −1.05,
-/// −0.89, +0.14 Δx) and its error falling with each refinement, the fan's mean error falling
-/// too (0.39, 0.19, 0.11, 0.073 %) and within the 0.7 % goal at Δx = 0.05 m. The uniform
+/// at four resolutions: the 1 %-depth front within 2 Δx of Ritter's (measured −0.90, −1.01,
+/// −0.73, −0.02 Δx) and its error falling with each refinement, the fan's mean error falling
+/// too (0.39, 0.20, 0.11, 0.073 %) and within the 0.7 % goal at Δx = 0.05 m. The uniform
 /// lattice's front falls 6 Δx short at the finest (its tip particle holds more water than
 /// lies beyond the 1 % point).
 #[test]
@@ -168,8 +168,11 @@ fn ritter_1d_dry_edges_place_the_front() {
 }
 
 /// The same in the 2D strip at Δx = 0.05 m: the fan's mean error within the 0.7 % goal
-/// (measured 0.48 % against 0.85 % uniform) and the front within 2 Δx (−0.42 Δx against
-/// −5.3 Δx), volume exact.
+/// (measured 0.37 % against 0.85 % uniform) and the front within 2 Δx (−0.38 Δx against
+/// −5.3 Δx). The particles two supports or more from the dry edges are settled to the
+/// depth, so the heights start flat where the levels meet (the unsettled sums stood 2.1 %
+/// high at a seam), and the body holds the sums' error more water: +0.15 % measured,
+/// conserved exactly from then on.
 #[test]
 fn ritter_2d_dry_edges_place_the_front() {
     let dx = 0.05;
@@ -177,7 +180,13 @@ fn ritter_2d_dry_edges_place_the_front() {
     s.model.dry_edges = Some(Default::default());
     let mut sim = Simulation::from_scene(&s).unwrap();
     let v0 = sim.particles().total_volume();
-    assert!((v0 - 1.0).abs() < 1e-12, "{v0}");
+    assert!((v0 - 1.0).abs() < 3e-3, "{v0}");
+    let p = sim.particles();
+    let flat = (0..p.len())
+        .filter(|&i| (0.3..1.7).contains(&p.x[i]))
+        .map(|i| (p.h[i] - 1.0).abs())
+        .fold(0.0, f64::max);
+    assert!(flat < 1e-9, "{flat}");
     sim.advance_to(0.4).unwrap();
     let e = ritter_error(&sim, 0.25);
     let (f, a) = ritter_front_at(&sim, 0.25, 0.01);

@@ -19,7 +19,14 @@
 //! continuous target, d = depth · clamp(…)^D, not its level: with supports that jump by 2×
 //! where the levels do, the jumps left the fan's error where the uniform lattice has it
 //! (Ritter 1D at Δx = 0.05 m: 0.89 % against 0.90 %); with supports graded smoothly it fell
-//! to 0.54 %. Measured on Ritter 1D (band 10, finest 1/8): README "Refinement and contacts".
+//! to 0.54 %.
+//!
+//! Where the levels meet, the sums are a few per cent off the depth (2.1 % high at a seam of
+//! the shipped dam break), so generation (`setup`) settles the particles two supports or
+//! more from a dry edge to their depth (F1, as for a body at rest) and leaves those nearer
+//! their taper. The body then holds the sums' error more water than its outline (+0.15 % on
+//! Ritter's 2D strip at Δx = 0.05 m), conserved exactly from then on. What it buys and costs:
+//! README "Refinement and contacts".
 
 use std::collections::HashMap;
 

@@ -102,14 +102,15 @@ pub struct Grading<'a> {
 /// 0.4–1.3 Δx without particles along them, and water filled to a level there was missing:
 /// 2.8 % of a 3 m box at Δx = 5 cm, 3.3 % of the Faroe sea at Δx = 1 km.
 ///
-/// With `grading`, the lattice cells within its band of a dry edge are halved towards it.
+/// With `grading` (the choice and the body's [`edge_map`]), the lattice cells within its band
+/// of a dry edge are halved towards it.
 pub fn fill_between(
     spec: &FluidSpec,
     dx: f64,
     dim: u8,
     terrain: &Terrain,
     walls: Option<&Walls>,
-    grading: Option<&Grading>,
+    grading: Option<(DryEdges, &EdgeMap)>,
     out: &mut Particles,
 ) -> usize {
     let before = out.len();
@@ -123,19 +124,18 @@ pub fn fill_between(
     } else {
         (n[1], s[0] * s[1])
     };
-    let graded = grading.and_then(|g| {
-        let edges = dry_edges(spec, dx, dim, terrain, walls, g, (min, max));
-        (!edges.is_empty()).then_some(Graded {
+    let graded = grading
+        .filter(|(_, edges)| !edges.is_empty())
+        .map(|(choice, edges)| Graded {
             spec,
             terrain,
             walls,
             dx,
             dim,
-            choice: g.edges,
-            levels: g.edges.levels(dim),
+            choice,
+            levels: choice.levels(dim),
             edges,
-        })
-    });
+        });
     for j in 0..rows {
         for i in 0..n[0] {
             let shift = if dim == 2 && j % 2 == 1 { 0.25 } else { -0.25 };
@@ -174,16 +174,19 @@ pub fn fill_between(
 }
 
 /// The dry edges of a body: where its water (inside its outline, with a depth, in the walls'
-/// water) borders land that is dry (no other body's water, clear of the walls).
-fn dry_edges(
+/// water) borders land that is dry (no other body's water, clear of the walls). Empty for a
+/// body with no outline.
+pub fn edge_map(
     spec: &FluidSpec,
     dx: f64,
     dim: u8,
     terrain: &Terrain,
     walls: Option<&Walls>,
     g: &Grading,
-    bounds: ([f64; 2], [f64; 2]),
 ) -> EdgeMap {
+    let Some(bounds) = bounds(spec) else {
+        return EdgeMap::find(([0.0; 2], [0.0; 2]), dx, dim, 0.0, |_| Ground::Other);
+    };
     let wrap = |q: [f64; 2]| {
         let mut q = q;
         for (k, per) in g.period.iter().enumerate() {
@@ -217,7 +220,7 @@ struct Graded<'a> {
     dim: u8,
     choice: DryEdges,
     levels: u32,
-    edges: EdgeMap,
+    edges: &'a EdgeMap,
 }
 
 impl Graded<'_> {
@@ -544,7 +547,16 @@ mod tests {
         let mut uniform = Particles::default();
         fill(&spec, dx, 2, &flat, &mut uniform);
         let mut p = Particles::default();
-        fill_between(&spec, dx, 2, &flat, None, Some(&grading), &mut p);
+        let edges = edge_map(&spec, dx, 2, &flat, None, &grading);
+        fill_between(
+            &spec,
+            dx,
+            2,
+            &flat,
+            None,
+            Some((grading.edges, &edges)),
+            &mut p,
+        );
         assert!(
             (p.total_volume() - 1.0).abs() < 1e-12,
             "{}",
