@@ -384,8 +384,8 @@ impl Simulation {
             body_of.resize(particles.len(), k);
             depth.extend_from_slice(&particles.h[before..]);
             // A graded body's levels meet at seams where the sums are a few per cent off its
-            // depth (2.1 % on the shipped dam break); its particles two supports or more from
-            // a dry edge are settled to their depth below, those nearer keep the taper.
+            // depth (2.1 % on the shipped dam break); its particles a support (2h = 2.6 Δx) or
+            // more from a dry edge are settled to their depth below, those nearer keep the taper.
             let clear = 2.0 * scene.model.smoothing_ratio * scene.model.dx;
             settled.extend((before..particles.len()).map(|i| {
                 grading.as_ref().is_some_and(|(_, map)| {

@@ -232,6 +232,19 @@ fn scene_file_mistakes() {
             "0.25",
         ),
         (
+            "a dry-edge grading finer than 1/64",
+            SCENE.replace(
+                "dx = 0.1",
+                "dx = 0.1\ndry_edges = { band = 10, finest = 0.001 }",
+            ),
+            vec![
+                "bad.toml",
+                "line 6, key [model] dry_edges",
+                "finest in [1/64, 1]",
+            ],
+            "band = 10.0",
+        ),
+        (
             "no frames",
             SCENE.replace("frames = 1", "frames = 0"),
             vec!["bad.toml", "line 8, key [time] frames", "at least 1"],

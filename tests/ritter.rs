@@ -169,7 +169,7 @@ fn ritter_1d_dry_edges_place_the_front() {
 
 /// The same in the 2D strip at Δx = 0.05 m: the fan's mean error within the 0.7 % goal
 /// (measured 0.37 % against 0.85 % uniform) and the front within 2 Δx (−0.38 Δx against
-/// −5.3 Δx). The particles two supports or more from the dry edges are settled to the
+/// −5.3 Δx). The particles a support or more from the dry edges are settled to the
 /// depth, so the heights start flat where the levels meet (the unsettled sums stood 2.1 %
 /// high at a seam), and the body holds the sums' error more water: +0.15 % measured,
 /// conserved exactly from then on.

@@ -22,8 +22,8 @@
 //! to 0.54 %.
 //!
 //! Where the levels meet, the sums are a few per cent off the depth (2.1 % high at a seam of
-//! the shipped dam break), so generation (`setup`) settles the particles two supports or
-//! more from a dry edge to their depth (F1, as for a body at rest) and leaves those nearer
+//! the shipped dam break), so generation (`setup`) settles the particles a support (2.6 Δx)
+//! or more from a dry edge to their depth (F1, as for a body at rest) and leaves those nearer
 //! their taper. The body then holds the sums' error more water than its outline (+0.15 % on
 //! Ritter's 2D strip at Δx = 0.05 m), conserved exactly from then on. What it buys and costs:
 //! README "Refinement and contacts".
