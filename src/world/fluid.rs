@@ -595,6 +595,72 @@ mod tests {
         );
     }
 
+    /// The same body in a walled channel (walls at x = 0, y = 0, y = 0.5; dry bed on to
+    /// x = 4): the walls are not dry edges, so only the cells towards x = 2 are halved, and
+    /// every particle keeps its clearance from the walls.
+    #[test]
+    fn grading_leaves_the_walls_alone() {
+        use crate::world::outline::Wall;
+        let dx = 0.05;
+        let walls = Walls::new(vec![Wall {
+            points: vec![[0.0, 0.0], [4.0, 0.0], [4.0, 0.5], [0.0, 0.5]],
+            closed: true,
+        }]);
+        let spec = body(
+            Some(Rect {
+                min: [0.0, 0.0],
+                max: [2.0, 0.5],
+            }),
+            None,
+            Some(1.0),
+            None,
+        );
+        let nobody = |_: [f64; 2]| false;
+        let grading = Grading {
+            edges: DryEdges::default(),
+            others: &nobody,
+            period: [None, None],
+        };
+        let flat = Terrain::Flat(0.0);
+        let edges = edge_map(&spec, dx, 2, &flat, Some(&walls), &grading);
+        // The edge runs across the channel at x = 2, and nowhere else.
+        for (x, y) in [(1.9, 0.25), (1.95, 0.1), (1.95, 0.4)] {
+            let d = edges.distance([x, y]);
+            assert!((d - (2.0 - x)).abs() < dx / 4.0, "({x}, {y}): {d}");
+        }
+        for (x, y) in [(1.2, 0.02), (1.2, 0.48), (0.02, 0.25)] {
+            assert_eq!(
+                edges.distance([x, y]),
+                edges.distance([0.5, 0.25]),
+                "({x}, {y})"
+            );
+        }
+        let mut p = Particles::default();
+        fill_between(
+            &spec,
+            dx,
+            2,
+            &flat,
+            Some(&walls),
+            Some((grading.edges, &edges)),
+            &mut p,
+        );
+        let band = grading.edges.reach(dx);
+        let mut fine = 0;
+        for i in 0..p.len() {
+            let q = [p.x[i], p.y[i]];
+            assert!(walls.admits(q, 0.45 * dx), "{q:?} is too near a wall");
+            if q[0] < 2.0 - band - dx {
+                assert!(p.vol[i] > 0.9 * dx * dx, "{q:?}: {}", p.vol[i]);
+            }
+            if p.vol[i] < 0.1 * dx * dx {
+                fine += 1;
+                assert!(q[0] > 2.0 - 0.5 * band, "{q:?}");
+            }
+        }
+        assert!(fine > 100, "{fine} particles at the finest level");
+    }
+
     #[test]
     fn level_fills_only_below_the_surface() {
         // Bed rising from 0 to 2 m across x in [0, 2]; level 1 m wets x < 1, volume 0.5 m³/m.
