@@ -198,3 +198,28 @@ fn ritter_2d_dry_edges_place_the_front() {
     assert!((f - a).abs() < 2.0 * dx, "{f} {a}");
     assert!((sim.particles().total_volume() - v0).abs() < 1e-13 * v0);
 }
+
+/// With a wider kernel as well (h = 1.5 Δx, the `graded_wide` validation mode), the graded
+/// strip's error keeps falling where at h = 1.3 Δx it stops at 0.22 % in a bias of the
+/// kernel's sampling: measured 0.40 and 0.17 % at Δx = 0.05 and 0.025 m (order 1.2; 0.13 %
+/// at 0.0125 m, order 0.82 over the three), the fronts −0.40 and −1.65 Δx.
+#[test]
+fn ritter_2d_dry_edges_with_a_wider_kernel_converge() {
+    let run = |dx: f64| {
+        let mut s = ritter_scene(2, dx, 4.0, 0.5);
+        s.model.dry_edges = Some(Default::default());
+        s.model.smoothing_ratio = 1.5;
+        let mut sim = Simulation::from_scene(&s).unwrap();
+        sim.advance_to(0.4).unwrap();
+        let (f, a) = ritter_front_at(&sim, 0.25, 0.01);
+        (ritter_error(&sim, 0.25), (f - a) / dx)
+    };
+    let (coarse, fine) = (run(0.05), run(0.025));
+    println!("graded, h = 1.5 dx: {coarse:?} -> {fine:?}");
+    assert!(coarse.0 < 0.007, "{coarse:?}");
+    assert!((coarse.0 / fine.0).log2() > 0.8, "{coarse:?} {fine:?}");
+    assert!(
+        coarse.1.abs() < 2.0 && fine.1.abs() < 2.0,
+        "{coarse:?} {fine:?}"
+    );
+}

@@ -43,6 +43,9 @@ pub struct Mode {
     pub shock_viscosity: Option<f64>,
     /// Generation finer towards dry edges (`[model] dry_edges`); `None`: off.
     pub dry_edges: Option<DryEdges>,
+    /// The smoothing length over the spacing (`[model] smoothing_ratio`); `None`: the
+    /// default 1.3.
+    pub smoothing_ratio: Option<f64>,
 }
 
 /// The correction modes every case runs with: the default (the balanced form, its walls and
@@ -60,6 +63,7 @@ pub fn modes() -> Vec<Mode> {
         riemann_dissipation: 0.0,
         shock_viscosity: None,
         dry_edges: None,
+        smoothing_ratio: None,
     };
     let by = |n: &str| Corrections::named(n).expect("a named mode");
     let mirror = Some(WallModel::Mirror);
@@ -78,6 +82,14 @@ pub fn modes() -> Vec<Mode> {
         Mode {
             dry_edges: Some(DryEdges::default()),
             ..mode("graded", Corrections::BALANCED, None, 0.0)
+        },
+        // The 2D strip's error under `graded` stops falling in a bias of the kernel's
+        // sampling behind the front; a wider kernel removes it (README, "Refinement and
+        // contacts").
+        Mode {
+            dry_edges: Some(DryEdges::default()),
+            smoothing_ratio: Some(1.5),
+            ..mode("graded_wide", Corrections::BALANCED, None, 0.0)
         },
         no_shock(Mode {
             riemann_dissipation: 0.25,
@@ -108,6 +120,7 @@ pub fn wall_variants() -> Vec<Mode> {
             riemann_dissipation: 0.0,
             shock_viscosity: None,
             dry_edges: None,
+            smoothing_ratio: None,
         })
         .collect()
 }
@@ -393,6 +406,9 @@ impl Mode {
         spec.riemann_dissipation = self.riemann_dissipation;
         spec.shock_viscosity = self.shock_viscosity;
         spec.dry_edges = self.dry_edges;
+        if let Some(r) = self.smoothing_ratio {
+            spec.smoothing_ratio = r;
+        }
     }
 }
 
