@@ -91,6 +91,12 @@ pub fn modes() -> Vec<Mode> {
             smoothing_ratio: Some(1.5),
             ..mode("graded_wide", Corrections::BALANCED, None, 0.0)
         },
+        // A wider kernel alone: E3's ripple over the lattice, which floors Stoker's error at
+        // h = 1.3 Δx, is smaller (README, "Refinement and contacts").
+        Mode {
+            smoothing_ratio: Some(1.8),
+            ..mode("wide", Corrections::BALANCED, None, 0.0)
+        },
         no_shock(Mode {
             riemann_dissipation: 0.25,
             ..mode("riemann", Corrections::BALANCED, None, 0.0)
