@@ -156,8 +156,8 @@ pub struct ModelSpec {
     /// reference depths (so its supports) are graded up to the deeper one's over this many
     /// spacings from the contact (`world::contact`; 0 = off). Default 40.
     pub contact_band: f64,
-    /// Bodies that are not at rest generated finer towards their dry edges, `{ band = 10.0,
-    /// finest = 0.25 }` (`world::dry_edges`; README, "Refinement and contacts"): for dam
+    /// Bodies of a `depth` that are not at rest generated finer towards their dry edges,
+    /// `{ band = 10.0, finest = 0.25 }` (`world::dry_edges`; README, "Refinement and contacts"): for dam
     /// breaks onto dry land. Absent: off.
     pub dry_edges: Option<crate::world::dry_edges::DryEdges>,
 }

@@ -334,7 +334,12 @@ impl Simulation {
             let before = particles.len();
             off_the_terrain(scene, k, &terrain, origin)?;
             // A body at rest keeps its edges where they are: grading them buys nothing and
-            // its finest particles would set the step.
+            // its finest particles would set the step. A body filled to a level meets the
+            // land along its shore, where its depth already tapers to zero: graded, the
+            // Olinda reservoir (Δx = 25 m, its first 120 s) took 12× the particles and 16× the
+            // wall time, and generation to its level left heights 77 % off (31 % with only
+            // the edges deeper than a quarter of its depth graded). So only bodies of a
+            // `depth` are graded.
             let others = |q: [f64; 2]| {
                 scene
                     .fluid
@@ -345,7 +350,7 @@ impl Simulation {
             let grading = scene
                 .model
                 .dry_edges
-                .filter(|_| !rest_bodies.get(k).is_some_and(|r| r.at_rest))
+                .filter(|_| body.depth.is_some() && !rest_bodies.get(k).is_some_and(|r| r.at_rest))
                 .map(|edges| {
                     let g = fluid::Grading {
                         edges,

@@ -182,3 +182,26 @@ fn generation_inside_rotated_walls_stays_flat() {
 fn generation_inside_rotated_walls_stays_flat_for_ten_thousand_steps() {
     rotated_walls(10_000);
 }
+
+/// Generation finer towards dry edges (`[model] dry_edges`) grades bodies of a `depth` only:
+/// a body filled to a level, released (`rest = false`), keeps its lattice, particle for
+/// particle, while the same water given as a depth over the flat bed is graded.
+#[test]
+fn dry_edges_leave_bodies_filled_to_a_level_alone() {
+    let text = |body: &str, graded: bool| {
+        format!(
+            "[terrain]\nkind = \"flat\"\n[model]\ndx = 0.05\n{}\n[time]\nend = 0.1\n[[fluid]]\nrectangle = {{ min = [0.0, 0.0], max = [1.0, 0.5] }}\n{body}\nrest = false\n",
+            if graded { "dry_edges = {}" } else { "" }
+        )
+    };
+    let count = |body: &str, graded: bool| {
+        Simulation::from_scene(&scene(&text(body, graded)))
+            .unwrap()
+            .particles()
+            .len()
+    };
+    let level = "level = 0.5";
+    assert_eq!(count(level, true), count(level, false));
+    let depth = "depth = 0.5";
+    assert!(count(depth, true) > 2 * count(depth, false));
+}

@@ -32,8 +32,9 @@ use std::collections::HashMap;
 
 use serde::{Deserialize, Serialize};
 
-/// `[model] dry_edges = { band = 10.0 }`: generate the bodies that are not at rest finer
-/// towards their dry edges.
+/// `[model] dry_edges = { band = 10.0 }`: generate the bodies of a `depth` that are not at
+/// rest finer towards their dry edges. Bodies filled to a `level` are left as they are: their
+/// shores taper to zero depth already (`setup` has the numbers).
 #[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct DryEdges {
