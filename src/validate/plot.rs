@@ -29,10 +29,11 @@ fn register(path: &Path) -> Result<()> {
 }
 
 /// Series colours: Okabe and Ito's colour-blind-safe set (less its black, which draws the
-/// exact solutions, and its yellow, too pale on white), then four more, so that the ten modes
-/// a case can run (the correction modes and the wall variants) each have their own.
+/// exact solutions, and its yellow, too pale on white), then nine more, so that the fifteen
+/// modes a case can run (the correction modes, the front and bore measures and the wall
+/// variants) each have their own.
 fn colour(k: usize) -> RGBColor {
-    const C: [RGBColor; 10] = [
+    const C: [RGBColor; 15] = [
         RGBColor(0, 114, 178),
         RGBColor(213, 94, 0),
         RGBColor(0, 158, 115),
@@ -43,6 +44,11 @@ fn colour(k: usize) -> RGBColor {
         RGBColor(110, 110, 110),
         RGBColor(117, 112, 179),
         RGBColor(153, 0, 0),
+        RGBColor(128, 128, 0),
+        RGBColor(200, 0, 200),
+        RGBColor(0, 128, 128),
+        RGBColor(60, 200, 60),
+        RGBColor(0, 0, 128),
     ];
     C[k % C.len()]
 }
@@ -266,4 +272,35 @@ fn log_panels(rows: &[Row], ords: &[Order], path: &Path, pareto: bool) -> Result
     }
     root.present().map_err(|e| fail(path, e))?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::collections::BTreeSet;
+
+    /// No two modes of one case share a colour in the full suite's plots.
+    #[test]
+    fn every_mode_of_a_case_has_its_own_colour() {
+        let jobs = super::super::suite(false);
+        let most = Case::ALL
+            .iter()
+            .map(|&c| {
+                let modes: BTreeSet<&str> = jobs
+                    .iter()
+                    .filter(|j| j.case == c)
+                    .map(|j| j.mode.name)
+                    .collect();
+                modes.len()
+            })
+            .max()
+            .expect("cases");
+        let colours: BTreeSet<(u8, u8, u8)> = (0..most)
+            .map(|k| {
+                let c = colour(k);
+                (c.0, c.1, c.2)
+            })
+            .collect();
+        assert_eq!(colours.len(), most, "{most} modes in a case");
+    }
 }
