@@ -174,6 +174,15 @@ impl EdgeMap {
         edges
     }
 
+    /// A map with no dry edge.
+    pub fn none() -> EdgeMap {
+        EdgeMap {
+            cell: 1.0,
+            reach: 0.0,
+            bins: HashMap::new(),
+        }
+    }
+
     fn key(&self, p: [f64; 2]) -> (i64, i64) {
         (
             (p[0] / self.cell).floor() as i64,

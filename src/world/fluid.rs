@@ -147,28 +147,14 @@ pub fn fill_between(
                     min[1] + (j as f64 + 0.5) * s[1]
                 },
             ];
-            if let Some(g) = &graded {
-                g.place(p, s, 0, out);
-                continue;
-            }
-            if let Some(poly) = &spec.polygon
-                && !point_in_ring(poly, p)
-            {
-                continue;
-            }
-            if let Some(w) = walls
-                && !w.admits(p, LATTICE_CLEARANCE * dx)
-            {
-                continue;
-            }
-            let depth = depth_at(spec, terrain, p);
-            if depth > 0.0 {
-                out.push(p, spec.velocity, depth * area, depth);
+            match &graded {
+                Some(g) => g.place(p, s, 0, out),
+                None => lattice_particle(spec, terrain, walls, dx, p, area, 1.0, out),
             }
         }
     }
     if let Some(w) = walls {
-        wall_layer(spec, dx, terrain, w, (min, max), out, before);
+        wall_layer(spec, dx, terrain, w, out, before);
     }
     out.len() - before
 }
@@ -185,7 +171,7 @@ pub fn edge_map(
     g: &Grading,
 ) -> EdgeMap {
     let Some(bounds) = bounds(spec) else {
-        return EdgeMap::find(([0.0; 2], [0.0; 2]), dx, dim, 0.0, |_| Ground::Other);
+        return EdgeMap::none();
     };
     let wrap = |q: [f64; 2]| {
         let mut q = q;
@@ -249,25 +235,55 @@ impl Graded<'_> {
             }
             return;
         }
-        if let Some(poly) = &self.spec.polygon
-            && !point_in_ring(poly, c)
-        {
-            return;
-        }
-        if let Some(w) = self.walls
-            && !w.admits(c, LATTICE_CLEARANCE * self.dx)
-        {
-            return;
-        }
-        let depth = depth_at(self.spec, self.terrain, c);
-        if depth > 0.0 {
-            let area = if self.dim == 1 {
-                size[0]
-            } else {
-                size[0] * size[1]
-            };
-            out.push(c, self.spec.velocity, depth * area, depth);
-            *out.depth0.last_mut().expect("just pushed") = depth * frac.powi(self.dim as i32);
+        let area = if self.dim == 1 {
+            size[0]
+        } else {
+            size[0] * size[1]
+        };
+        let support = frac.powi(self.dim as i32);
+        lattice_particle(
+            self.spec,
+            self.terrain,
+            self.walls,
+            self.dx,
+            c,
+            area,
+            support,
+            out,
+        );
+    }
+}
+
+/// Appends the particle of the lattice cell of `area` (m², m in 1D) centred at `p`, if the
+/// body has water there clear of the walls: V = depth · area, and the reference depth
+/// `support` × depth (1 on the uniform lattice; graded cells take a smaller one, so their
+/// supports follow their spacing).
+#[allow(clippy::too_many_arguments)]
+fn lattice_particle(
+    spec: &FluidSpec,
+    terrain: &Terrain,
+    walls: Option<&Walls>,
+    dx: f64,
+    p: [f64; 2],
+    area: f64,
+    support: f64,
+    out: &mut Particles,
+) {
+    if let Some(poly) = &spec.polygon
+        && !point_in_ring(poly, p)
+    {
+        return;
+    }
+    if let Some(w) = walls
+        && !w.admits(p, LATTICE_CLEARANCE * dx)
+    {
+        return;
+    }
+    let depth = depth_at(spec, terrain, p);
+    if depth > 0.0 {
+        out.push(p, spec.velocity, depth * area, depth);
+        if support != 1.0 {
+            *out.depth0.last_mut().expect("just pushed") = depth * support;
         }
     }
 }
@@ -275,15 +291,18 @@ impl Graded<'_> {
 /// True when the body has water at `q`: inside its outline (in 1D, its x-extent) with a
 /// depth there.
 pub fn wets(spec: &FluidSpec, dim: u8, terrain: &Terrain, q: [f64; 2]) -> bool {
-    let Some((min, max)) = bounds(spec) else {
-        return false;
-    };
-    (0..dim as usize).all(|k| q[k] >= min[k] && q[k] <= max[k])
-        && spec
-            .polygon
-            .as_ref()
-            .is_none_or(|poly| point_in_ring(poly, q))
-        && depth_at(spec, terrain, q) > 0.0
+    inside(spec, dim, q) && depth_at(spec, terrain, q) > 0.0
+}
+
+/// True when `q` lies in the body's rectangle or polygon (in 1D, its x-extent).
+fn inside(spec: &FluidSpec, dim: u8, q: [f64; 2]) -> bool {
+    bounds(spec).is_some_and(|(min, max)| {
+        (0..dim as usize).all(|k| q[k] >= min[k] && q[k] <= max[k])
+            && spec
+                .polygon
+                .as_ref()
+                .is_none_or(|poly| point_in_ring(poly, q))
+    })
 }
 
 /// The water depth a body gives at `p` (m): its `depth`, or its level (with any hump) above
@@ -308,20 +327,9 @@ fn wall_layer(
     dx: f64,
     terrain: &Terrain,
     walls: &Walls,
-    (min, max): ([f64; 2], [f64; 2]),
     out: &mut Particles,
     first: usize,
 ) {
-    let in_body = |q: [f64; 2]| {
-        q[0] >= min[0]
-            && q[0] <= max[0]
-            && q[1] >= min[1]
-            && q[1] <= max[1]
-            && spec
-                .polygon
-                .as_ref()
-                .is_none_or(|poly| point_in_ring(poly, q))
-    };
     let mut points: Vec<[f64; 2]> = Vec::new();
     for w in walls.walls() {
         let n = w.points.len();
@@ -372,7 +380,7 @@ fn wall_layer(
     };
     let mut kept = Vec::new();
     for q in points {
-        if !in_body(q) || !walls.admits(q, LAYER_CLEARANCE * dx) || near(&grid, q) {
+        if !inside(spec, 2, q) || !walls.admits(q, LAYER_CLEARANCE * dx) || near(&grid, q) {
             continue;
         }
         let d = depth_at(spec, terrain, q);
@@ -521,14 +529,9 @@ mod tests {
         assert!((p.total_volume() - 1.5 * 2.0 * 0.7).abs() < 1e-12);
     }
 
-    /// A 2 m × 0.5 m body, periodic across y, dry beyond x = 2 and another body's water
-    /// beyond x = 0: only the edge at x = 2 is graded. The volume stays exact (each child
-    /// carries its share of its parent's cell), the cells near the edge are halved to the
-    /// finest level, and the reference depths follow the target spacing.
-    #[test]
-    fn grading_halves_the_cells_at_the_dry_edge_only() {
-        let dx = 0.05;
-        let spec = body(
+    /// A 1 m deep column on [0, 2] × [0, 0.5] m.
+    fn dam_column() -> FluidSpec {
+        body(
             Some(Rect {
                 min: [0.0, 0.0],
                 max: [2.0, 0.5],
@@ -536,7 +539,17 @@ mod tests {
             None,
             Some(1.0),
             None,
-        );
+        )
+    }
+
+    /// A 2 m × 0.5 m body, periodic across y, dry beyond x = 2 and another body's water
+    /// beyond x = 0: only the edge at x = 2 is graded. The volume stays exact (each child
+    /// carries its share of its parent's cell), the cells near the edge are halved to the
+    /// finest level, and the reference depths follow the target spacing.
+    #[test]
+    fn grading_halves_the_cells_at_the_dry_edge_only() {
+        let dx = 0.05;
+        let spec = dam_column();
         let others = |q: [f64; 2]| q[0] < 0.0;
         let grading = Grading {
             edges: DryEdges::default(),
@@ -606,15 +619,7 @@ mod tests {
             points: vec![[0.0, 0.0], [4.0, 0.0], [4.0, 0.5], [0.0, 0.5]],
             closed: true,
         }]);
-        let spec = body(
-            Some(Rect {
-                min: [0.0, 0.0],
-                max: [2.0, 0.5],
-            }),
-            None,
-            Some(1.0),
-            None,
-        );
+        let spec = dam_column();
         let nobody = |_: [f64; 2]| false;
         let grading = Grading {
             edges: DryEdges::default(),
