@@ -53,6 +53,17 @@ fn colour(k: usize) -> RGBColor {
     C[k % C.len()]
 }
 
+/// The colour of a mode: by its place among all the suite's modes ([`super::modes`], then
+/// [`super::wall_variants`]), so that a mode keeps its colour in every plot and panel.
+fn mode_colour(name: &str) -> RGBColor {
+    let k = super::modes()
+        .into_iter()
+        .chain(super::wall_variants())
+        .position(|m| m.name == name);
+    // A mode outside the suite (none is plotted) takes the colour after the suite's.
+    colour(k.unwrap_or(super::modes().len() + super::wall_variants().len()))
+}
+
 fn fail(path: &Path, e: impl std::fmt::Display) -> Error {
     Error::io(
         path,
@@ -165,8 +176,8 @@ fn profile(rows: &[Row], case: Case, path: &Path) -> Result<bool> {
         .map_err(|e| fail(path, e))?
         .label(reference)
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
-    for (k, r) in finest.iter().enumerate() {
-        let c = colour(k);
+    for r in finest {
+        let c = mode_colour(r.mode);
         chart
             .draw_series(LineSeries::new(
                 r.profile.iter().map(|p| (p[0], p[1])),
@@ -239,8 +250,8 @@ fn log_panels(rows: &[Row], ords: &[Order], path: &Path, pareto: bool) -> Result
             .y_label_formatter(&|v| format!("{v:.0e}"))
             .draw()
             .map_err(|e| fail(path, e))?;
-        for (k, mode) in modes_of(rs.iter().copied()).into_iter().enumerate() {
-            let c = colour(k);
+        for mode in modes_of(rs.iter().copied()) {
+            let c = mode_colour(mode);
             let mut pts: Vec<(f64, f64)> = rs
                 .iter()
                 .filter(|r| r.mode == mode)
@@ -279,28 +290,19 @@ mod tests {
     use super::*;
     use std::collections::BTreeSet;
 
-    /// No two modes of one case share a colour in the full suite's plots.
+    /// No two of the suite's modes share a colour, so each has one in every plot.
     #[test]
-    fn every_mode_of_a_case_has_its_own_colour() {
+    fn every_mode_has_its_own_colour() {
         let jobs = super::super::suite(false);
-        let most = Case::ALL
+        let modes: BTreeSet<&str> = jobs.iter().map(|j| j.mode.name).collect();
+        let colours: BTreeSet<(u8, u8, u8)> = modes
             .iter()
-            .map(|&c| {
-                let modes: BTreeSet<&str> = jobs
-                    .iter()
-                    .filter(|j| j.case == c)
-                    .map(|j| j.mode.name)
-                    .collect();
-                modes.len()
-            })
-            .max()
-            .expect("cases");
-        let colours: BTreeSet<(u8, u8, u8)> = (0..most)
-            .map(|k| {
-                let c = colour(k);
+            .map(|m| {
+                let c = mode_colour(m);
                 (c.0, c.1, c.2)
             })
             .collect();
-        assert_eq!(colours.len(), most, "{most} modes in a case");
+        assert_eq!(colours.len(), modes.len(), "{} modes", modes.len());
+        assert_eq!(mode_colour("default"), colour(0));
     }
 }
