@@ -270,6 +270,74 @@ pub fn flood(
     })
 }
 
+/// A scene stepped for timing ([`scene`]).
+#[derive(Debug, Clone, Serialize)]
+pub struct SceneRun {
+    /// The scene file.
+    pub scene: String,
+    /// Particles after the timed steps.
+    pub particles: usize,
+    /// Wall segments, as the scene simplified them.
+    pub wall_segments: usize,
+    /// Worker threads.
+    pub threads: usize,
+    /// Seconds to read the scene and generate its water (the F1 solves included).
+    pub setup_seconds: f64,
+    /// Steps timed.
+    pub steps: u64,
+    /// Wall-clock seconds per step.
+    pub seconds_per_step: f64,
+    /// Particle-steps per second (the mean particle count over the timed steps).
+    pub particle_steps_per_second: f64,
+    /// Simulated seconds per step: the stable step the scene's flow allows.
+    pub mean_dt: f64,
+    /// Heap bytes per particle ([`Flood::bytes_per_particle`]).
+    pub bytes_per_particle: f64,
+    /// Time per stage over the timed steps (s).
+    pub stages: StageTimes,
+}
+
+/// Times `steps` steps of the scene at `path` on `threads` threads, after two untimed
+/// steps from its start; the set-up is timed apart. For the cost of a user's own scene, and
+/// for the comparisons the README makes (the same sea with and without its coasts).
+pub fn scene(path: &std::path::Path, threads: usize, steps: u64) -> crate::error::Result<SceneRun> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("thread pool");
+    pool.install(|| {
+        let t0 = Instant::now();
+        let scene = crate::Scene::load(path)?;
+        let mut sim = Simulation::from_scene(&scene)?;
+        let setup_seconds = t0.elapsed().as_secs_f64();
+        for _ in 0..2 {
+            sim.step(f64::INFINITY)?;
+        }
+        let before = sim.stage_times().clone();
+        let (time0, t1) = (sim.time(), Instant::now());
+        let mut particle_steps = 0;
+        for _ in 0..steps {
+            particle_steps += sim.particles().len();
+            sim.step(f64::INFINITY)?;
+        }
+        let secs = t1.elapsed().as_secs_f64();
+        let particles = sim.particles().len();
+        Ok(SceneRun {
+            scene: path.display().to_string(),
+            particles,
+            wall_segments: sim.walls().map_or(0, |w| w.segments()),
+            threads,
+            setup_seconds,
+            steps,
+            seconds_per_step: secs / steps as f64,
+            particle_steps_per_second: particle_steps as f64 / secs,
+            mean_dt: (sim.time() - time0) / steps as f64,
+            bytes_per_particle: sim.memory().per_particle_parts() as f64 / particles.max(1) as f64,
+            stages: sim.stage_times().since(&before),
+        })
+    })
+}
+
 /// The exponent b of cost ∝ n^b: the least-squares slope of log(seconds per step) against
 /// log(particles).
 pub fn cost_exponent(runs: &[Flood]) -> f64 {

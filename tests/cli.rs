@@ -253,3 +253,68 @@ fn a_bed_steeper_than_45_degrees_is_reported() {
         serde_json::from_slice(&std::fs::read(dir.join("o/summary.json")).unwrap()).unwrap();
     assert!((summary["steepest_wet_slope"].as_f64().unwrap() - 1.5).abs() < 1e-12);
 }
+
+/// `bench --scene` times a scene's steps apart from its set-up and writes what it measured:
+/// the steps asked for, the particles, and a mean step that is the simulated time over them.
+#[test]
+fn bench_times_a_scene() {
+    let dir = tmp("bench-scene");
+    std::fs::write(dir.join("s.toml"), SCENE).unwrap();
+    let json = dir.join("bench.json");
+    let out = Command::new(env!("CARGO_BIN_EXE_shallows"))
+        .args([
+            "bench",
+            "--scene",
+            "s.toml",
+            "--steps",
+            "3",
+            "--thread-counts",
+            "1",
+        ])
+        .arg("--json")
+        .arg(&json)
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let runs: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    let r = &runs[0];
+    assert_eq!(r["steps"], 3);
+    assert_eq!(r["wall_segments"], 0);
+    // The water the scene generates, all of it timed (nothing leaves a closed square).
+    let scene = shallows::Scene::load(&dir.join("s.toml")).unwrap();
+    let generated = shallows::Simulation::from_scene(&scene).unwrap().particles().len();
+    let n = r["particles"].as_u64().unwrap();
+    assert_eq!(n, generated as u64);
+    let (ms, rate) = (
+        r["seconds_per_step"].as_f64().unwrap(),
+        r["particle_steps_per_second"].as_f64().unwrap(),
+    );
+    assert!(
+        (rate * ms / n as f64 - 1.0).abs() < 1e-9,
+        "{rate} particle-steps/s at {ms} s/step"
+    );
+    // The CFL step of water 0.5 m deep: at most cfl·l/√(g h), with cfl = 0.25 and the
+    // support at most max_ratio = 4 times l₀ = 0.13 m.
+    let dt = r["mean_dt"].as_f64().unwrap();
+    assert!(
+        dt > 0.0 && dt <= 0.25 * 4.0 * 0.13 / (9.81f64 * 0.5).sqrt(),
+        "mean step {dt} s"
+    );
+
+    let bad = Command::new(env!("CARGO_BIN_EXE_shallows"))
+        .args(["bench", "--scene", "missing.toml"])
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    assert!(!bad.status.success());
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(
+        err.contains("missing.toml") && err.contains("fix:"),
+        "{err}"
+    );
+}

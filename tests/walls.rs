@@ -377,3 +377,31 @@ fn mirror_walls_equal_the_explicit_symmetric_extension() {
     println!("mirror vs symmetric extension, {n} particles: |Δh|/h {dh:.1e}, |Δa|/g {da:.1e}");
     assert!(dh < 1e-12 && da < 1e-12, "{dh} {da}");
 }
+
+/// The benchmark scenes (`terrains/bench`, too large to step here) read, and the rough coast
+/// builds: at Δx = 2 km its 8 628 vertices, simplified to the scene's 0.05 Δx, keep more
+/// segments than the real coast's 474 and hold every particle inside the sea.
+#[test]
+fn benchmark_scenes_read_and_the_rough_coast_builds() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("terrains/bench");
+    let mut n = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            shallows::Scene::load(&path).unwrap();
+            n += 1;
+        }
+    }
+    assert_eq!(n, 3);
+    let mut s = shallows::Scene::load(&dir.join("faroe_sea_250m_rough.toml")).unwrap();
+    s.model.dx = 2000.0;
+    let sim = Simulation::from_scene(&s).unwrap();
+    let w = sim.walls().expect("walls");
+    assert!(w.segments() > 474 + 4, "{} segments", w.segments());
+    let p = sim.particles();
+    assert!(p.len() > 1000);
+    for i in 0..p.len() {
+        let at = [p.x[i], p.y[i]];
+        assert!(w.contains(at), "particle {i} at {at:?} outside the sea");
+    }
+}

@@ -74,6 +74,15 @@ enum Command {
         /// bytes per particle and the cost exponent over the sizes.
         #[arg(long, value_name = "DEM")]
         flood: Option<PathBuf>,
+        /// Time this scene instead (any scene file): its set-up, then `--steps` steps from
+        /// its start after two untimed ones, at each thread count; reports ms/step,
+        /// particle-steps/s and the mean step. Run it on the same water with and without
+        /// its walls to measure what they cost.
+        #[arg(long, value_name = "FILE", conflicts_with_all = ["flood", "walls", "modes"])]
+        scene: Option<PathBuf>,
+        /// Steps to time with `--scene`.
+        #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u64).range(1..))]
+        steps: u64,
     },
     /// Reads and checks a scene without running it; prints the particle count.
     Check {
@@ -380,7 +389,32 @@ fn main() -> ExitCode {
             walls,
             json,
             flood,
+            scene,
+            steps,
         } => (|| {
+            if let Some(path) = scene {
+                let mut runs = Vec::new();
+                for &t in &thread_counts {
+                    let r = shallows::bench::scene(&path, t, steps)?;
+                    println!(
+                        "{}: {} particles, {} wall segments, {t} threads: set-up {:.2} s; {:.2} ms/step, {:.3e} particle-steps/s, mean step {:.4} s over {steps} steps, {:.0} B/particle",
+                        r.scene,
+                        r.particles,
+                        r.wall_segments,
+                        r.setup_seconds,
+                        1e3 * r.seconds_per_step,
+                        r.particle_steps_per_second,
+                        r.mean_dt,
+                        r.bytes_per_particle
+                    );
+                    runs.push(r);
+                }
+                if let Some(path) = json {
+                    let bytes = serde_json::to_vec_pretty(&runs).expect("serialises");
+                    shallows::output::write_atomic(&path, &bytes)?;
+                }
+                return Ok(());
+            }
             if let Some(dem) = flood {
                 let mut runs = Vec::new();
                 for &n in &sizes {
