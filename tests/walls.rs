@@ -393,7 +393,7 @@ fn benchmark_scenes_read_and_the_rough_coast_builds() {
         }
     }
     assert_eq!(n, 3);
-    let mut s = shallows::Scene::load(&dir.join("faroe_sea_250m_rough.toml")).unwrap();
+    let mut s = shallows::Scene::load(dir.join("faroe_sea_250m_rough.toml")).unwrap();
     s.model.dx = 2000.0;
     let sim = Simulation::from_scene(&s).unwrap();
     let w = sim.walls().expect("walls");
