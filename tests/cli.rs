@@ -287,7 +287,10 @@ fn bench_times_a_scene() {
     assert_eq!(r["wall_segments"], 0);
     // The water the scene generates, all of it timed (nothing leaves a closed square).
     let scene = shallows::Scene::load(dir.join("s.toml")).unwrap();
-    let generated = shallows::Simulation::from_scene(&scene).unwrap().particles().len();
+    let generated = shallows::Simulation::from_scene(&scene)
+        .unwrap()
+        .particles()
+        .len();
     let n = r["particles"].as_u64().unwrap();
     assert_eq!(n, generated as u64);
     let (ms, rate) = (

@@ -248,7 +248,7 @@ fn a_periodic_axis_has_no_edge_to_leave_by() {
 
 /// Wall views are kept only near walls: a round lake of radius 10 m inside a circular wall
 /// holds, per particle, the wall-free amount plus the pre-drift positions (16 B), the view
-/// slot (4 B), and a view, its Γ and its owner index for the particles the near mask cannot
+/// slot (4 B), and a view with its segments, its Γ and its owner index for the particles the near mask cannot
 /// rule out. The mask's cells are 4/3 of its reach (the support plus the visibility's fade,
 /// 0.31 m) and a marked cell may lie up to 3 cells from the wall, so at most the ring
 /// r > 10.3 − 4 · 0.31 m gets a view. A mask that answered for a smaller radius than the
@@ -286,9 +286,9 @@ fn wall_views_cost_memory_only_near_walls() {
     };
     let (open, n) = lake(false);
     let (walled, _) = lake(true);
-    let view = (std::mem::size_of::<shallows::step::boundary::WallView>()
-        + std::mem::size_of::<shallows::step::wall_mass::Gamma>()
-        + 4) as f64;
+    // A view holds 32 B and 40 B a segment it keeps: the 256-gon's sides are 0.25 m, so a
+    // disc of the support and the fade past it (0.31 m) meets at most four of them.
+    let view = (32 + 4 * 40 + std::mem::size_of::<shallows::step::wall_mass::Gamma>() + 4) as f64;
     println!(
         "{n} particles: {open:.0} B/particle without walls, {walled:.0} with ({view} B a view)"
     );

@@ -180,7 +180,7 @@ pub(crate) fn update_wall_mass(wm: &WallMass, walls: &Walls, p: &Particles, view
         .zip(owner.par_iter().zip(near.par_iter()))
         .for_each(|(g, (&i, v))| {
             let i = i as usize;
-            if v.near_wall() {
+            if v.n_occluders > 0 {
                 *g = gamma_at(wm, walls, [p.x[i], p.y[i]], p.l[i]);
             }
         });
@@ -243,20 +243,27 @@ pub struct Mirror {
     n_normals: u8,
 }
 
-/// What one particle sees of the walls near it: the mirror images of its neighbourhood behind
-/// them (mirror model only), and the segments within its support, which hide from it every
-/// neighbour behind them. Without the second, SPH sums reach through a thin wall or a narrow
-/// island: across the Faroe sounds, heights of 2.5× the depth that generation to a level
-/// could not undo.
+/// A wall segment a view keeps: its ends, and its length (m), found once a step: the
+/// blocking of every pair needs it, and a `hypot` a pair and segment was a twentieth of a
+/// step on the Faroe sea.
 #[derive(Debug, Clone, Copy, Default)]
-pub struct WallView {
-    images: [Mirror; 3],
-    n_images: u8,
-    occluders: [[[f64; 2]; 2]; OCCLUDERS],
-    /// Each occluder's length (m), found once a step: the blocking of every pair needs it,
-    /// and a `hypot` a pair and segment was a twentieth of a step on the Faroe sea.
-    lengths: [f64; OCCLUDERS],
+struct Occluder {
+    seg: [[f64; 2]; 2],
+    len: f64,
+}
+
+/// What [`WallViews`] keeps a view for: where its occluders and mirrors lie in the views'
+/// shared lists, which occluders may hide water, and the fades. Held apart from the lists, a
+/// view is 32 bytes and its segments as many as it has, instead of room for the most any
+/// view has (16 occluders and 3 mirrors, 920 bytes, on every view).
+#[derive(Debug, Clone, Copy, Default)]
+struct ViewData {
+    /// The first of its occluders in [`WallViews`]' list, and how many.
+    first: u32,
     n_occluders: u8,
+    /// The first of its mirrors, and how many.
+    n_images: u8,
+    first_image: u32,
     /// Bit k set when occluder k may hide water from the particle; visibility tests only
     /// those ([`Walls::set_sight`]: along a convex coast, none). The others still bound the
     /// mirrors' ghosts and the shifting.
@@ -264,6 +271,18 @@ pub struct WallView {
     /// The fade of visibility ([`WallView::visibility`]): across a segment's line, and past
     /// its ends (m).
     fade: [f64; 2],
+}
+
+/// What one particle sees of the walls near it: the mirror images of its neighbourhood behind
+/// them (mirror model only), and the segments within its support, which hide from it every
+/// neighbour behind them. Without the second, SPH sums reach through a thin wall or a narrow
+/// island: across the Faroe sounds, heights of 2.5× the depth that generation to a level
+/// could not undo. A view of [`WallViews`], copied freely.
+#[derive(Debug, Clone, Copy)]
+pub struct WallView<'a> {
+    data: &'a ViewData,
+    occluders: &'a [Occluder],
+    images: &'a [Mirror],
 }
 
 /// How far visibility fades, in particle spacings: across a wall segment's line (less than
@@ -345,34 +364,34 @@ impl Mirror {
     }
 }
 
-impl WallView {
+impl<'a> WallView<'a> {
     /// How far past the support the view reaches (m): its fade past a segment's end.
     #[inline]
     pub fn reach_past(&self) -> f64 {
-        self.fade[1]
+        self.data.fade[1]
     }
 
     /// True when a wall segment lies within the particle's support. Passes look a particle's
     /// view up only then, so particles far from walls pay one test, not one a neighbour.
     #[inline]
     pub fn near_wall(&self) -> bool {
-        self.n_occluders > 0
+        !self.occluders.is_empty()
     }
 
     /// The mirrors of the neighbourhood: one per wall within the support (two at most), plus
     /// the double reflection at a corner of 60°–120°.
     #[inline]
-    pub fn images(&self) -> &[Mirror] {
-        &self.images[..self.n_images as usize]
+    pub fn images(&self) -> &'a [Mirror] {
+        self.images
     }
 
     /// True unless the straight line from `a` (the particle) to `b` crosses a wall segment
     /// near the particle. Touching counts as seen.
     #[inline]
     pub fn sees(&self, a: [f64; 2], b: [f64; 2]) -> bool {
-        self.occluders[..self.n_occluders as usize]
+        self.occluders
             .iter()
-            .all(|&[c, d]| !segments_cross(a, b, c, d))
+            .all(|o| !segments_cross(a, b, o.seg[0], o.seg[1]))
     }
 
     /// How visible `b` is from `a` (the particle) through the walls near it, σ ∈ [0, 1]: the
@@ -383,7 +402,7 @@ impl WallView {
         let mut v = 1.0;
         let (a, b) = (a.map(Dual::<0>::c), b.map(Dual::<0>::c));
         for seg in self.hiding() {
-            v *= 1.0 - blocking(a, b, seg, self.fade).v;
+            v *= 1.0 - blocking(a, b, seg, self.data.fade).v;
             if v == 0.0 {
                 break;
             }
@@ -395,12 +414,13 @@ impl WallView {
     /// out blocks every neighbour by exactly 0, so the products are the same bit for bit).
     #[inline]
     fn hiding(&self) -> impl Iterator<Item = ([[f64; 2]; 2], f64)> + '_ {
-        let mut bits = self.hiding;
+        let mut bits = self.data.hiding;
         std::iter::from_fn(move || {
             (bits != 0).then(|| {
                 let k = bits.trailing_zeros() as usize;
                 bits &= bits - 1;
-                (self.occluders[k], self.lengths[k])
+                let o = self.occluders[k];
+                (o.seg, o.len)
             })
         })
     }
@@ -412,7 +432,7 @@ impl WallView {
         let da = [Dual::var(a[0], 0), Dual::var(a[1], 1)];
         let db = [Dual::var(b[0], 2), Dual::var(b[1], 3)];
         for seg in self.hiding() {
-            let bl = blocking(da, db, seg, self.fade);
+            let bl = blocking(da, db, seg, self.data.fade);
             if bl.v != 0.0 {
                 v = v * (Dual::c(1.0) - bl);
             }
@@ -423,7 +443,7 @@ impl WallView {
     /// The displacement `s` of a particle at `p` without its component into any wall segment
     /// nearer than `clearance` (m).
     pub fn slide(&self, p: [f64; 2], mut s: [f64; 2], clearance: f64) -> [f64; 2] {
-        for &[a, b] in &self.occluders[..self.n_occluders as usize] {
+        for &Occluder { seg: [a, b], .. } in self.occluders {
             let q = nearest_on_segment(p, a, b);
             let (nx, ny) = (p[0] - q[0], p[1] - q[1]);
             let d = nx.hypot(ny);
@@ -446,7 +466,7 @@ impl WallView {
     #[inline]
     fn behind(&self, a: [f64; 2], b: [f64; 2], m: &Mirror) -> bool {
         let (mut first, mut normal) = (f64::INFINITY, [0.0; 2]);
-        for &[c, d] in &self.occluders[..self.n_occluders as usize] {
+        for &Occluder { seg: [c, d], .. } in self.occluders {
             if !segments_meet(a, b, c, d) {
                 continue;
             }
@@ -499,9 +519,9 @@ fn mul(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
 }
 
 /// The wall views of a step, kept only for the particles that may have a wall within their
-/// support (the walls' near mask says which, conservatively). A view is 800 bytes (mirrors and
-/// occluders) and its Γ 40; a particle far from every wall costs 4 bytes here instead, so a walled flood
-/// holds about as much per particle as one without walls.
+/// support (the walls' near mask says which, conservatively). A view is 32 bytes, 40 a segment
+/// it keeps and 88 a mirror, and its Γ 40; a particle far from every wall costs 4 bytes here
+/// instead, so a walled flood holds about as much per particle as one without walls.
 #[derive(Debug, Default, Clone)]
 pub struct WallViews {
     /// Per particle: its index in `near`, or `u32::MAX` when no wall can be in its support.
@@ -509,30 +529,52 @@ pub struct WallViews {
     /// Per view: the particle it belongs to.
     owner: Vec<u32>,
     /// The views of the particles near a wall.
-    near: Vec<WallView>,
+    near: Vec<ViewData>,
+    /// Every view's occluders, view after view.
+    occluders: Vec<Occluder>,
+    /// Every view's mirrors (the mirror model only), view after view.
+    images: Vec<Mirror>,
     /// Per view, the kernel mass behind the walls (`tables` model only).
     gamma: Vec<Gamma>,
     /// Per view, the (h, l, Ω) its support sweeps found, before they go to the particle
     /// ([`crate::step::height::adapt_support`]).
     swept: Vec<[f64; 3]>,
+    /// The views being built, a chunk at a time, each with room for the most segments and
+    /// mirrors a view keeps, before they are packed into the lists.
+    building: Vec<(ViewData, [Occluder; OCCLUDERS], [Mirror; 3])>,
 }
 
 impl WallViews {
     /// Particle `i`'s view when a wall segment lies within its support, else `None`.
     #[inline]
-    pub fn get(&self, i: usize) -> Option<&WallView> {
+    pub fn get(&self, i: usize) -> Option<WallView<'_>> {
         let k = self.slot[i];
         if k == u32::MAX {
             return None;
         }
-        let v = &self.near[k as usize];
+        let v = self.views().get(k as usize);
         v.near_wall().then_some(v)
+    }
+
+    /// The views, to look up by their index in the order of the owners.
+    #[inline]
+    fn views(&self) -> Views<'_> {
+        Views {
+            near: &self.near,
+            occluders: &self.occluders,
+            images: &self.images,
+        }
     }
 
     /// The views' owners, the views, their Γ (to update) and a buffer of one (h, l, Ω) a
     /// view for the support sweeps of the particles near walls.
     pub(crate) fn for_sweeps(&mut self) -> SweepParts<'_> {
-        (&self.owner, &self.near, &mut self.gamma, &mut self.swept)
+        let views = Views {
+            near: &self.near,
+            occluders: &self.occluders,
+            images: &self.images,
+        };
+        (&self.owner, views, &mut self.gamma, &mut self.swept)
     }
 
     /// Particle `i`'s kernel mass behind the walls, when the `tables` model computed it and
@@ -548,21 +590,47 @@ impl WallViews {
 
     /// Bytes held, for memory reports.
     pub fn heap_bytes(&self) -> usize {
+        use std::mem::size_of;
         self.slot.capacity() * 4
             + self.owner.capacity() * 4
-            + self.near.capacity() * std::mem::size_of::<WallView>()
-            + self.gamma.capacity() * std::mem::size_of::<Gamma>()
+            + self.near.capacity() * size_of::<ViewData>()
+            + self.occluders.capacity() * size_of::<Occluder>()
+            + self.images.capacity() * size_of::<Mirror>()
+            + self.gamma.capacity() * size_of::<Gamma>()
             + self.swept.capacity() * 24
+            + self.building.capacity() * size_of::<(ViewData, [Occluder; OCCLUDERS], [Mirror; 3])>()
+    }
+}
+
+/// The views as [`WallViews::for_sweeps`] lends them: view `k` by [`Views::get`].
+#[derive(Clone, Copy)]
+pub(crate) struct Views<'a> {
+    near: &'a [ViewData],
+    occluders: &'a [Occluder],
+    images: &'a [Mirror],
+}
+
+impl<'a> Views<'a> {
+    /// View `k`, in the order of the owners.
+    #[inline]
+    pub(crate) fn get(&self, k: usize) -> WallView<'a> {
+        let data = &self.near[k];
+        let (o, m) = (data.first as usize, data.first_image as usize);
+        WallView {
+            data,
+            occluders: &self.occluders[o..o + data.n_occluders as usize],
+            images: &self.images[m..m + data.n_images as usize],
+        }
     }
 }
 
 /// [`WallViews::for_sweeps`]: owners, views, their Γ and the sweeps' (h, l, Ω) buffer.
-pub(crate) type SweepParts<'a> = (
-    &'a [u32],
-    &'a [WallView],
-    &'a mut [Gamma],
-    &'a mut [[f64; 3]],
-);
+pub(crate) type SweepParts<'a> = (&'a [u32], Views<'a>, &'a mut [Gamma], &'a mut [[f64; 3]]);
+
+/// How many views [`wall_views`] builds at a time before packing them: a chunk's room for
+/// the most segments a view keeps is 1.3 MB, against 10 MB for all the views of the Faroe
+/// sea at Δx = 250 m.
+const VIEW_CHUNK: usize = 2048;
 
 /// What [`wall_views`] builds.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -589,16 +657,12 @@ pub fn wall_views(
     mass: Option<&WallMass>,
     out: &mut WallViews,
 ) {
-    let ViewOptions {
-        mirrors: images,
-        dx,
-        gamma: with_gamma,
-    } = options;
+    let dx = options.dx;
     let n = p.len();
     out.slot.resize(n, u32::MAX);
     // A view only where a wall is within the support and the fade past it, for certain: the
     // near masks are conservative (on the Faroe sea at Δx = 500 m they let 44 % of the water
-    // through, where 16 % has a wall that close), and a view is 972 B and a Γ integral.
+    // through, where 16 % has a wall that close), and a view costs its segments and a Γ integral.
     // Particles without one would see no wall through it, so leaving it out changes nothing.
     // (`any_within` asks the masks first, so the many far particles cost one lookup, and
     // stops at the first segment in reach for the near ones.)
@@ -613,136 +677,192 @@ pub fn wall_views(
             out.owner.push(i as u32);
         }
     }
-    // An eighth of headroom when the views outgrow their buffers: growing by doubling, a
-    // coast whose near band gained a few particles held twice the memory it needed.
     let views = out.owner.len();
-    if out.near.capacity() < views {
-        out.near.reserve_exact(views + views / 8 - out.near.len());
-    }
-    if out.gamma.capacity() < views {
-        out.gamma.reserve_exact(views + views / 8 - out.gamma.len());
-    }
     // The sweeps' buffer only where they sweep by the views (with a wall mass).
     let swept = if mass.is_some() { views } else { 0 };
-    if out.swept.capacity() < swept {
-        out.swept.reserve_exact(swept + swept / 8 - out.swept.len());
-    }
-    out.near.resize(views, WallView::default());
-    // Γ stays zero (no view reports one) unless the `tables` model computes it.
+    out.near.clear();
+    out.occluders.clear();
+    out.images.clear();
     out.gamma.clear();
+    grow(&mut out.near, views);
+    grow(&mut out.gamma, views);
+    out.swept.clear();
+    grow(&mut out.swept, swept);
+    // Γ stays zero (no view reports one) unless the `tables` model computes it.
     out.gamma.resize(views, Gamma::default());
     out.swept.resize(swept, [0.0; 3]);
-    let owner = &out.owner;
-    let gammas = out.gamma.par_iter_mut();
-    out.near
-        .par_iter_mut()
-        .zip(gammas)
-        .enumerate()
-        .for_each(|(k, (m, gm))| {
-            let i = owner[k] as usize;
-            let pi = [p.x[i], p.y[i]];
-            *m = WallView {
-                fade: [FADE_ACROSS * dx, FADE_PAST * dx],
-                ..WallView::default()
-            };
-            if let Some(wm) = mass {
-                // One query gives both the occluders (the nearest) and Γ (all of them).
-                // The segments within the support and the fade past their ends: a segment
-                // whose end is just beyond the support already hides part of it.
-                let mut segs = [[[0.0; 2]; 2]; MAX_SEGMENTS];
-                let mut hides = [false; MAX_SEGMENTS];
-                let n = segments_near(walls, pi, p.l[i] + FADE_PAST * dx, &mut segs, &mut hides);
-                *gm = if n > 0 && with_gamma {
-                    wm.gamma(&segs[..n], pi, p.l[i])
-                } else {
-                    Gamma::default()
-                };
-                let mut order: [(f64, usize); MAX_SEGMENTS] = [(0.0, 0); MAX_SEGMENTS];
-                for (k, s) in segs[..n].iter().enumerate() {
-                    order[k] = (segment_distance(pi, s[0], s[1]), k);
-                }
-                order[..n].sort_by(|a, b| a.0.total_cmp(&b.0));
-                for &(_, k) in order[..n].iter().take(OCCLUDERS) {
-                    m.hiding |= Hiding::from(hides[k]) << m.n_occluders;
-                    m.occluders[m.n_occluders as usize] = segs[k];
-                    m.lengths[m.n_occluders as usize] = length(segs[k]);
-                    m.n_occluders += 1;
-                }
-                return;
-            }
-            let mut dist = [f64::INFINITY; OCCLUDERS];
-            walls.for_each_segment_near(pi, p.l[i], |d, _, _, seg, may_hide| {
-                let n = m.n_occluders as usize;
-                let k = if n < OCCLUDERS {
-                    m.n_occluders += 1;
-                    n
-                } else {
-                    // Replace the farthest kept, if this one is nearer.
-                    let (far, &fd) = dist
-                        .iter()
-                        .enumerate()
-                        .max_by(|a, b| a.1.total_cmp(b.1))
-                        .expect("OCCLUDERS > 0");
-                    if d >= fd {
-                        return;
-                    }
-                    far
-                };
-                dist[k] = d;
-                m.occluders[k] = seg;
-                m.lengths[k] = length(seg);
-                let bit = 1 << k;
-                m.hiding = if may_hide {
-                    m.hiding | bit
-                } else {
-                    m.hiding & !bit
-                };
+    if out.building.len() < VIEW_CHUNK.min(views) {
+        out.building
+            .resize(VIEW_CHUNK.min(views), Default::default());
+    }
+    let WallViews {
+        owner,
+        near,
+        occluders,
+        images: mirrors,
+        gamma,
+        building,
+        ..
+    } = out;
+    for start in (0..views).step_by(VIEW_CHUNK) {
+        let end = (start + VIEW_CHUNK).min(views);
+        let chunk = &mut building[..end - start];
+        chunk
+            .par_iter_mut()
+            .zip(gamma[start..end].par_iter_mut())
+            .enumerate()
+            .for_each(|(c, ((m, occ, img), gm))| {
+                let i = owner[start + c] as usize;
+                build_view(walls, p, i, options, mass, (m, occ, img), gm);
             });
-            if !images || m.n_occluders == 0 {
+        // Packed into the lists, an eighth of headroom when they outgrow their buffers.
+        let (more_o, more_m) = chunk.iter().fold((0, 0), |(o, m), v| {
+            (o + v.0.n_occluders as usize, m + v.0.n_images as usize)
+        });
+        grow(occluders, more_o);
+        grow(mirrors, more_m);
+        for (m, occ, img) in chunk.iter() {
+            let mut d = *m;
+            d.first = occluders.len() as u32;
+            occluders.extend_from_slice(&occ[..m.n_occluders as usize]);
+            d.first_image = mirrors.len() as u32;
+            mirrors.extend_from_slice(&img[..m.n_images as usize]);
+            near.push(d);
+        }
+    }
+}
+
+/// Room for `more` items in `v`, with an eighth of headroom when it must grow: growing by
+/// doubling, a coast whose near band gained a few particles held twice the memory it needed.
+fn grow<T>(v: &mut Vec<T>, more: usize) {
+    let need = v.len() + more;
+    if v.capacity() < need {
+        v.reserve_exact(need + need / 8 - v.len());
+    }
+}
+
+/// Particle `i`'s view ([`wall_views`]) into `m`, its occluders and mirrors, and its Γ
+/// into `gm` where the options ask for it.
+fn build_view(
+    walls: &Walls,
+    p: &Particles,
+    i: usize,
+    options: ViewOptions,
+    mass: Option<&WallMass>,
+    (m, occ, img): (&mut ViewData, &mut [Occluder; OCCLUDERS], &mut [Mirror; 3]),
+    gm: &mut Gamma,
+) {
+    let ViewOptions {
+        mirrors: images,
+        dx,
+        gamma: with_gamma,
+    } = options;
+    let pi = [p.x[i], p.y[i]];
+    *m = ViewData {
+        fade: [FADE_ACROSS * dx, FADE_PAST * dx],
+        ..ViewData::default()
+    };
+    if let Some(wm) = mass {
+        // One query gives both the occluders (the nearest) and Γ (all of them).
+        // The segments within the support and the fade past their ends: a segment
+        // whose end is just beyond the support already hides part of it.
+        let mut segs = [[[0.0; 2]; 2]; MAX_SEGMENTS];
+        let mut hides = [false; MAX_SEGMENTS];
+        let n = segments_near(walls, pi, p.l[i] + FADE_PAST * dx, &mut segs, &mut hides);
+        *gm = if n > 0 && with_gamma {
+            wm.gamma(&segs[..n], pi, p.l[i])
+        } else {
+            Gamma::default()
+        };
+        let mut order: [(f64, usize); MAX_SEGMENTS] = [(0.0, 0); MAX_SEGMENTS];
+        for (k, s) in segs[..n].iter().enumerate() {
+            order[k] = (segment_distance(pi, s[0], s[1]), k);
+        }
+        order[..n].sort_by(|a, b| a.0.total_cmp(&b.0));
+        for &(_, k) in order[..n].iter().take(OCCLUDERS) {
+            m.hiding |= Hiding::from(hides[k]) << m.n_occluders;
+            occ[m.n_occluders as usize] = Occluder {
+                seg: segs[k],
+                len: length(segs[k]),
+            };
+            m.n_occluders += 1;
+        }
+        return;
+    }
+    let mut dist = [f64::INFINITY; OCCLUDERS];
+    walls.for_each_segment_near(pi, p.l[i], |d, _, _, seg, may_hide| {
+        let n = m.n_occluders as usize;
+        let k = if n < OCCLUDERS {
+            m.n_occluders += 1;
+            n
+        } else {
+            // Replace the farthest kept, if this one is nearer.
+            let (far, &fd) = dist
+                .iter()
+                .enumerate()
+                .max_by(|a, b| a.1.total_cmp(b.1))
+                .expect("OCCLUDERS > 0");
+            if d >= fd {
                 return;
             }
-            let (groups, n) = wall_groups(walls, pi, p.l[i]);
-            // M_c(x) = x − 2((x − f_c)·n_c) n_c with f_c = p_i − d_c n_c on wall c's line. The
-            // line distance, not the distance to the segment: near a corner the nearest point of
-            // the other wall is its end vertex, off the line.
-            let reflect = |x: [f64; 2], c: usize| {
-                let (_, nv, d) = groups[c];
-                let f = [pi[0] - d * nv[0], pi[1] - d * nv[1]];
-                let s = 2.0 * ((x[0] - f[0]) * nv[0] + (x[1] - f[1]) * nv[1]);
-                [x[0] - s * nv[0], x[1] - s * nv[1]]
-            };
-            let mut k = 0;
-            for (c, grp) in groups[..n].iter().enumerate() {
-                m.images[k] = Mirror {
-                    q: reflect(pi, c),
-                    l: reflection(grp.1),
-                    normals: [grp.1, [0.0; 2]],
-                    n_normals: 1,
-                };
-                k += 1;
-            }
-            // The double reflection fills the quadrant behind both walls of a concave corner, where
-            // the particle's foot lies on both segments. Past a wall's end (a convex corner, an
-            // island's tip) that quadrant is the obstacle, which the single reflections already
-            // fill: a third image there counted it three times (heights 30 % high around an island).
-            let on_segment = |c: usize| groups[c].0 - groups[c].2 <= 1e-9 * (1.0 + p.l[i]);
-            if n == 2
-                && (groups[0].1[0] * groups[1].1[0] + groups[0].1[1] * groups[1].1[1]).abs() < 0.5
-                && on_segment(0)
-                && on_segment(1)
-            {
-                // p_i − M2(M1(p_j)) = R2 R1 (q − p_j) with q = M1(M2(p_i)).
-                let q = reflect(reflect(pi, 1), 0);
-                m.images[k] = Mirror {
-                    q,
-                    l: mul(reflection(groups[1].1), reflection(groups[0].1)),
-                    normals: [groups[0].1, groups[1].1],
-                    n_normals: 2,
-                };
-                k += 1;
-            }
-            m.n_images = k as u8;
-        });
+            far
+        };
+        dist[k] = d;
+        occ[k] = Occluder {
+            seg,
+            len: length(seg),
+        };
+        let bit = 1 << k;
+        m.hiding = if may_hide {
+            m.hiding | bit
+        } else {
+            m.hiding & !bit
+        };
+    });
+    if !images || m.n_occluders == 0 {
+        return;
+    }
+    let (groups, n) = wall_groups(walls, pi, p.l[i]);
+    // M_c(x) = x − 2((x − f_c)·n_c) n_c with f_c = p_i − d_c n_c on wall c's line. The
+    // line distance, not the distance to the segment: near a corner the nearest point of
+    // the other wall is its end vertex, off the line.
+    let reflect = |x: [f64; 2], c: usize| {
+        let (_, nv, d) = groups[c];
+        let f = [pi[0] - d * nv[0], pi[1] - d * nv[1]];
+        let s = 2.0 * ((x[0] - f[0]) * nv[0] + (x[1] - f[1]) * nv[1]);
+        [x[0] - s * nv[0], x[1] - s * nv[1]]
+    };
+    let mut k = 0;
+    for (c, grp) in groups[..n].iter().enumerate() {
+        img[k] = Mirror {
+            q: reflect(pi, c),
+            l: reflection(grp.1),
+            normals: [grp.1, [0.0; 2]],
+            n_normals: 1,
+        };
+        k += 1;
+    }
+    // The double reflection fills the quadrant behind both walls of a concave corner, where
+    // the particle's foot lies on both segments. Past a wall's end (a convex corner, an
+    // island's tip) that quadrant is the obstacle, which the single reflections already
+    // fill: a third image there counted it three times (heights 30 % high around an island).
+    let on_segment = |c: usize| groups[c].0 - groups[c].2 <= 1e-9 * (1.0 + p.l[i]);
+    if n == 2
+        && (groups[0].1[0] * groups[1].1[0] + groups[0].1[1] * groups[1].1[1]).abs() < 0.5
+        && on_segment(0)
+        && on_segment(1)
+    {
+        // p_i − M2(M1(p_j)) = R2 R1 (q − p_j) with q = M1(M2(p_i)).
+        let q = reflect(reflect(pi, 1), 0);
+        img[k] = Mirror {
+            q,
+            l: mul(reflection(groups[1].1), reflection(groups[0].1)),
+            normals: [groups[0].1, groups[1].1],
+            n_normals: 2,
+        };
+        k += 1;
+    }
+    m.n_images = k as u8;
 }
 
 /// Calls `f(j, dx, dy, r²)` for the ghost of every particle j within `reach` of the mirror's
@@ -754,7 +874,7 @@ pub fn wall_views(
 #[inline]
 pub fn for_each_ghost(
     grid: &crate::step::neighbours::CellGrid,
-    view: &WallView,
+    view: WallView<'_>,
     m: &Mirror,
     at: [f64; 2],
     reach: f64,

@@ -248,7 +248,7 @@ impl ViscousPairs<'_> {
     pub fn pull<S: Shape>(
         &self,
         f: &Flow,
-        view: Option<&WallView>,
+        view: Option<WallView<'_>>,
         (i, j): (usize, usize),
         at: [f64; 2],
         [dx, dy]: [f64; 2],

@@ -179,11 +179,11 @@ fn adapt_with<S: Shape>(
     let reach = 1.25f64.powi(sweeps as i32);
     owner
         .par_iter()
-        .zip(near.par_iter())
         .zip(gamma.par_iter_mut())
         .zip(swept.par_iter_mut())
-        .for_each(|(((&i, v), g), out)| {
-            let i = i as usize;
+        .enumerate()
+        .for_each(|(k, ((&i, g), out))| {
+            let (i, v) = (i as usize, near.get(k));
             if !v.near_wall() {
                 return;
             }
@@ -224,8 +224,8 @@ fn adapt_with<S: Shape>(
             });
             *out = [h, l, omega];
         });
-    for ((&i, v), &[h, l, omega]) in owner.iter().zip(near.iter()).zip(swept.iter()) {
-        if v.near_wall() {
+    for (k, (&i, &[h, l, omega])) in owner.iter().zip(swept.iter()).enumerate() {
+        if near.get(k).near_wall() {
             let i = i as usize;
             (p.h[i], p.l[i], p.omega[i]) = (h, l, omega);
         }
@@ -257,7 +257,7 @@ fn adapt_one<S: Shape>(
     ctx: &Sweeps,
     (x, y, vol, depth0): (&[f64], &[f64], &[f64], &[f64]),
     i: usize,
-    view: Option<&WallView>,
+    view: Option<WallView<'_>>,
     gamma0: Option<Gamma>,
     mut gamma_at_l: Option<&mut dyn FnMut(f64) -> Gamma>,
     (h, l, omega): (&mut f64, &mut f64, &mut f64),
@@ -392,7 +392,7 @@ const GATHER_MARGIN: f64 = 1.02;
 pub fn support_sums(
     grid: &CellGrid,
     k: &Kernel,
-    view: Option<&crate::step::boundary::WallView>,
+    view: Option<crate::step::boundary::WallView<'_>>,
     (x, y, vol): (&[f64], &[f64], &[f64]),
     i: usize,
 ) -> (f64, f64) {
@@ -403,7 +403,7 @@ pub fn support_sums(
 fn support_sums_with<S: Shape>(
     grid: &CellGrid,
     k: &Kernel,
-    view: Option<&crate::step::boundary::WallView>,
+    view: Option<crate::step::boundary::WallView<'_>>,
     (x, y, vol): (&[f64], &[f64], &[f64]),
     i: usize,
 ) -> (f64, f64) {

@@ -275,7 +275,7 @@ type SeenGrad = (f64, [f64; 2], [f64; 2]);
 /// σ of b from a through `view` (1 without one): the σ of `grad` where the walk has taken
 /// it with its gradients already (the same bits as [`WallView::visibility`]), else computed.
 #[inline(always)]
-fn sigma(view: Option<&WallView>, grad: Option<SeenGrad>, a: [f64; 2], b: [f64; 2]) -> f64 {
+fn sigma(view: Option<WallView<'_>>, grad: Option<SeenGrad>, a: [f64; 2], b: [f64; 2]) -> f64 {
     match (view, grad) {
         (None, _) => 1.0,
         (Some(_), Some((sg, _, _))) => sg,
