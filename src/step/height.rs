@@ -273,36 +273,23 @@ fn adapt_one<S: Shape>(
     let pow_d = |l: f64| if kernel.dim() == 1 { l } else { l * l };
     let (xi, yi) = (x[i], y[i]);
     SEEN.with_borrow_mut(|(real, ghosts)| {
-        // The neighbours within `reach`, in the walk's order: `real[..n]` (the buffer's
-        // length is its high-water mark, so that candidates are written without a branch).
+        // The neighbours within `reach`, in the walk's order.
         let gather = |reach: f64, real: &mut Vec<Seen>, ghosts: &mut Vec<Seen>| {
+            real.clear();
             ghosts.clear();
             let lim = reach * reach;
-            let wrap = grid.wraps(xi, yi, reach);
-            let mut n = 0;
-            grid.for_each_run_within(xi, yi, reach, |lo, hi| {
-                if real.len() < n + (hi - lo) {
-                    real.resize(n + (hi - lo), (0.0, 0.0, 0.0));
-                }
-                match view {
-                    // Open water, every neighbour wholly seen: its volume as it is (V·1 = V).
-                    // Each candidate is written and kept by advancing the count.
-                    None => grid.scan_all((xi, yi), (x, y), (lo, hi), wrap, |j, r2| {
-                        real[n] = (r2, 0.0, vol[j]);
-                        n += (r2 < lim) as usize;
-                    }),
-                    Some(v) => grid.scan(xi, yi, x, y, lo, hi, lim, |j, dx, dy, r2| {
-                        let seen = v.visibility([xi, yi], [xi - dx, yi - dy]);
-                        if seen != 0.0 {
-                            real[n] = (r2, 0.0, vol[j] * seen);
-                            n += 1;
-                        }
-                    }),
-                }
+            grid.for_each_run_within(xi, yi, reach, |lo, hi| match view {
+                // Open water, every neighbour wholly seen: its volume as it is (V·1 = V).
+                None => grid.scan(xi, yi, x, y, lo, hi, lim, |j, _, _, r2| {
+                    real.push((r2, r2.sqrt(), vol[j]));
+                }),
+                Some(v) => grid.scan(xi, yi, x, y, lo, hi, lim, |j, dx, dy, r2| {
+                    let seen = v.visibility([xi, yi], [xi - dx, yi - dy]);
+                    if seen != 0.0 {
+                        real.push((r2, r2.sqrt(), vol[j] * seen));
+                    }
+                }),
             });
-            for e in &mut real[..n] {
-                e.1 = e.0.sqrt();
-            }
             if let Some(v) = view {
                 for mi in v.images() {
                     for_each_ghost(grid, v, mi, [xi, yi], reach, (x, y), |j, _, _, r2| {
@@ -310,23 +297,23 @@ fn adapt_one<S: Shape>(
                     });
                 }
             }
-            (reach, n)
+            reach
         };
         // A support moves by a fraction of a per cent a step, so a list a little wider
         // than l serves every sweep; one that outgrows it is gathered again.
-        let (mut gathered, mut n) = gather(*l * GATHER_MARGIN, real, ghosts);
+        let mut gathered = gather(*l * GATHER_MARGIN, real, ghosts);
         let mut gamma_now = gamma0;
         for sweep in 0..sweeps {
             let l0 = *l;
             if l0 > gathered {
-                (gathered, n) = gather(l0 * GATHER_MARGIN, real, ghosts);
+                gathered = gather(l0 * GATHER_MARGIN, real, ghosts);
             }
             let f = kernel.factors_at(l0);
             let lim = l0 * l0;
             let (mut s, mut d) = (0.0, 0.0);
             // The real neighbours, then the ghosts: two loops, not one over a chain, whose
             // per-item switch between its halves cost 9 % of the sweeps' instructions.
-            for list in [&real[..n], &ghosts[..]] {
+            for list in [&real[..], &ghosts[..]] {
                 for &(r2, r, vj) in list {
                     if r2 < lim {
                         let (w, dw_r) = S::w_dw(f, r);

@@ -496,32 +496,6 @@ impl CellGrid {
         }
     }
 
-    /// Calls `f(j, r²)` for every particle j in `lo..hi`, near or not (minimum image on
-    /// periodic axes where the walk wraps, as [`CellGrid::scan`]): for a pass that keeps its
-    /// neighbours without a branch a candidate, whose outcome (about one candidate in three
-    /// is within a support) the processor cannot predict.
-    #[inline(always)]
-    pub fn scan_all(
-        &self,
-        (px, py): (f64, f64),
-        (x, y): (&[f64], &[f64]),
-        (lo, hi): (usize, usize),
-        wrap: bool,
-        mut f: impl FnMut(usize, f64),
-    ) {
-        if wrap {
-            for ((j, &xj), &yj) in (lo..hi).zip(&x[lo..hi]).zip(&y[lo..hi]) {
-                let (dx, dy) = self.min_image(px - xj, py - yj);
-                f(j, dx * dx + dy * dy);
-            }
-        } else {
-            for ((j, &xj), &yj) in (lo..hi).zip(&x[lo..hi]).zip(&y[lo..hi]) {
-                let (dx, dy) = (px - xj, py - yj);
-                f(j, dx * dx + dy * dy);
-            }
-        }
-    }
-
     /// True when a walk from p = (`px`, `py`) out to `reach` may meet a particle across a
     /// periodic seam, whose displacement then needs its minimum image; false on open axes and
     /// away from the seams, where the image is the displacement itself (bit for bit) and the
