@@ -101,6 +101,16 @@ fn quick_validation_meets_its_bounds() {
             coarse.l1_surface,
             d.l1_surface
         );
+        // So do the particles' own heights, at first order (Stoker 2:1 measured 0.35 % at
+        // 10 m and 0.17 % at 5 m): a halving of Δx must take at least a third off.
+        assert!(
+            d.l1_particles < 0.67 * coarse.l1_particles && d.l1_particles < d.l1,
+            "{} particles {} → {} (E3 on the line {})",
+            case.name(),
+            coarse.l1_particles,
+            d.l1_particles,
+            d.l1
+        );
         assert!(
             d.front.abs() < 2.0 * 2.6 * 5.0,
             "{} {}",

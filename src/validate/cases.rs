@@ -48,6 +48,35 @@ fn line_errors(
     row.linf = max;
 }
 
+/// The particles' own heights against `exact` at their positions: the mean of
+/// |h_i − exact(x_i)| / `scale` over the particles with `x_i` in [`from`, `to`], weighted by
+/// their areas V_i/h_i (so it is a mean over the water, like the line's). E3 evaluated between
+/// particles ([`line_errors`]) adds two errors of its own that do not fall with Δx: the
+/// kernel's ripple over the lattice, and its normalisation on the lattice (the kernel is
+/// scaled so that a lattice particle's sum is its depth, `Kernel::normalised_on_lattice`, so
+/// its integral is 1/C̄: 0.991 at h = 1.3 Δx in 2D, and still water reads 0.9 % low between
+/// the particles while each particle holds its depth). At the particles neither enters:
+/// Stoker 2:1 at Δx = 10 … 1.25 m gives 0.35, 0.17, 0.086, 0.044 % (E3 on the line 0.47,
+/// 0.30, 0.24, 0.21 %).
+fn particle_errors(
+    sim: &Simulation,
+    from: f64,
+    to: f64,
+    exact: impl Fn(f64) -> f64,
+    scale: f64,
+) -> f64 {
+    let p = sim.particles();
+    let (mut sum, mut area) = (0.0, 0.0);
+    for i in 0..p.len() {
+        if (from..=to).contains(&p.x[i]) && p.h[i] > 0.0 {
+            let a = p.vol[i] / p.h[i];
+            sum += a * (p.h[i] - exact(p.x[i])).abs() / scale;
+            area += a;
+        }
+    }
+    if area > 0.0 { sum / area } else { f64::NAN }
+}
+
 fn parse(text: &str) -> Scene {
     Scene::parse(text, Path::new("validate.toml")).expect("validation scenes are well formed")
 }
@@ -91,6 +120,7 @@ pub fn ritter(mode: &Mode, dx: f64, dims: u8, row: &mut Row) -> Result<()> {
         1.0,
         row,
     );
+    row.l1_particles = particle_errors(&sim, a, b, |x| ritter_depth(x, t, 1.0, 2.0, G), 1.0);
     let exact = 2.0 + 2.0 * (G.sqrt() - (9.0 * G * 0.01 / 4.0).sqrt()) * t;
     row.front = front_at(&sim, y, 0.01, b + 0.5, 1e-3) - exact;
     Ok(())
@@ -118,14 +148,27 @@ pub fn stoker(mode: &Mode, dx: f64, hr: f64, row: &mut Row) -> Result<()> {
         10.0,
         row,
     );
+    row.l1_particles = particle_errors(&sim, 0.0, 2000.0, |x| s.depth(x, t), 10.0);
     let contact = s.x0 + s.um * t;
+    let [_, tail, bore] = s.waves(t);
+    let reach = contact_reach(dx, tail, contact, bore);
     row.contact = (0..=200)
-        .map(|k| contact + dx * (k as f64 / 10.0 - 10.0))
+        .map(|k| contact + reach * (k as f64 / 100.0 - 1.0))
         .map(|x| (sim.height_at(x, 0.0) - s.depth(x, t)).abs() / 10.0)
         .fold(0.0, f64::max);
     let shock = s.waves(t)[2];
     row.front = front_at(&sim, 0.0, 0.5 * (s.hm + s.hr), 2000.0, 0.1) - shock;
     Ok(())
+}
+
+/// How far either side of the contact its error is measured: 10 Δx, but no more than half
+/// the way to the fan's tail or the bore, whose own smearing is not the contact's. At 20:1
+/// the bore runs only 84 m ahead of the contact at t = 50 s, so at Δx = 10 m a window of
+/// 10 Δx took the bore's error (11.8 % of h_l at the bore) for the contact's (3.1 %).
+fn contact_reach(dx: f64, tail: f64, contact: f64, bore: f64) -> f64 {
+    (10.0 * dx)
+        .min(0.5 * (contact - tail))
+        .min(0.5 * (bore - contact))
 }
 
 /// Thacker's planar oscillation (design.md §7): b = z₀ r²/R², z₀ = 10 m, R = 3000 m,
@@ -375,4 +418,27 @@ pub fn cylindrical(mode: &Mode, dx: f64, row: &mut Row) -> Result<()> {
     row.l1 = sum / n as f64;
     row.linf = max;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The window stops halfway to the bore: at 20:1 the bore is 84.4 m ahead of the contact
+    /// at t = 50 s, at 2:1 184.9 m (Stoker's solution, `analytic::Stoker`).
+    #[test]
+    fn the_contact_window_keeps_off_the_bore() {
+        for (hr, gap) in [(0.5, 84.38), (5.0, 321.7)] {
+            let s = Stoker::new(10.0, hr, 1000.0, G);
+            let [_, tail, bore] = s.waves(50.0);
+            let contact = s.x0 + s.um * 50.0;
+            assert!(((bore - contact) - gap).abs() < 0.1, "{}", bore - contact);
+            let reach = contact_reach(10.0, tail, contact, bore);
+            assert!(reach <= 0.5 * (bore - contact) + 1e-12);
+            assert!(reach <= 100.0);
+            assert!(contact + reach < bore && contact - reach > tail);
+        }
+        // Where the waves are far, it is 10 Δx.
+        assert_eq!(contact_reach(1.25, 0.0, 1000.0, 2000.0), 12.5);
+    }
 }

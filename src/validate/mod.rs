@@ -241,7 +241,7 @@ impl Case {
         match self {
             Case::Ritter1d | Case::Ritter2d => "1 %-depth front − Ritter's (m)",
             Case::Stoker | Case::Stoker5 | Case::Stoker20 => {
-                "bore position − Stoker's (m); contact: the largest |Δh|/h_l within 10 Δx of the contact x₀ + u_m t"
+                "bore position − Stoker's (m); contact: the largest |Δh|/h_l within 10 Δx of the contact x₀ + u_m t, or half the way to the nearer wave"
             }
             Case::Thacker | Case::ThackerRest => "shoreline radius − R (m)",
             Case::LakeHump | Case::LakeStep | Case::LakeBumpyWalls => "max |u| / √(g h)",
@@ -286,10 +286,15 @@ pub struct Row {
     /// Ritter and Stoker: the mean depth error of the reconstructed surface F2
     /// (`output::surface`) instead of E3.
     pub l1_surface: f64,
+    /// Ritter and Stoker: the mean error of the particles' own heights, |h_i − h(x_i)|
+    /// weighted by their areas V_i/h_i over the same window (see `cases::particle_errors`):
+    /// the state the scheme computes, without E3's interpolation between particles.
+    pub l1_particles: f64,
     /// Front or shock error (see [`Case::front_meaning`]).
     pub front: f64,
     /// Stoker: the largest |h − h_Stoker| / h_l within 10 Δx of the contact x₀ + u_m t,
-    /// where the two bodies (of different particle volumes) meet.
+    /// where the two bodies (of different particle volumes) meet, and no nearer than half
+    /// the way to the fan's tail or the bore.
     pub contact: f64,
     /// Thacker: |water centroid − analytic| / ζ.
     pub centroid: f64,
@@ -321,6 +326,7 @@ impl Row {
             front: f64::NAN,
             contact: f64::NAN,
             l1_surface: f64::NAN,
+            l1_particles: f64::NAN,
             centroid: f64::NAN,
             phase: f64::NAN,
             volume_error: f64::NAN,

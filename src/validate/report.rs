@@ -80,12 +80,12 @@ fn short(v: f64) -> String {
 /// The rows as CSV, one line a run.
 pub fn csv(rows: &[Row]) -> String {
     let mut s = String::from(
-        "case,mode,dx_m,particles,steps,l1,linf,l1_surface,front,contact,centroid,phase_rad,volume_error,wall_s,particle_steps_per_s,status\n",
+        "case,mode,dx_m,particles,steps,l1,linf,l1_surface,l1_particles,front,contact,centroid,phase_rad,volume_error,wall_s,particle_steps_per_s,status\n",
     );
     for r in rows {
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{:.3},{},\"{}\"",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.3},{},\"{}\"",
             r.case.name(),
             r.mode,
             r.dx,
@@ -94,6 +94,7 @@ pub fn csv(rows: &[Row]) -> String {
             num(r.l1),
             num(r.linf),
             num(r.l1_surface),
+            num(r.l1_particles),
             num(r.front),
             num(r.contact),
             num(r.centroid),
@@ -214,7 +215,7 @@ pub fn goals(rows: &[Row], ords: &[Order]) -> Vec<Goal> {
     let mut g = Vec::new();
     // Issue 18's goals: the fan within 0.7 % at Δx = 0.05 m, and the 1 %-depth front within
     // 2 Δx of Ritter's at every Δx; the default and the splitting mode.
-    for mode in ["default", "refined"] {
+    for mode in ["default", "refined", "graded", "graded_wide"] {
         for (case, name) in [(Case::Ritter1d, "Ritter 1D"), (Case::Ritter2d, "Ritter 2D")] {
             let runs: Vec<&Row> = rows
                 .iter()
@@ -232,9 +233,20 @@ pub fn goals(rows: &[Row], ords: &[Order]) -> Vec<Goal> {
                     .iter()
                     .map(|r| r.front.abs() / r.dx)
                     .fold(0.0f64, f64::max);
+                let mut fronts: Vec<(f64, f64)> =
+                    runs.iter().map(|r| (r.dx, r.front.abs())).collect();
+                fronts.sort_by(|a, b| b.0.total_cmp(&a.0));
+                let falls = fronts.windows(2).all(|w| w[1].1 < w[0].1);
                 g.push(Goal::at_most_in(
-                    format!("{name} ({mode}): largest |front error| over the resolutions, in Δx"),
-                    worst,
+                    format!(
+                        "{name} ({mode}): largest |front error| over the resolutions, in Δx{}",
+                        if falls {
+                            ", falling at every refinement"
+                        } else {
+                            " (does NOT fall at every refinement)"
+                        }
+                    ),
+                    if falls { worst } else { f64::NAN },
                     2.0,
                     "Δx",
                 ));
@@ -323,17 +335,26 @@ pub fn goals(rows: &[Row], ords: &[Order]) -> Vec<Goal> {
             ));
         }
     }
-    // The same for the reconstructed surface F2, where E3's lattice ripple does not floor
-    // the error (see `cases::line_errors`).
-    for o in orders_of(rows, |r| r.l1_surface)
-        .iter()
-        .filter(|o| o.mode == "default" && o.points >= 3)
-    {
-        g.push(Goal::at_least(
-            format!("{}: observed order of L1 of the surface F2", o.case.name()),
-            o.order,
-            0.8,
-        ));
+    // The same for the reconstructed surface F2 and for the particles' own heights, where
+    // E3's ripple and normalisation between particles do not floor the error (see
+    // `cases::line_errors` and `cases::particle_errors`).
+    for (of, err) in [
+        (
+            "the surface F2",
+            (|r: &Row| r.l1_surface) as fn(&Row) -> f64,
+        ),
+        ("the particles' heights", |r: &Row| r.l1_particles),
+    ] {
+        for o in orders_of(rows, err)
+            .iter()
+            .filter(|o| o.mode == "default" && o.points >= 3)
+        {
+            g.push(Goal::at_least(
+                format!("{}: observed order of L1 of {of}", o.case.name()),
+                o.order,
+                0.8,
+            ));
+        }
     }
     g
 }
@@ -375,12 +396,12 @@ pub fn markdown(rows: &[Row], quick: bool) -> String {
         );
         let _ = writeln!(
             s,
-            "| mode | Δx (m) | particles | steps | L1 | L∞ | L1 (F2) | front | contact | centroid | phase (rad) | volume | wall (s) | particle-steps/s | status |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+            "| mode | Δx (m) | particles | steps | L1 | L∞ | L1 (F2) | L1 (particles) | front | contact | centroid | phase (rad) | volume | wall (s) | particle-steps/s | status |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
         );
         for r in rs {
             let _ = writeln!(
                 s,
-                "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {:.2} | {} | {} |",
+                "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {:.2} | {} | {} |",
                 r.mode,
                 r.dx,
                 r.particles,
@@ -388,6 +409,7 @@ pub fn markdown(rows: &[Row], quick: bool) -> String {
                 short(r.l1),
                 short(r.linf),
                 short(r.l1_surface),
+                short(r.l1_particles),
                 short(r.front),
                 short(r.contact),
                 short(r.centroid),
@@ -398,25 +420,26 @@ pub fn markdown(rows: &[Row], quick: bool) -> String {
                 r.status
             );
         }
-        let os: Vec<String> = ords
-            .iter()
-            .filter(|o| o.case == case)
-            .map(|o| format!("{} {:.2} ({} points)", o.mode, o.order, o.points))
-            .collect();
-        if !os.is_empty() {
-            let _ = writeln!(s, "\nObserved order of L1: {}.", os.join("; "));
-        }
-        let os: Vec<String> = orders_of(rows, |r| r.l1_surface)
-            .iter()
-            .filter(|o| o.case == case)
-            .map(|o| format!("{} {:.2} ({} points)", o.mode, o.order, o.points))
-            .collect();
-        if !os.is_empty() {
-            let _ = writeln!(
-                s,
-                "\nObserved order of L1 of the reconstructed surface F2: {}.",
-                os.join("; ")
-            );
+        let kinds: [(&str, Vec<Order>); 3] = [
+            ("", ords.to_vec()),
+            (
+                " of the reconstructed surface F2",
+                orders_of(rows, |r| r.l1_surface),
+            ),
+            (
+                " of the particles' heights",
+                orders_of(rows, |r| r.l1_particles),
+            ),
+        ];
+        for (of, ords) in kinds {
+            let os: Vec<String> = ords
+                .iter()
+                .filter(|o| o.case == case)
+                .map(|o| format!("{} {:.2} ({} points)", o.mode, o.order, o.points))
+                .collect();
+            if !os.is_empty() {
+                let _ = writeln!(s, "\nObserved order of L1{of}: {}.", os.join("; "));
+            }
         }
     }
     s
