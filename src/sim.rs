@@ -198,8 +198,9 @@ pub struct BodyVolume {
 }
 
 /// Prepares walls for `model`'s particles. The near-wall masks (`Walls::set_reaches`) answer
-/// for the largest support a particle can have and the visibility fade past it, and with
-/// adaptive supports also for the typical one (1.5 l₀), the water that is not thinning. The
+/// for the largest support a particle can have and the visibility fade past it, with
+/// adaptive supports also for the typical one (1.5 l₀), the water that is not thinning, and
+/// for Δx, the non-penetration test's radius. The
 /// sight (`Walls::set_sight`) is the largest support with the support sweeps' 2 % margin
 /// (5 % here), so that the views skip the segments that cannot hide water; not on a
 /// periodic domain.
@@ -213,7 +214,11 @@ pub(crate) fn prepare_walls(walls: &mut Walls, model: &Model) {
     // it answers "may be near" for every particle.
     let fade = crate::step::boundary::FADE_PAST * model.dx;
     let l0 = model.kernel.support();
-    walls.set_reaches(&[ratio.min(1.5) * l0 + fade, ratio * l0 + fade]);
+    // And one for the non-penetration test after each drift (`boundary::enforce`), which asks
+    // for d_min plus the step's displacement, well under Δx: with only the support's masks,
+    // every particle within a few supports of a coast searched the BVH for its nearest wall
+    // every step.
+    walls.set_reaches(&[model.dx, ratio.min(1.5) * l0 + fade, ratio * l0 + fade]);
     if model.period.iter().all(Option::is_none) {
         walls.set_sight(1.05 * ratio * l0);
     }

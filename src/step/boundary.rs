@@ -35,7 +35,15 @@ pub fn enforce(walls: &Walls, d_min: f64, old: &[[f64; 2]], p: &mut Particles) -
         .map(|(((x, y), (u, v)), &o)| {
             let new = [*x, *y];
             let disp = (new[0] - o[0]).hypot(new[1] - o[1]);
-            let Some(hit) = walls.nearest(new, disp + d_min) else {
+            let reach = disp + d_min;
+            // Most particles the near masks let through stand farther than d_min from every
+            // wall, and a box query of the BVH says so for a fraction of the nearest-point
+            // search's cost (a best-first walk). The margin keeps a wall at exactly `reach`,
+            // which `nearest` would return, on the searched side.
+            if !walls.any_within(new, reach * (1.0 + 1e-12)) {
+                return 0;
+            }
+            let Some(hit) = walls.nearest(new, reach) else {
                 return 0;
             };
             let slip = |u: &mut f64, v: &mut f64, n: [f64; 2]| {
