@@ -199,8 +199,8 @@ pub struct BodyVolume {
 
 /// Prepares walls for `model`'s particles. The near-wall masks (`Walls::set_reaches`) answer
 /// for the largest support a particle can have and the visibility fade past it, with
-/// adaptive supports also for the typical one (1.5 l₀), the water that is not thinning, and
-/// for Δx, the non-penetration test's radius. The
+/// adaptive supports also for 1.5 l₀ and for l₀ (a particle at its reference depth, as the
+/// water at rest), and for Δx, the non-penetration test's radius. The
 /// sight (`Walls::set_sight`) is the largest support with the support sweeps' 2 % margin
 /// (5 % here), so that the views skip the segments that cannot hide water; not on a
 /// periodic domain.
@@ -218,7 +218,12 @@ pub(crate) fn prepare_walls(walls: &mut Walls, model: &Model) {
     // for d_min plus the step's displacement, well under Δx: with only the support's masks,
     // every particle within a few supports of a coast searched the BVH for its nearest wall
     // every step.
-    walls.set_reaches(&[model.dx, ratio.min(1.5) * l0 + fade, ratio * l0 + fade]);
+    walls.set_reaches(&[
+        model.dx,
+        1.02 * l0 + fade,
+        ratio.min(1.5) * l0 + fade,
+        ratio * l0 + fade,
+    ]);
     if model.period.iter().all(Option::is_none) {
         walls.set_sight(1.05 * ratio * l0);
     }
