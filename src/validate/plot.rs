@@ -3,7 +3,7 @@
 //! system: depth profiles against the analytic solutions, log-log convergence with the
 //! observed orders, and the Pareto front of error against wall time.
 
-use super::{Case, Row, report::Order};
+use super::{Case, Row, report::Order, report::orders_of};
 use crate::error::{Error, Result};
 use plotters::prelude::*;
 use plotters::style::{FontStyle, register_font};
@@ -95,11 +95,25 @@ pub fn all(rows: &[Row], ords: &[Order], dir: &Path) -> Result<Vec<PathBuf>> {
             out.push(path);
         }
     }
+    let l1 = |r: &Row| r.l1;
     let path = dir.join("convergence.png");
-    log_panels(rows, ords, &path, false)?;
+    log_panels(rows, ords, &path, false, (l1, "mean depth error L1"))?;
+    out.push(path);
+    // The particles' own heights, without E3's ripple and lattice normalisation between
+    // particles (`cases::particle_errors`): Ritter and Stoker only.
+    let particles = |r: &Row| r.l1_particles;
+    let path = dir.join("convergence_particles.png");
+    let what = "mean error L1 of the particles' own heights";
+    log_panels(
+        rows,
+        &orders_of(rows, particles),
+        &path,
+        false,
+        (particles, what),
+    )?;
     out.push(path);
     let path = dir.join("pareto.png");
-    log_panels(rows, ords, &path, true)?;
+    log_panels(rows, ords, &path, true, (l1, "mean depth error L1"))?;
     out.push(path);
     Ok(out)
 }
@@ -201,21 +215,27 @@ fn profile(rows: &[Row], case: Case, path: &Path) -> Result<bool> {
 /// One panel a case, log-log, one curve a mode: L1 against Δx (convergence, the legend
 /// giving each observed order), or L1 against wall time (the Pareto front: down and left is
 /// better).
-fn log_panels(rows: &[Row], ords: &[Order], path: &Path, pareto: bool) -> Result<()> {
+fn log_panels(
+    rows: &[Row],
+    ords: &[Order],
+    path: &Path,
+    pareto: bool,
+    (err, what): (fn(&Row) -> f64, &str),
+) -> Result<()> {
     let root = BitMapBackend::new(path, (1600, 900)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| fail(path, e))?;
     let title = if pareto {
-        "Pareto front: mean depth error L1 against wall time"
+        format!("Pareto front: {what} against wall time")
     } else {
-        "Convergence: mean depth error L1 against particle spacing"
+        format!("Convergence: {what} against particle spacing")
     };
     let (top, body) = root.split_vertically(40);
-    top.titled(title, (FONT, 24)).map_err(|e| fail(path, e))?;
+    top.titled(&title, (FONT, 24)).map_err(|e| fail(path, e))?;
     let panels = body.split_evenly((2, 4));
     for (panel, case) in panels.iter().zip(Case::ALL) {
         let rs: Vec<&Row> = rows
             .iter()
-            .filter(|r| r.case == case && r.status == "ok" && r.l1.is_finite() && r.l1 > 0.0)
+            .filter(|r| r.case == case && r.status == "ok" && err(r).is_finite() && err(r) > 0.0)
             .collect();
         let x = |r: &Row| if pareto { r.wall_s.max(1e-3) } else { r.dx };
         if rs.is_empty() {
@@ -228,8 +248,8 @@ fn log_panels(rows: &[Row], ords: &[Order], path: &Path, pareto: bool) -> Result
         for r in &rs {
             x0 = x0.min(x(r));
             x1 = x1.max(x(r));
-            y0 = y0.min(r.l1);
-            y1 = y1.max(r.l1);
+            y0 = y0.min(err(r));
+            y1 = y1.max(err(r));
         }
         let (x0, x1, y0, y1) = (x0 / 1.5, x1 * 1.5, y0 / 2.0, y1 * 2.0);
         let mut chart = ChartBuilder::on(panel)
@@ -255,7 +275,7 @@ fn log_panels(rows: &[Row], ords: &[Order], path: &Path, pareto: bool) -> Result
             let mut pts: Vec<(f64, f64)> = rs
                 .iter()
                 .filter(|r| r.mode == mode)
-                .map(|r| (x(r), r.l1))
+                .map(|r| (x(r), err(r)))
                 .collect();
             pts.sort_by(|a, b| a.0.total_cmp(&b.0));
             let label = match ords.iter().find(|o| o.case == case && o.mode == mode) {
