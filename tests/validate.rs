@@ -176,6 +176,7 @@ fn quick_validation_meets_its_bounds() {
     assert!(md.contains("## Goals") && md.contains("| lake_hump"));
     for (name, size) in [
         ("convergence.png", (1600, 900)),
+        ("convergence_particles.png", (1600, 900)),
         ("pareto.png", (1600, 900)),
         ("profile_stoker.png", (1000, 600)),
     ] {
