@@ -124,20 +124,20 @@ fn wall_groups(walls: &Walls, p: [f64; 2], l: f64) -> ([(f64, [f64; 2], f64); 2]
     (groups, n)
 }
 
-/// The wall segments within `l` of `p` into `out`, the nearest [`MAX_SEGMENTS`] if there are
-/// more, and into `hides` whether each may hide water from `p` ([`Walls::set_sight`]);
-/// returns how many.
-pub fn segments_near(
+/// The wall segments within `l` of `p` into `out`, the nearest `N` if there are more (a
+/// nearer one takes the farthest one's slot), and into `hides` whether each may hide water
+/// from `p` ([`Walls::set_sight`]); returns how many.
+pub fn segments_near<const N: usize>(
     walls: &Walls,
     p: [f64; 2],
     l: f64,
-    out: &mut [[[f64; 2]; 2]; MAX_SEGMENTS],
-    hides: &mut [bool; MAX_SEGMENTS],
+    out: &mut [[[f64; 2]; 2]; N],
+    hides: &mut [bool; N],
 ) -> usize {
-    let mut dist = [f64::INFINITY; MAX_SEGMENTS];
+    let mut dist = [f64::INFINITY; N];
     let mut n = 0;
     walls.for_each_segment_near(p, l, |d, _, _, seg, may_hide| {
-        let k = if n < MAX_SEGMENTS {
+        let k = if n < N {
             n += 1;
             n - 1
         } else {
@@ -145,7 +145,7 @@ pub fn segments_near(
                 .iter()
                 .enumerate()
                 .max_by(|a, b| a.1.total_cmp(b.1))
-                .expect("MAX_SEGMENTS > 0");
+                .expect("N > 0");
             if d >= fd {
                 return;
             }
@@ -797,36 +797,17 @@ fn build_view(
         }
         return;
     }
-    let mut dist = [f64::INFINITY; OCCLUDERS];
-    walls.for_each_segment_near(pi, p.l[i], |d, _, _, seg, may_hide| {
-        let n = m.n_occluders as usize;
-        let k = if n < OCCLUDERS {
-            m.n_occluders += 1;
-            n
-        } else {
-            // Replace the farthest kept, if this one is nearer.
-            let (far, &fd) = dist
-                .iter()
-                .enumerate()
-                .max_by(|a, b| a.1.total_cmp(b.1))
-                .expect("OCCLUDERS > 0");
-            if d >= fd {
-                return;
-            }
-            far
-        };
-        dist[k] = d;
+    let mut segs = [[[0.0; 2]; 2]; OCCLUDERS];
+    let mut hides = [false; OCCLUDERS];
+    let n = segments_near(walls, pi, p.l[i], &mut segs, &mut hides);
+    for k in 0..n {
         occ[k] = Occluder {
-            seg,
-            len: length(seg),
+            seg: segs[k],
+            len: length(segs[k]),
         };
-        let bit = 1 << k;
-        m.hiding = if may_hide {
-            m.hiding | bit
-        } else {
-            m.hiding & !bit
-        };
-    });
+        m.hiding |= Hiding::from(hides[k]) << k;
+    }
+    m.n_occluders = n as u8;
     if !images || m.n_occluders == 0 {
         return;
     }

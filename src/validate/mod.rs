@@ -224,7 +224,8 @@ impl Case {
     pub fn resolutions(self, quick: bool) -> Vec<f64> {
         let (full, fast): (&[f64], &[f64]) = match self {
             // Four refinements in 1D and three in 2D (issue 18 asks four of both; the 2D
-            // strip's fifth, Δx = 0.003125 m, would be 1.5·10⁵ particles a graded run).
+            // strip's fifth, Δx = 0.003125 m, would be about 1.2·10⁵ particles a graded run
+            // if it took the 3.1× of the last refinement, 13 062 → 39 947).
             Case::Ritter1d => (&[0.05, 0.025, 0.0125, 0.00625, 0.003125], &[0.05, 0.025]),
             Case::Ritter2d => (&[0.05, 0.025, 0.0125, 0.00625], &[0.05]),
             Case::Stoker | Case::Stoker5 | Case::Stoker20 => {

@@ -191,6 +191,13 @@ fn short_bound(b: f64) -> String {
     }
 }
 
+/// True when the errors of (Δx, error) points fall at every refinement (the points sorted
+/// coarse to fine here).
+fn falls_at_every_refinement(points: &mut [(f64, f64)]) -> bool {
+    points.sort_by(|a, b| b.0.total_cmp(&a.0));
+    points.windows(2).all(|w| w[1].1 < w[0].1)
+}
+
 /// The goals for the default mode (issues 6, 14 and 18; Ritter's also for the splitting
 /// mode), each against what the rows measured.
 pub fn goals(rows: &[Row], ords: &[Order]) -> Vec<Goal> {
@@ -209,8 +216,7 @@ pub fn goals(rows: &[Row], ords: &[Order]) -> Vec<Goal> {
             .filter(|r| r.case == case && r.mode == "default" && r.status == "ok")
             .map(|r| (r.dx, r.l1))
             .collect();
-        l1.sort_by(|a, b| b.0.total_cmp(&a.0));
-        l1.len() >= 2 && l1.windows(2).all(|w| w[1].1 < w[0].1)
+        l1.len() >= 2 && falls_at_every_refinement(&mut l1)
     };
     let mut g = Vec::new();
     // Issue 18's goals: the fan within 0.7 % at Δx = 0.05 m, and the 1 %-depth front within
@@ -235,8 +241,7 @@ pub fn goals(rows: &[Row], ords: &[Order]) -> Vec<Goal> {
                     .fold(0.0f64, f64::max);
                 let mut fronts: Vec<(f64, f64)> =
                     runs.iter().map(|r| (r.dx, r.front.abs())).collect();
-                fronts.sort_by(|a, b| b.0.total_cmp(&a.0));
-                let falls = fronts.windows(2).all(|w| w[1].1 < w[0].1);
+                let falls = falls_at_every_refinement(&mut fronts);
                 g.push(Goal::at_most_in(
                     format!(
                         "{name} ({mode}): largest |front error| over the resolutions, in Δx{}",
@@ -317,7 +322,6 @@ pub fn goals(rows: &[Row], ords: &[Order]) -> Vec<Goal> {
             .filter(|r| r.case == o.case && r.mode == "default" && r.status == "ok")
             .map(|r| (r.dx, r.l1))
             .collect();
-        l1.sort_by(|a, b| b.0.total_cmp(&a.0));
         // A lake at rest held to round-off has no order: its error is the rounding of the
         // sums, not a discretisation error (its goal is the bound on |η − η₀| above).
         if l1.iter().all(|&(_, e)| e < 1e-10) {
@@ -325,7 +329,7 @@ pub fn goals(rows: &[Row], ords: &[Order]) -> Vec<Goal> {
         }
         let what = format!("{}: observed order of L1", o.case.name());
         // 0.8 (issue 18): a bore or a dry front bounds the order of L1 by 1.
-        if l1.windows(2).all(|w| w[1].1 < w[0].1) {
+        if falls_at_every_refinement(&mut l1) {
             g.push(Goal::at_least(what, o.order, 0.8));
         } else {
             g.push(Goal::at_least(
