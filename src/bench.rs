@@ -293,6 +293,8 @@ pub struct SceneRun {
     pub mean_dt: f64,
     /// Heap bytes per particle ([`Flood::bytes_per_particle`]).
     pub bytes_per_particle: f64,
+    /// Heap bytes of the walls' lists and near masks, which do not scale with the particles.
+    pub wall_bytes: usize,
     /// Time per stage over the timed steps (s).
     pub stages: StageTimes,
 }
@@ -333,6 +335,7 @@ pub fn scene(path: &std::path::Path, threads: usize, steps: u64) -> crate::error
             particle_steps_per_second: particle_steps as f64 / secs,
             mean_dt: (sim.time() - time0) / steps as f64,
             bytes_per_particle: sim.memory().per_particle_parts() as f64 / particles.max(1) as f64,
+            wall_bytes: sim.memory().walls,
             stages: sim.stage_times().since(&before),
         })
     })

@@ -135,10 +135,12 @@ pub struct Memory {
     pub stepper: usize,
     /// The heightmap, if the bed is one.
     pub terrain: usize,
+    /// The walls' own lists and near masks (parry's polylines not counted).
+    pub walls: usize,
 }
 
 impl Memory {
-    /// What scales with the particles: all but the terrain.
+    /// What scales with the particles: all but the terrain and the walls.
     pub fn per_particle_parts(&self) -> usize {
         self.particles + self.stepper
     }
@@ -532,6 +534,7 @@ impl Simulation {
                 Terrain::Grid(hm) => hm.values().len() * 8,
                 _ => 0,
             },
+            walls: self.walls.as_ref().map_or(0, Walls::heap_bytes),
         }
     }
 

@@ -397,7 +397,7 @@ fn main() -> ExitCode {
                 for &t in &thread_counts {
                     let r = shallows::bench::scene(&path, t, steps)?;
                     println!(
-                        "{}: {} particles, {} wall segments, {t} threads: set-up {:.2} s; {:.2} ms/step, {:.3e} particle-steps/s, mean step {:.4} s over {steps} steps, {:.0} B/particle",
+                        "{}: {} particles, {} wall segments, {t} threads: set-up {:.2} s; {:.2} ms/step, {:.3e} particle-steps/s, mean step {:.4} s over {steps} steps, {:.0} B/particle (walls {:.2} MB)",
                         r.scene,
                         r.particles,
                         r.wall_segments,
@@ -405,7 +405,8 @@ fn main() -> ExitCode {
                         1e3 * r.seconds_per_step,
                         r.particle_steps_per_second,
                         r.mean_dt,
-                        r.bytes_per_particle
+                        r.bytes_per_particle,
+                        r.wall_bytes as f64 / 1e6
                     );
                     runs.push(r);
                 }

@@ -6,7 +6,9 @@
 //! `PolylineFlags::ORIENTED` then answers "is this point in the fluid?" with pseudo-normals,
 //! and its BVH-pruned nearest-point query with a maximum distance serves particles near a
 //! wall. A coarse raster of the cells near walls (`set_reach`) answers first for the many
-//! particles far from every wall, without touching the BVH. Chains have no inside; a particle's normal is the direction from the
+//! particles far from every wall, without touching the BVH, and lists for each cell near a
+//! wall the segments that may be within reach, which the per-step segment queries walk
+//! instead of the BVH. Chains have no inside; a particle's normal is the direction from the
 //! nearest point to it.
 
 use crate::error::{Error, Result};
@@ -79,6 +81,10 @@ pub struct Walls {
     segments: usize,
     /// Near-wall masks, finest first: each answers for radii up to 3/4 of its cell.
     near: Vec<NearMask>,
+    /// Every segment, loops' then chains', each in the order its polyline's BVH yields its
+    /// leaves: the masks' lists hold these ranks, so a list walked in order meets its
+    /// segments in the order a BVH query would, and every result is the BVH's bit for bit.
+    by_rank: Vec<Ranked>,
     /// What was repaired to build these walls, if their loops touched, overlapped or crossed.
     repair: Option<Repair>,
     /// Per loop segment: a distance within which no wall lies on its land side (beyond its
@@ -89,21 +95,30 @@ pub struct Walls {
 }
 
 /// A coarse raster over the walls that answers "is any wall within r of p?" with one lookup
-/// for the many particles far from every wall. The BVH alone is not enough there: the boxes
-/// of a long curved wall's subtrees cover the water they enclose, so a query from inside a
-/// 10⁴-segment circle descended the tree for every particle (+20 % a step at 10⁵ particles).
+/// for the many particles far from every wall, and for the particles near one lists the
+/// segments that may be within r, so that their queries need not walk the BVH. The BVH alone
+/// was not enough far from walls: the boxes of a long curved wall's subtrees cover the water
+/// they enclose, so a query from inside a 10⁴-segment circle descended the tree for every
+/// particle (+20 % a step at 10⁵ particles). Near walls the lists replace the tree's descent
+/// (a few hundred instructions a query, three to five queries a near-wall particle a step).
 #[derive(Debug, Clone)]
 struct NearMask {
     origin: [f64; 2],
     cell: f64,
     dims: [usize; 2],
-    marked: Vec<bool>,
+    /// Where each cell's list starts in `ids` (one more entry than cells); an empty list is
+    /// a cell far from every wall.
+    start: Vec<u32>,
+    /// Per cell, the segments that marked it, as their ranks in [`Walls::by_rank`]
+    /// (ascending, so a list is walked in the order the BVH yields its leaves).
+    ids: Vec<u32>,
 }
 
 impl NearMask {
     /// Marks every cell a segment passes within one cell of; `cell` is 4/3 of the largest
-    /// radius [`NearMask::far`] answers for.
-    fn new(walls: &[Wall], reach: f64) -> Option<NearMask> {
+    /// radius [`NearMask::far`] answers for. `rank[k]` is the rank of the k-th segment of
+    /// `walls` (loops and chains numbered as [`Walls::new`] numbers them).
+    fn new(walls: &[Wall], reach: f64, rank: &[u32]) -> Option<NearMask> {
         let mut lo = [f64::INFINITY; 2];
         let mut hi = [f64::NEG_INFINITY; 2];
         for p in walls.iter().flat_map(|w| &w.points) {
@@ -116,8 +131,9 @@ impl NearMask {
             return None;
         }
         // Samples every cell/2 along a segment leave every point of it within cell/4 of a
-        // sample; with the one-cell dilation, an unmarked cell is then at least 3/4 of a
-        // cell from every wall.
+        // sample; with the one-cell dilation, a cell a segment did not mark is then at least
+        // 3/4 of a cell from it: a cell's list holds every segment within 3/4 of a cell of
+        // any point in it.
         let mut cell = reach / 0.75;
         let span = [hi[0] - lo[0] + 4.0 * cell, hi[1] - lo[1] + 4.0 * cell];
         while (span[0] / cell).ceil() * (span[1] / cell).ceil() > 4e6 {
@@ -128,48 +144,91 @@ impl NearMask {
             ((hi[0] - origin[0]) / cell).ceil() as usize + 3,
             ((hi[1] - origin[1]) / cell).ceil() as usize + 3,
         ];
-        let mut marked = vec![false; dims[0] * dims[1]];
+        // (cell, rank) pairs, sorted into the lists.
+        let mut pairs: Vec<(u32, u32)> = Vec::new();
+        let mut k = 0;
         for w in walls {
             let n = w.points.len();
             let segs = if w.closed { n } else { n - 1 };
-            for k in 0..segs {
-                let (a, b) = (w.points[k], w.points[(k + 1) % n]);
+            for s in 0..segs {
+                let (a, b) = (w.points[s], w.points[(s + 1) % n]);
                 let len = (b[0] - a[0]).hypot(b[1] - a[1]);
                 let steps = (2.0 * len / cell).ceil().max(1.0) as usize;
+                let first = pairs.len();
                 for s in 0..=steps {
                     let t = s as f64 / steps as f64;
                     let i = ((a[0] + t * (b[0] - a[0]) - origin[0]) / cell) as usize;
                     let j = ((a[1] + t * (b[1] - a[1]) - origin[1]) / cell) as usize;
                     for jj in j - 1..=j + 1 {
                         for ii in i - 1..=i + 1 {
-                            marked[jj * dims[0] + ii] = true;
+                            pairs.push(((jj * dims[0] + ii) as u32, rank[k]));
                         }
                     }
                 }
+                // Consecutive samples mark the same cells: keep each once.
+                pairs[first..].sort_unstable();
+                let mut keep = first;
+                for q in first..pairs.len() {
+                    if q == first || pairs[q] != pairs[keep - 1] {
+                        pairs[keep] = pairs[q];
+                        keep += 1;
+                    }
+                }
+                pairs.truncate(keep);
+                k += 1;
             }
+        }
+        pairs.sort_unstable();
+        let cells = dims[0] * dims[1];
+        let mut start = vec![0u32; cells + 1];
+        for &(c, _) in &pairs {
+            start[c as usize + 1] += 1;
+        }
+        for c in 0..cells {
+            start[c + 1] += start[c];
         }
         Some(NearMask {
             origin,
             cell,
             dims,
-            marked,
+            start,
+            ids: pairs.into_iter().map(|(_, r)| r).collect(),
         })
+    }
+
+    /// The ranks of the segments that may lie within `r` ≤ 3/4 of a cell of `p` (empty when
+    /// none does for certain).
+    #[inline]
+    fn list(&self, p: [f64; 2]) -> &[u32] {
+        let fx = (p[0] - self.origin[0]) / self.cell;
+        let fy = (p[1] - self.origin[1]) / self.cell;
+        if !(fx >= 0.0 && fy >= 0.0) {
+            return &[];
+        }
+        let (i, j) = (fx as usize, fy as usize);
+        if i >= self.dims[0] || j >= self.dims[1] {
+            return &[];
+        }
+        let c = j * self.dims[0] + i;
+        &self.ids[self.start[c] as usize..self.start[c + 1] as usize]
     }
 
     /// True when no wall is within `r` of `p` for certain; false when one may be.
     #[inline]
     fn far(&self, p: [f64; 2], r: f64) -> bool {
-        if r > 0.75 * self.cell {
-            return false;
-        }
-        let fx = (p[0] - self.origin[0]) / self.cell;
-        let fy = (p[1] - self.origin[1]) / self.cell;
-        if !(fx >= 0.0 && fy >= 0.0) {
-            return true;
-        }
-        let (i, j) = (fx as usize, fy as usize);
-        i >= self.dims[0] || j >= self.dims[1] || !self.marked[j * self.dims[0] + i]
+        r <= 0.75 * self.cell && self.list(p).is_empty()
     }
+}
+
+/// A wall segment by its rank: where it is and which polyline holds it.
+#[derive(Debug, Clone, Copy)]
+struct Ranked {
+    a: [f64; 2],
+    b: [f64; 2],
+    /// Its index in its polyline.
+    seg: u32,
+    /// In `loops` (else in `chains`).
+    closed: bool,
 }
 
 impl std::fmt::Debug for Walls {
@@ -210,16 +269,44 @@ impl Walls {
         let (loops, chains) = (build(true), build(false));
         let segments = loops.as_ref().map_or(0, |p| p.num_segments())
             + chains.as_ref().map_or(0, |p| p.num_segments());
+        let mut by_rank = Vec::with_capacity(segments);
+        for (pl, closed) in [(&loops, true), (&chains, false)] {
+            let Some(pl) = pl else { continue };
+            by_rank.extend(pl.bvh().leaves(|_| true).map(|seg| {
+                let s = pl.segment(seg);
+                Ranked {
+                    a: [s.a.x, s.a.y],
+                    b: [s.b.x, s.b.y],
+                    seg,
+                    closed,
+                }
+            }));
+        }
+        debug_assert_eq!(by_rank.len(), segments, "a BVH leaf per segment");
         Walls {
             walls,
             loops,
             chains,
             segments,
             near: Vec::new(),
+            by_rank,
             repair: None,
             land_clear: Vec::new(),
             sight: 0.0,
         }
+    }
+
+    /// Heap bytes of what these walls add to parry's polylines: the ranked segments, the
+    /// near masks and their lists, the land-side clearances.
+    pub fn heap_bytes(&self) -> usize {
+        let masks: usize = self
+            .near
+            .iter()
+            .map(|m| 4 * (m.start.len() + m.ids.len()))
+            .sum();
+        masks
+            + self.by_rank.len() * std::mem::size_of::<Ranked>()
+            + self.land_clear.len() * std::mem::size_of::<f64>()
     }
 
     /// What was repaired to build these walls (`world::region`), if anything.
@@ -243,18 +330,38 @@ impl Walls {
         let mut r: Vec<f64> = reaches.to_vec();
         r.sort_by(f64::total_cmp);
         r.dedup();
+        // The rank of each segment in the walls' order (loops and chains numbered apart, as
+        // `new` builds their polylines).
+        let loops = self.loops.as_ref().map_or(0, |p| p.num_segments());
+        let mut of = [vec![0u32; loops], vec![0u32; self.segments - loops]];
+        for (rank, s) in self.by_rank.iter().enumerate() {
+            of[usize::from(!s.closed)][s.seg as usize] = rank as u32;
+        }
+        let mut next = [0usize; 2];
+        let mut rank = Vec::with_capacity(self.segments);
+        for w in &self.walls {
+            let n = w.points.len();
+            let k = usize::from(!w.closed);
+            for _ in 0..if w.closed { n } else { n - 1 } {
+                rank.push(of[k][next[k]]);
+                next[k] += 1;
+            }
+        }
         self.near = r
             .into_iter()
-            .filter_map(|reach| NearMask::new(&self.walls, reach))
+            .filter_map(|reach| NearMask::new(&self.walls, reach, &rank))
             .collect();
+    }
+
+    /// The mask that answers for radius `r`: the finest made for it.
+    #[inline]
+    fn mask_for(&self, r: f64) -> Option<&NearMask> {
+        self.near.iter().find(|m| r <= 0.75 * m.cell)
     }
 
     #[inline]
     fn far(&self, p: [f64; 2], r: f64) -> bool {
-        self.near
-            .iter()
-            .find(|m| r <= 0.75 * m.cell)
-            .is_some_and(|m| m.far(p, r))
+        self.mask_for(r).is_some_and(|m| m.far(p, r))
     }
 
     /// False only when no wall is within `r` of `p` for certain (the near mask's answer);
@@ -588,8 +695,10 @@ impl Walls {
     /// to "is any wall that near", without finding which is nearest (the first segment of the
     /// BVH's box query within `r` settles it).
     pub fn any_within(&self, p: [f64; 2], r: f64) -> bool {
-        if self.far(p, r) {
-            return false;
+        if let Some(m) = self.mask_for(r) {
+            return m.list(p).iter().any(|&k| {
+                segment_distance(p, self.by_rank[k as usize].a, self.by_rank[k as usize].b) < r
+            });
         }
         let aabb = query_box(p, r);
         [&self.loops, &self.chains].into_iter().flatten().any(|pl| {
@@ -628,50 +737,54 @@ impl Walls {
     /// its unit normal into the fluid (for a chain: from the nearest point towards `p`), the
     /// distance to the segment's line along that normal (differs from d past its ends, and is
     /// negative for a loop segment seen from its land side), its end points, and `may_hide`:
-    /// false when the segment cannot hide water from `p` ([`Walls::set_sight`]). Uses the BVH
-    /// to list only the segments whose boxes meet the query box.
+    /// false when the segment cannot hide water from `p` ([`Walls::set_sight`]). The
+    /// candidates are the finest near mask's list for `p`'s cell where a mask answers for `r`
+    /// (the common case: supports, the fade, the non-penetration test), else the segments
+    /// whose BVH boxes meet the query box; either way in the BVH's order.
     pub fn for_each_segment_near(
         &self,
         p: [f64; 2],
         r: f64,
         mut f: impl FnMut(f64, [f64; 2], f64, [[f64; 2]; 2], bool),
     ) {
-        if self.far(p, r) {
+        let q = Vector::new(p[0], p[1]);
+        let mut visit = |a: [f64; 2], b: [f64; 2], s: u32, closed: bool| {
+            let (sa, sb) = (Vector::new(a[0], a[1]), Vector::new(b[0], b[1]));
+            let ab = sb - sa;
+            let t = ((q - sa).dot(ab) / ab.length_squared()).clamp(0.0, 1.0);
+            let foot = sa + ab * t;
+            let d = (q - foot).length();
+            if d >= r {
+                return;
+            }
+            let n = if closed {
+                let t = ab.normalize_or_zero();
+                Vector::new(-t.y, t.x)
+            } else if d > 0.0 {
+                (q - foot) / d
+            } else {
+                return;
+            };
+            let may_hide = !closed
+                || self
+                    .land_clear
+                    .get(s as usize)
+                    .is_none_or(|&c| c < self.sight + d);
+            f(d, [n.x, n.y], (q - sa).dot(n), [a, b], may_hide);
+        };
+        if let Some(m) = self.mask_for(r) {
+            for &k in m.list(p) {
+                let s = &self.by_rank[k as usize];
+                visit(s.a, s.b, s.seg, s.closed);
+            }
             return;
         }
-        let q = Vector::new(p[0], p[1]);
         let aabb = query_box(p, r);
         for (pl, closed) in [(&self.loops, true), (&self.chains, false)] {
             let Some(pl) = pl else { continue };
             for s in pl.bvh().intersect_aabb(&aabb) {
                 let seg = pl.segment(s);
-                let ab = seg.b - seg.a;
-                let t = ((q - seg.a).dot(ab) / ab.length_squared()).clamp(0.0, 1.0);
-                let foot = seg.a + ab * t;
-                let d = (q - foot).length();
-                if d >= r {
-                    continue;
-                }
-                let n = if closed {
-                    let t = ab.normalize_or_zero();
-                    Vector::new(-t.y, t.x)
-                } else if d > 0.0 {
-                    (q - foot) / d
-                } else {
-                    continue;
-                };
-                let may_hide = !closed
-                    || self
-                        .land_clear
-                        .get(s as usize)
-                        .is_none_or(|&c| c < self.sight + d);
-                f(
-                    d,
-                    [n.x, n.y],
-                    (q - seg.a).dot(n),
-                    [[seg.a.x, seg.a.y], [seg.b.x, seg.b.y]],
-                    may_hide,
-                );
+                visit([seg.a.x, seg.a.y], [seg.b.x, seg.b.y], s, closed);
             }
         }
     }
@@ -1328,6 +1441,80 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// The masks' lists stand in for the BVH's box queries: every segment within r, none
+    /// else, and in the order the BVH yields them (loops' leaves, then chains'), so that a
+    /// caller keeping the first of equals or summing in order gets the same bits. Checked
+    /// against the BVH itself over a star-shaped outline, an island and a thin wall, at radii
+    /// each mask answers for and one beyond them all.
+    #[test]
+    fn mask_lists_give_the_bvh_queries_segments_in_its_order() {
+        let star: Vec<[f64; 2]> = (0..37)
+            .map(|k| {
+                let a = 2.0 * std::f64::consts::PI * k as f64 / 37.0;
+                let r = if k % 2 == 0 { 5.0 } else { 3.1 };
+                [r * a.cos(), r * a.sin()]
+            })
+            .collect();
+        let island: Vec<[f64; 2]> = (0..12)
+            .map(|k| {
+                let a = 2.0 * std::f64::consts::PI * k as f64 / 12.0;
+                [1.5 + 0.6 * a.cos(), -1.0 + 0.4 * a.sin()]
+            })
+            .collect();
+        let walls = vec![
+            clean(&star, true, Interior::Water).unwrap(),
+            clean(&island, true, Interior::Land).unwrap(),
+            clean(
+                &[[-1.0, 0.3], [1.7, -0.2], [2.0, 1.5]],
+                false,
+                Interior::Water,
+            )
+            .unwrap(),
+        ];
+        let mut w = Walls::new(walls);
+        w.set_reaches(&[0.1, 0.4, 1.0]);
+        let by_bvh = |p: [f64; 2], r: f64| {
+            let mut out = Vec::new();
+            for (pl, closed) in [(&w.loops, true), (&w.chains, false)] {
+                let Some(pl) = pl else { continue };
+                for s in pl.bvh().intersect_aabb(&query_box(p, r)) {
+                    let seg = pl.segment(s);
+                    let (a, b) = ([seg.a.x, seg.a.y], [seg.b.x, seg.b.y]);
+                    let d = segment_distance(p, a, b);
+                    // (A point on a thin wall has no side: the query skips it.)
+                    if d < r && (closed || d > 0.0) {
+                        out.push([a, b]);
+                    }
+                }
+            }
+            out
+        };
+        let (mut compared, mut nonempty) = (0, 0);
+        for i in 0..121 {
+            for j in 0..121 {
+                let p = [-6.0 + 0.1 * i as f64, -6.0 + 0.1 * j as f64];
+                for r in [0.05, 0.1, 0.3, 0.75, 2.0] {
+                    let mut got = Vec::new();
+                    w.for_each_segment_near(p, r, |_, _, _, s, _| got.push(s));
+                    let want = by_bvh(p, r);
+                    assert_eq!(got, want, "at {p:?}, r = {r}");
+                    let any = w.walls.iter().any(|wall| {
+                        let n = wall.points.len();
+                        let segs = if wall.closed { n } else { n - 1 };
+                        (0..segs).any(|k| {
+                            segment_distance(p, wall.points[k], wall.points[(k + 1) % n]) < r
+                        })
+                    });
+                    assert_eq!(w.any_within(p, r), any, "at {p:?}, r = {r}");
+                    compared += 1;
+                    nonempty += usize::from(!want.is_empty());
+                }
+            }
+        }
+        // The comparison must have met walls, many at once somewhere.
+        assert!(nonempty > compared / 10, "{nonempty} of {compared}");
     }
 
     #[test]
