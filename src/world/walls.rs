@@ -225,10 +225,25 @@ impl NearMask {
 struct Ranked {
     a: [f64; 2],
     b: [f64; 2],
+    /// Its bounding box, [x_min, y_min, x_max, y_max].
+    bounds: [f64; 4],
     /// Its index in its polyline.
     seg: u32,
     /// In `loops` (else in `chains`).
     closed: bool,
+}
+
+impl Ranked {
+    /// False when the segment is certainly farther than `r` from `p`: its box misses the
+    /// query box (widened by a part in 10⁹ against the rounding of p ± r). A mask's list
+    /// holds the segments within a cell or two, several times the query's radius on a coast
+    /// of many short segments, and this is four comparisons where a distance is a square root.
+    #[inline]
+    fn may_meet(&self, p: [f64; 2], r: f64) -> bool {
+        let m = r + 1e-9 * (r + p[0].abs() + p[1].abs());
+        let [x0, y0, x1, y1] = self.bounds;
+        x0 <= p[0] + m && x1 >= p[0] - m && y0 <= p[1] + m && y1 >= p[1] - m
+    }
 }
 
 impl std::fmt::Debug for Walls {
@@ -277,6 +292,12 @@ impl Walls {
                 Ranked {
                     a: [s.a.x, s.a.y],
                     b: [s.b.x, s.b.y],
+                    bounds: [
+                        s.a.x.min(s.b.x),
+                        s.a.y.min(s.b.y),
+                        s.a.x.max(s.b.x),
+                        s.a.y.max(s.b.y),
+                    ],
                     seg,
                     closed,
                 }
@@ -697,7 +718,8 @@ impl Walls {
     pub fn any_within(&self, p: [f64; 2], r: f64) -> bool {
         if let Some(m) = self.mask_for(r) {
             return m.list(p).iter().any(|&k| {
-                segment_distance(p, self.by_rank[k as usize].a, self.by_rank[k as usize].b) < r
+                let s = &self.by_rank[k as usize];
+                s.may_meet(p, r) && segment_distance(p, s.a, s.b) < r
             });
         }
         let aabb = query_box(p, r);
@@ -775,7 +797,9 @@ impl Walls {
         if let Some(m) = self.mask_for(r) {
             for &k in m.list(p) {
                 let s = &self.by_rank[k as usize];
-                visit(s.a, s.b, s.seg, s.closed);
+                if s.may_meet(p, r) {
+                    visit(s.a, s.b, s.seg, s.closed);
+                }
             }
             return;
         }
