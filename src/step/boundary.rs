@@ -34,12 +34,18 @@ pub fn enforce(walls: &Walls, d_min: f64, old: &[[f64; 2]], p: &mut Particles) -
         .zip(old.par_iter())
         .map(|(((x, y), (u, v)), &o)| {
             let new = [*x, *y];
-            let disp = (new[0] - o[0]).hypot(new[1] - o[1]);
+            let (ex, ey) = (new[0] - o[0], new[1] - o[1]);
+            // Most particles stand farther than d_min plus their displacement from every
+            // wall, and the near masks (then a walk of the segments listed near p) say so for
+            // a fraction of the nearest-point search's cost (a best-first walk of the BVH).
+            // Asked first for |e_x| + |e_y| ≥ |e|, so the square root (a `hypot`, a few per
+            // cent of an open-water step) is taken only near a wall. The margin keeps a wall
+            // at exactly `reach`, which `nearest` would return, on the searched side.
+            if !walls.any_within(new, (ex.abs() + ey.abs() + d_min) * (1.0 + 1e-12)) {
+                return 0;
+            }
+            let disp = ex.hypot(ey);
             let reach = disp + d_min;
-            // Most particles the near masks let through stand farther than d_min from every
-            // wall, and a box query of the BVH says so for a fraction of the nearest-point
-            // search's cost (a best-first walk). The margin keeps a wall at exactly `reach`,
-            // which `nearest` would return, on the searched side.
             if !walls.any_within(new, reach * (1.0 + 1e-12)) {
                 return 0;
             }
