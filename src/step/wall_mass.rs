@@ -15,7 +15,8 @@
 //! ray at angle θ meets (G = 0 where it meets none within the support). Along a ray through a
 //! straight segment at line distance d with foot direction φ, r_wall = d / cos(θ − φ). The
 //! angles are cut at every segment end seen from p_i; in each piece one segment is in front
-//! (walls do not cross), and its piece is integrated by Gauss–Legendre. So corners, thin
+//! (walls do not cross), and its piece has a closed form: G is a polynomial in q, so the piece
+//! is a sum of ∫ secᵏ τ dτ, known at its two ends ([`WallMass::gamma`]). So corners, thin
 //! walls, islands, acute spikes and segments behind one another (a peninsula seen across a
 //! bay) are handled alike, and overlapping shadows are never counted twice.
 //!
