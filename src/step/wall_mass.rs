@@ -355,7 +355,10 @@ impl WallMass {
                 continue;
             }
             let cross = ax * by - ay * bx;
-            if cross.v.abs() <= 1e-12 * len * (ax.v.hypot(ay.v) + bx.v.hypot(by.v)) {
+            // A tolerance, so the ends' distances need no `hypot` (which guards against an
+            // overflow no coordinate here comes near, at ten times a square root's cost).
+            let r = |u: f64, v: f64| (u * u + v * v).sqrt();
+            if cross.v.abs() <= 1e-12 * len * (r(ax.v, ay.v) + r(bx.v, by.v)) {
                 scratch.prep.push(None);
                 continue;
             }
