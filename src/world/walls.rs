@@ -1357,6 +1357,15 @@ mod tests {
             .collect()
     }
 
+    /// A 37-point star of radii 5 and 3.1 in turn: concave and convex corners all round.
+    fn jagged_star() -> Vec<[f64; 2]> {
+        star(
+            &(0..37)
+                .map(|k| if k % 2 == 0 { 5.0 } else { 3.1 })
+                .collect::<Vec<_>>(),
+        )
+    }
+
     /// Whether each segment within `r` of `p` may hide water from it.
     fn hiding(walls: &Walls, p: [f64; 2], r: f64) -> Vec<([[f64; 2]; 2], bool)> {
         let mut out = Vec::new();
@@ -1417,13 +1426,7 @@ mod tests {
     /// than 2√2 cells from all walls (no point of its 3 × 3 block of cells can hold a wall).
     #[test]
     fn the_near_wall_mask_is_conservative_and_useful() {
-        let star: Vec<[f64; 2]> = (0..37)
-            .map(|k| {
-                let a = 2.0 * std::f64::consts::PI * k as f64 / 37.0;
-                let r = if k % 2 == 0 { 5.0 } else { 3.1 };
-                [r * a.cos(), r * a.sin()]
-            })
-            .collect();
+        let star = jagged_star();
         let walls = vec![
             clean(&star, true, Interior::Water).unwrap(),
             clean(&[[-1.0, 0.3], [1.7, -0.2]], false, Interior::Water).unwrap(),
@@ -1474,13 +1477,7 @@ mod tests {
     /// each mask answers for and one beyond them all.
     #[test]
     fn mask_lists_give_the_bvh_queries_segments_in_its_order() {
-        let star: Vec<[f64; 2]> = (0..37)
-            .map(|k| {
-                let a = 2.0 * std::f64::consts::PI * k as f64 / 37.0;
-                let r = if k % 2 == 0 { 5.0 } else { 3.1 };
-                [r * a.cos(), r * a.sin()]
-            })
-            .collect();
+        let star = jagged_star();
         let island: Vec<[f64; 2]> = (0..12)
             .map(|k| {
                 let a = 2.0 * std::f64::consts::PI * k as f64 / 12.0;
