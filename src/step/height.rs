@@ -201,7 +201,18 @@ fn adapt_with<S: Shape>(
                 let mut sweep = |within: &mut dyn FnMut(f64, f64) -> Gamma| {
                     let g0 = within(l, start);
                     let gamma0 = (g0.value > 0.0).then_some(g0);
-                    let mut exact = |l: f64| within(l, l);
+                    // The final support often equals the one the second sweep was given
+                    // Γ at (a converged Newton step moves it by nothing): that Γ is kept,
+                    // the same numbers as integrating again.
+                    let mut last: Option<Gamma> = None;
+                    let mut exact = |l: f64| match last {
+                        Some(g) if g.l == l => g,
+                        _ => {
+                            let g = within(l, l);
+                            last = Some(g);
+                            g
+                        }
+                    };
                     let out = (&mut h, &mut l, &mut omega);
                     adapt_one::<S>(&ctx, cloud, i, Some(v), gamma0, Some(&mut exact), out);
                     exact(l)
