@@ -99,8 +99,8 @@ pub struct Walls {
 /// segments that may be within r, so that their queries need not walk the BVH. The BVH alone
 /// was not enough far from walls: the boxes of a long curved wall's subtrees cover the water
 /// they enclose, so a query from inside a 10⁴-segment circle descended the tree for every
-/// particle (+20 % a step at 10⁵ particles). Near walls the lists replace the tree's descent
-/// (a few hundred instructions a query, three to five queries a near-wall particle a step).
+/// particle (+20 % a step at 10⁵ particles). Near walls the lists replace the tree's descent,
+/// which was the largest item of what the Faroe coast added to a step at Δx = 250 m.
 #[derive(Debug, Clone)]
 struct NearMask {
     origin: [f64; 2],
@@ -115,13 +115,13 @@ struct NearMask {
 }
 
 impl NearMask {
-    /// Marks every cell a segment passes within one cell of; `cell` is 4/3 of the largest
-    /// radius [`NearMask::far`] answers for. `rank[k]` is the rank of the k-th segment of
-    /// `walls` (loops and chains numbered as [`Walls::new`] numbers them).
-    fn new(walls: &[Wall], reach: f64, rank: &[u32]) -> Option<NearMask> {
+    /// Marks every cell a segment passes within one cell of, and lists each segment in the
+    /// cells it marks by its index in `segs` (the walls' [`Walls::by_rank`]); `cell` is 4/3
+    /// of the largest radius [`NearMask::far`] answers for.
+    fn new(segs: &[Ranked], reach: f64) -> Option<NearMask> {
         let mut lo = [f64::INFINITY; 2];
         let mut hi = [f64::NEG_INFINITY; 2];
-        for p in walls.iter().flat_map(|w| &w.points) {
+        for p in segs.iter().flat_map(|s| [s.a, s.b]) {
             for k in 0..2 {
                 lo[k] = lo[k].min(p[k]);
                 hi[k] = hi[k].max(p[k]);
@@ -146,37 +146,23 @@ impl NearMask {
         ];
         // (cell, rank) pairs, sorted into the lists.
         let mut pairs: Vec<(u32, u32)> = Vec::new();
-        let mut k = 0;
-        for w in walls {
-            let n = w.points.len();
-            let segs = if w.closed { n } else { n - 1 };
-            for s in 0..segs {
-                let (a, b) = (w.points[s], w.points[(s + 1) % n]);
-                let len = (b[0] - a[0]).hypot(b[1] - a[1]);
-                let steps = (2.0 * len / cell).ceil().max(1.0) as usize;
-                let first = pairs.len();
-                for s in 0..=steps {
-                    let t = s as f64 / steps as f64;
-                    let i = ((a[0] + t * (b[0] - a[0]) - origin[0]) / cell) as usize;
-                    let j = ((a[1] + t * (b[1] - a[1]) - origin[1]) / cell) as usize;
-                    for jj in j - 1..=j + 1 {
-                        for ii in i - 1..=i + 1 {
-                            pairs.push(((jj * dims[0] + ii) as u32, rank[k]));
-                        }
-                    }
+        let mut marked = Vec::new();
+        for (rank, &Ranked { a, b, .. }) in segs.iter().enumerate() {
+            let len = (b[0] - a[0]).hypot(b[1] - a[1]);
+            let steps = (2.0 * len / cell).ceil().max(1.0) as usize;
+            marked.clear();
+            for s in 0..=steps {
+                let t = s as f64 / steps as f64;
+                let i = ((a[0] + t * (b[0] - a[0]) - origin[0]) / cell) as usize;
+                let j = ((a[1] + t * (b[1] - a[1]) - origin[1]) / cell) as usize;
+                for jj in j - 1..=j + 1 {
+                    marked.extend((i - 1..=i + 1).map(|ii| (jj * dims[0] + ii) as u32));
                 }
-                // Consecutive samples mark the same cells: keep each once.
-                pairs[first..].sort_unstable();
-                let mut keep = first;
-                for q in first..pairs.len() {
-                    if q == first || pairs[q] != pairs[keep - 1] {
-                        pairs[keep] = pairs[q];
-                        keep += 1;
-                    }
-                }
-                pairs.truncate(keep);
-                k += 1;
             }
+            // Consecutive samples mark the same cells: each once.
+            marked.sort_unstable();
+            marked.dedup();
+            pairs.extend(marked.iter().map(|&c| (c, rank as u32)));
         }
         pairs.sort_unstable();
         let cells = dims[0] * dims[1];
@@ -323,7 +309,7 @@ impl Walls {
         let masks: usize = self
             .near
             .iter()
-            .map(|m| 4 * (m.start.len() + m.ids.len()))
+            .map(|m| std::mem::size_of::<u32>() * (m.start.len() + m.ids.len()))
             .sum();
         masks
             + self.by_rank.len() * std::mem::size_of::<Ranked>()
@@ -351,26 +337,9 @@ impl Walls {
         let mut r: Vec<f64> = reaches.to_vec();
         r.sort_by(f64::total_cmp);
         r.dedup();
-        // The rank of each segment in the walls' order (loops and chains numbered apart, as
-        // `new` builds their polylines).
-        let loops = self.loops.as_ref().map_or(0, |p| p.num_segments());
-        let mut of = [vec![0u32; loops], vec![0u32; self.segments - loops]];
-        for (rank, s) in self.by_rank.iter().enumerate() {
-            of[usize::from(!s.closed)][s.seg as usize] = rank as u32;
-        }
-        let mut next = [0usize; 2];
-        let mut rank = Vec::with_capacity(self.segments);
-        for w in &self.walls {
-            let n = w.points.len();
-            let k = usize::from(!w.closed);
-            for _ in 0..if w.closed { n } else { n - 1 } {
-                rank.push(of[k][next[k]]);
-                next[k] += 1;
-            }
-        }
         self.near = r
             .into_iter()
-            .filter_map(|reach| NearMask::new(&self.walls, reach, &rank))
+            .filter_map(|reach| NearMask::new(&self.by_rank, reach))
             .collect();
     }
 
@@ -713,8 +682,8 @@ impl Walls {
     }
 
     /// True if some wall segment lies closer than `r` (m) to `p`: [`Walls::nearest`]'s answer
-    /// to "is any wall that near", without finding which is nearest (the first segment of the
-    /// BVH's box query within `r` settles it).
+    /// to "is any wall that near", without finding which is nearest (the first segment
+    /// within `r` of the mask's list, or of the BVH's box query, settles it).
     pub fn any_within(&self, p: [f64; 2], r: f64) -> bool {
         if let Some(m) = self.mask_for(r) {
             return m.list(p).iter().any(|&k| {
