@@ -314,7 +314,7 @@ impl Default for OutputSpec {
 
 /// Coordinates beyond this (m) are worked in relative to a local origin: a float near
 /// 10⁷ m (UTM northings) resolves only 2e-9 m, which a dam break amplifies to 2.5e-6 m in
-/// depth within 0.2 s (`tests/extremes.rs`); below 10⁵ m the resolution is 1.5e-11 m.
+/// depth within 0.2 s (`tests/behaviour/extremes.rs`); below 10⁵ m the resolution is 1.5e-11 m.
 pub const LOCAL_ORIGIN_ABOVE: f64 = 1e5;
 
 impl Scene {

@@ -32,7 +32,7 @@ use wall_mass::WallMass;
 
 /// Newton sweeps on the adaptive support per step. One sweep leaves h and l inconsistent
 /// enough that the variational force no longer conserves energy: a jittered lake at rest
-/// gained 4× its energy in 3000 steps. Two sweeps conserve it to 1e-4 (tests/conservation.rs).
+/// gained 4× its energy in 3000 steps. Two sweeps conserve it to 1e-4 (tests/behaviour/conservation.rs).
 const ADAPT_SWEEPS: usize = 2;
 
 /// Non-penetration distance from walls, in particle spacings: with the balanced form, whose

@@ -30,7 +30,7 @@ const CONTACT_RATIO: f64 = 1.5;
 const MAX_WIDENING: f64 = 5.0;
 /// Beyond this depth ratio the shallow side is a film (1e-6 m ahead of a 1 m dam break), not
 /// a body to grade: its supports would need to grow past any cap, and graded to the cap
-/// they reach its far edge (the film's heights moved 8 %, `tests/extremes.rs`).
+/// they reach its far edge (the film's heights moved 8 %, `tests/behaviour/extremes.rs`).
 const FILM_RATIO: f64 = 50.0;
 
 /// Grades the reference depths `p.depth0` of the shallower side of every contact between

@@ -1,8 +1,7 @@
 //! The extremes corpus (issue 7): each case runs to its end with every particle finite, no
 //! panic and the volume exact (Σ V_i is constant by construction, so it may differ only by
 //! the summation's rounding), and where the physics leaves the model, the run says so.
-mod common;
-use common::*;
+use crate::common::*;
 use shallows::Simulation;
 
 /// Every particle's position, velocity, height and support finite, heights positive, and

@@ -1,8 +1,7 @@
 //! Splitting and merging in whole runs (issue 18): water generated 0.02 m deep on a slope
 //! runs down into the corner against a wall and pools there far deeper, so that its packed
 //! particles merge.
-mod common;
-use common::*;
+use crate::common::*;
 use shallows::Simulation;
 
 /// A bed rising at 0.2 from a wall at x = 0 (periodic across y), with water 0.02 m deep on

@@ -1,5 +1,4 @@
 //! Scenes built in code for the behaviour tests.
-#![allow(dead_code)]
 
 use shallows::analytic::{ritter_depth, ritter_front, ritter_valid_from};
 use shallows::world::heightmap::Heightmap;

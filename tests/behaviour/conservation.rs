@@ -1,6 +1,5 @@
 //! Conservation laws and equilibria of the whole solver.
-mod common;
-use common::*;
+use crate::common::*;
 use shallows::Simulation;
 
 /// A periodic lake, `n`×`n` particles at spacing 0.05 m, depth 1 m, with a velocity field.

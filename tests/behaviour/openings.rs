@@ -1,7 +1,6 @@
 //! Open boundaries and friction (issue 8): inlets, outlets, point sources and the DEM's edge
 //! keep the volume balance exact, and Manning friction gives its normal depth.
-mod common;
-use common::*;
+use crate::common::*;
 use shallows::Simulation;
 use shallows::world::heightmap::Heightmap;
 use shallows::world::terrain::Terrain;

@@ -1,7 +1,6 @@
 //! Reading what GIS users have (issue 15): ESRI Shapefiles and GeoJSON through their crates,
 //! attribute filters, and files in degrees refused with the command that reprojects them.
-mod common;
-use common::*;
+use crate::common::*;
 use shallows::Simulation;
 use shallows::world::region::water_area;
 use std::path::Path;

@@ -1,7 +1,6 @@
 //! Boundary handling for arbitrary domains (design.md §4): still water at walls, a hostile
 //! basin that must not leak, a cylindrical dam break in a circular wall, and a real coastline.
-mod common;
-use common::*;
+use crate::common::*;
 use shallows::Simulation;
 use shallows::step::correction::Corrections;
 

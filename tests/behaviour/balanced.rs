@@ -3,10 +3,9 @@
 //! real islands keeps its energy and its particles apart.
 //!
 //! Each case runs a few thousand steps here; the same cases at 10⁵ steps (2·10⁴ for the
-//! hump) are the ignored tests below, run with `cargo test --release --test balanced --
+//! hump) are the ignored tests below, run with `cargo test --release --test behaviour balanced:: --
 //! --ignored --nocapture` (their numbers are in README, "Still water").
-mod common;
-use common::*;
+use crate::common::*;
 use shallows::Simulation;
 
 /// Still-water scenes, each filled to its level with an outline that is dry or walled, so
@@ -62,7 +61,7 @@ fn still_scenes() -> Vec<(&'static str, String, f64)> {
     ]
 }
 
-/// The hostile basin of `tests/walls.rs`: a semicircle of 10⁴ segments, a 15° spike into the
+/// The hostile basin of `tests/behaviour/walls.rs`: a semicircle of 10⁴ segments, a 15° spike into the
 /// water and a 15° slot out of it, and a thin wall.
 fn hostile_basin() -> String {
     let mut pts = Vec::new();

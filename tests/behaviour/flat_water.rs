@@ -1,7 +1,6 @@
 //! Flat water (design.md §5): generation to a level over real DEM relief (F1), and the
 //! surface reconstructed from the particles (F2) against the raw splat (E3).
-mod common;
-use common::*;
+use crate::common::*;
 use shallows::Simulation;
 use shallows::output::surface;
 use shallows::world::terrain::Terrain;

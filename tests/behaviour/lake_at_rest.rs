@@ -1,7 +1,6 @@
 //! Still water over uneven terrain must stay still (design.md §3, §7): for each height model,
 //! kernel gradient and pressure form, max |u| and max |η − η₀| after 2000 steps.
-mod common;
-use common::*;
+use crate::common::*;
 use shallows::Simulation;
 use shallows::step::correction::Corrections;
 use shallows::world::terrain::Terrain;

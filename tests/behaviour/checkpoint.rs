@@ -1,7 +1,6 @@
 //! Checkpoints (issue 7): a run saved and taken up again continues bitwise as the
 //! uninterrupted run, in process (every model mode) and end to end through `kill -9`.
-mod common;
-use common::*;
+use crate::common::*;
 use shallows::Simulation;
 use std::path::{Path, PathBuf};
 use std::process::Command;

@@ -4,8 +4,7 @@
 //! force walk, which evaluates a pair once for both particles, does so in blocks of particles
 //! whose length depends on the particle count alone, so no floating-point sum depends on how
 //! the work was split.
-mod common;
-use common::*;
+use crate::common::*;
 use shallows::Simulation;
 
 /// Steps a scene `steps` times on a pool of `threads` threads; returns every particle's

@@ -1,8 +1,7 @@
 //! GIS geometry as it comes (issue 15): loops that share edges, overlap, cross themselves or
 //! carry zero-width spikes are merged into the water region they mean, the repair is reported,
 //! and a dam break among them leaks nothing.
-mod common;
-use common::*;
+use crate::common::*;
 use shallows::Simulation;
 use shallows::world::region::water_area;
 

@@ -1,6 +1,5 @@
 //! Dam break over a dry bed against Ritter's analytic solution (design.md §7).
-mod common;
-use common::*;
+use crate::common::*;
 use shallows::Simulation;
 use shallows::step::correction::Corrections;
 
