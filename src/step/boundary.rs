@@ -570,6 +570,13 @@ impl WallViews {
         v.near_wall().then_some(v)
     }
 
+    /// True when none of the particles `lo..hi` holds a view (a slot without a wall within
+    /// its support counts as one: the answer errs towards the views).
+    #[inline]
+    pub fn none_among(&self, lo: usize, hi: usize) -> bool {
+        self.slot[lo..hi].iter().all(|&k| k == u32::MAX)
+    }
+
     /// The views, to look up by their index in the order of the owners.
     #[inline]
     fn views(&self) -> Views<'_> {

@@ -11,6 +11,7 @@ pub mod forces;
 pub mod friction;
 pub mod height;
 pub mod integrate;
+mod lanes;
 pub mod neighbours;
 pub mod pressure;
 pub mod refine;

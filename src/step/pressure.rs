@@ -36,6 +36,7 @@ use crate::geometry::finite_max;
 use crate::kernel::{Factors, Kernel, Shape};
 use crate::step::boundary::{WallView, WallViews, for_each_ghost};
 use crate::step::forces::{Flow, ViscousPairs};
+use crate::step::lanes::Lanes;
 use crate::step::neighbours::CellGrid;
 use crate::world::particles::Particles;
 use crate::world::rest::RestLevel;
@@ -219,24 +220,28 @@ pub fn accelerations(
     p: &mut Particles,
 ) {
     let block = Some(block_len(p.len()));
-    accelerations_in(grid, kernel, around, inputs, block, p);
+    accelerations_in(grid, kernel, around, inputs, block, true, p);
 }
 
 /// [`accelerations`] with blocks of `block` particles, or with every pair evaluated from both
-/// of its sides (`None`: the reference the tests hold the blocks to).
+/// of its sides (`None`: the reference the tests hold the blocks to); with `lanes`, the pairs
+/// taken once in open water go four at a time where the CPU allows (`step::lanes`, the same
+/// bits).
 fn accelerations_in(
     grid: &CellGrid,
     kernel: &Kernel,
     around: &Around,
     inputs: ForceInputs,
     block: Option<usize>,
+    lanes: bool,
     p: &mut Particles,
 ) {
+    let lanes = lanes.then_some(kernel);
     // Without walls the pair walk is compiled knowing it: no view lookups a pair.
     if around.views.is_some() {
-        crate::kernel::with_shape!(kernel, S => accelerations_with::<S, true>(grid, around, inputs, block, p))
+        crate::kernel::with_shape!(kernel, S => accelerations_with::<S, true>(grid, around, inputs, block, lanes, p))
     } else {
-        crate::kernel::with_shape!(kernel, S => accelerations_with::<S, false>(grid, around, inputs, block, p))
+        crate::kernel::with_shape!(kernel, S => accelerations_with::<S, false>(grid, around, inputs, block, lanes, p))
     }
 }
 
@@ -318,6 +323,7 @@ fn accelerations_with<S: Shape, const WALLS: bool>(
     around: &Around,
     inputs: ForceInputs,
     block: Option<usize>,
+    lanes: Option<&Kernel>,
     p: &mut Particles,
 ) {
     let ForceInputs {
@@ -341,6 +347,12 @@ fn accelerations_with<S: Shape, const WALLS: bool>(
     let flat = around.terrain.is_flat();
     let uniform = kf.len() == 1;
     let factors = |j: usize| if uniform { kf[0] } else { kf[j] };
+    // Pairs once in open water four at a time (where neither particle holds a wall view),
+    // where the walk takes pairs once.
+    let lanes = lanes.filter(|_| pairs_once).and_then(|k| {
+        let cols = [&x[..], y, l, vol, coef, &p.u, &p.v, h];
+        Lanes::new(k, cols, kf, viscous, rep.pair_range, views)
+    });
     // Block b's walk, writing into `bx`, `by`, which start at b's first particle and hold b
     // and the next block: b takes its pairs within itself and with the next block once, and
     // the previous block took those with b.
@@ -528,7 +540,19 @@ fn accelerations_with<S: Shape, const WALLS: bool>(
                     each(slices, lo, hi.min(d0), |j, xj, yj, lj| {
                         gather(j, xj, yj, lj, &mut a)
                     });
-                    each(slices, lo.max(i + 1), hi.min(c2), |j, xj, yj, lj| {
+                    let (mut j, j2) = (lo.max(i + 1), hi.min(c2));
+                    if let Some(ln) = lanes.as_ref().filter(|_| !wrap && view.is_none()) {
+                        let side = ln.side(i);
+                        while j + 4 <= j2 {
+                            if !ln.chunk(&side, j, &mut a, bx, by, j - c0) {
+                                each(slices, j, j + 4, |j, xj, yj, lj| {
+                                    once(j, xj, yj, lj, &mut a, bx, by)
+                                });
+                            }
+                            j += 4;
+                        }
+                    }
+                    each(slices, j, j2, |j, xj, yj, lj| {
                         once(j, xj, yj, lj, &mut a, bx, by)
                     });
                     each(slices, lo.max(c2), hi, |j, xj, yj, lj| {
@@ -706,6 +730,7 @@ mod tests {
     use crate::step::{Domain, Model, Smoothing, Stepper, WallModel};
     use crate::world::outline::Wall;
     use crate::world::walls::Walls;
+    use std::sync::atomic::{AtomicU64, Ordering};
 
     /// A jittered hexagonal patch of ~400 particles with uneven volumes, in a box whose left
     /// wall is cut at an angle and with a square island, over a tilted bowl, with a rest level
@@ -911,12 +936,104 @@ mod tests {
             kf: &kf,
             viscous,
         };
-        accelerations_in(&st.grid, &m.kernel, &around, inputs, block, &mut q);
+        accelerations_in(&st.grid, &m.kernel, &around, inputs, block, true, &mut q);
         if !fused {
             let b = Some((m.bore_viscosity, &bore[..]));
             crate::step::forces::viscosity(&st.grid, &m.kernel, c, b, views, None, &mut q);
         }
         (q, p.ax.clone())
+    }
+
+    /// The force walk of the stirred scene with its walls or without, pairs once in blocks of
+    /// `block`, four at a time or not (`lanes`), with every viscous term but the bore
+    /// sensor's on; its accelerations and the largest shock viscosity it kept.
+    fn lane_walk(block: usize, lanes: bool, with_walls: bool) -> (Particles, u64) {
+        let (_, terrain, walls, rest, mut p) = stirred();
+        // Two particles at one point, which the lanes hand to the scalar walk.
+        p.push([p.x[40], p.y[40]], [0.1, 0.0], p.vol[40], p.depth0[40]);
+        let (model, ..) = setup(Smoothing::Adaptive { max_ratio: 4.0 });
+        let walls = with_walls.then_some(&walls);
+        let domain = Domain {
+            terrain: &terrain,
+            walls,
+            rest: &rest,
+        };
+        let mut st = Stepper::new(model, domain);
+        st.initialise(&mut p, domain);
+        for i in 0..p.len() {
+            p.u[i] = 0.3 * (7.0 * p.y[i]).sin();
+            p.v[i] = -0.3 * (5.0 * p.x[i]).cos();
+        }
+        let m = st.model.clone();
+        let around = Around {
+            g: m.g,
+            terrain: &terrain,
+            rest: &rest,
+            views: with_walls.then_some(&st.views),
+            walls,
+            repulsion: st.repulsion(),
+        };
+        let (mut href, mut coef) = (Vec::new(), Vec::new());
+        coefficients(&around, &p, &mut href, &mut coef);
+        let kf: Vec<Factors> = p.l.iter().map(|&l| m.kernel.factors_at(l)).collect();
+        let mut c = st.viscosity();
+        (c.mu, c.alpha, c.beta, c.q) = (1e-3, 0.005, 0.1, 1.0);
+        let largest = AtomicU64::new(0);
+        let pairs = ViscousPairs {
+            c,
+            bore: None,
+            kernel: m.kernel,
+            largest: Some(&largest),
+        };
+        let inputs = ForceInputs {
+            href: &href,
+            coef: &coef,
+            kf: &kf,
+            viscous: Some(&pairs),
+        };
+        accelerations_in(
+            &st.grid,
+            &m.kernel,
+            &around,
+            inputs,
+            Some(block),
+            lanes,
+            &mut p,
+        );
+        (p, largest.load(Ordering::Relaxed))
+    }
+
+    /// The pairs taken four at a time (`step::lanes`) give the scalar walk's accelerations
+    /// and largest shock viscosity bit for bit: adaptive supports, the repulsion, two
+    /// particles at one point, every viscous term, one block and many, in open water and
+    /// beside walls (where the particles with views stay scalar).
+    #[test]
+    fn pairs_in_lanes_are_the_scalar_pairs_bit_for_bit() {
+        for (block, with_walls) in [(37, false), (512, false), (37, true), (512, true)] {
+            let taken = crate::step::lanes::TAKEN.load(Ordering::Relaxed);
+            let (a, la) = lane_walk(block, true, with_walls);
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx2") {
+                let now = crate::step::lanes::TAKEN.load(Ordering::Relaxed);
+                assert!(now > taken, "the lanes did not run");
+            }
+            let (b, lb) = lane_walk(block, false, with_walls);
+            let differ = (0..a.len())
+                .filter(|&i| {
+                    a.ax[i].to_bits() != b.ax[i].to_bits() || a.ay[i].to_bits() != b.ay[i].to_bits()
+                })
+                .count();
+            assert_eq!(
+                differ,
+                0,
+                "block {block}: {differ} of {} particles",
+                a.len()
+            );
+            assert_eq!(la, lb, "block {block}: the largest shock viscosity");
+            assert!(f64::from_bits(la) > 0.0, "the shock viscosity must act");
+            let moving = (0..a.len()).filter(|&i| a.ax[i] != 0.0).count();
+            assert!(moving > a.len() / 2, "{moving}");
+        }
     }
 
     /// With every pair evaluated from both of its sides, in the cells' order, as the
