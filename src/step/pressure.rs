@@ -526,6 +526,10 @@ fn accelerations_with<S: Shape, const WALLS: bool>(
                 }
                 [bx[k], by[k]] = b;
             };
+            // The lanes where i holds no wall view and its walk crosses no seam, with i's side.
+            let lanes_i = lanes
+                .filter(|_| !wrap && view.is_none())
+                .map(|ln| (ln, ln.side(i)));
             let mut acc = [0.0; 4];
             // With pairs once, the particles from the previous block's start up to i take
             // nothing here: their cells are left out of the walk.
@@ -540,21 +544,27 @@ fn accelerations_with<S: Shape, const WALLS: bool>(
                     each(slices, lo, hi.min(d0), |j, xj, yj, lj| {
                         gather(j, xj, yj, lj, &mut a)
                     });
+                    // Four at a time where the lanes take them, else the scalar walk up to
+                    // the next four (or the end). One call of `once`, so it stays inlined:
+                    // called from two places, the walls' copy was not, and took 1.0 G more
+                    // instructions of `bench --walls` (2·10⁴ particles).
                     let (mut j, j2) = (lo.max(i + 1), hi.min(c2));
-                    if let Some(ln) = lanes.as_ref().filter(|_| !wrap && view.is_none()) {
-                        let side = ln.side(i);
-                        while j + 4 <= j2 {
-                            if !ln.chunk(&side, j, &mut a, bx, by, j - c0) {
-                                each(slices, j, j + 4, |j, xj, yj, lj| {
-                                    once(j, xj, yj, lj, &mut a, bx, by)
-                                });
+                    while j < j2 {
+                        let end = match lanes_i {
+                            Some((ln, side)) if j + 4 <= j2 => {
+                                if ln.chunk(&side, j, &mut a, bx, by, j - c0) {
+                                    j += 4;
+                                    continue;
+                                }
+                                j + 4
                             }
-                            j += 4;
-                        }
+                            _ => j2,
+                        };
+                        each(slices, j, end, |j, xj, yj, lj| {
+                            once(j, xj, yj, lj, &mut a, bx, by)
+                        });
+                        j = end;
                     }
-                    each(slices, j, j2, |j, xj, yj, lj| {
-                        once(j, xj, yj, lj, &mut a, bx, by)
-                    });
                     each(slices, lo.max(c2), hi, |j, xj, yj, lj| {
                         gather(j, xj, yj, lj, &mut a)
                     });
