@@ -887,14 +887,24 @@ mod tests {
     /// The adaptive scene of [`setup`] with its walls, initialised, stirred (so viscosity and
     /// the bore sensor have work), and its heights and wall views current.
     fn stirred() -> (Stepper, Terrain, Walls, RestLevel, Particles) {
+        stir(true, |_| {})
+    }
+
+    /// [`stirred`] with its walls or without them, and `edit` applied to the particles
+    /// before the stepper initialises them.
+    fn stir(
+        with_walls: bool,
+        edit: impl FnOnce(&mut Particles),
+    ) -> (Stepper, Terrain, Walls, RestLevel, Particles) {
         let (mut model, terrain, walls, rest, mut p) =
             setup(Smoothing::Adaptive { max_ratio: 4.0 });
         model.viscosity = 1e-3;
         model.artificial_viscosity = 0.005;
         model.bore_viscosity = 1.0;
+        edit(&mut p);
         let domain = Domain {
             terrain: &terrain,
-            walls: Some(&walls),
+            walls: with_walls.then_some(&walls),
             rest: &rest,
         };
         let mut st = Stepper::new(model, domain);
@@ -958,22 +968,11 @@ mod tests {
     /// `block`, four at a time or not (`lanes`), with every viscous term but the bore
     /// sensor's on; its accelerations and the largest shock viscosity it kept.
     fn lane_walk(block: usize, lanes: bool, with_walls: bool) -> (Particles, u64) {
-        let (_, terrain, walls, rest, mut p) = stirred();
         // Two particles at one point, which the lanes hand to the scalar walk.
-        p.push([p.x[40], p.y[40]], [0.1, 0.0], p.vol[40], p.depth0[40]);
-        let (model, ..) = setup(Smoothing::Adaptive { max_ratio: 4.0 });
+        let (st, terrain, walls, rest, mut p) = stir(with_walls, |p| {
+            p.push([p.x[40], p.y[40]], [0.1, 0.0], p.vol[40], p.depth0[40])
+        });
         let walls = with_walls.then_some(&walls);
-        let domain = Domain {
-            terrain: &terrain,
-            walls,
-            rest: &rest,
-        };
-        let mut st = Stepper::new(model, domain);
-        st.initialise(&mut p, domain);
-        for i in 0..p.len() {
-            p.u[i] = 0.3 * (7.0 * p.y[i]).sin();
-            p.v[i] = -0.3 * (5.0 * p.x[i]).cos();
-        }
         let m = st.model.clone();
         let around = Around {
             g: m.g,
