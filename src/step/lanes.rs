@@ -172,6 +172,58 @@ impl<'a> Lanes<'a> {
     }
 }
 
+/// The support sweeps' gather in open water away from periodic seams: pushes (r², r, V_j) for
+/// the particles j in `lo..hi` with r² = |p − p_j|² < `lim2`, in index order, the list
+/// `CellGrid::scan` would push, bit for bit (four candidates' r² and r at a time).
+#[inline(always)]
+pub(crate) fn gather(
+    p: [f64; 2],
+    (x, y, vol): (&[f64], &[f64], &[f64]),
+    (lo, hi): (usize, usize),
+    lim2: f64,
+    out: &mut Vec<(f64, f64, f64)>,
+) {
+    let mut j = lo;
+    #[cfg(target_arch = "x86_64")]
+    if avx2() {
+        // SAFETY: AVX2 is present.
+        j = unsafe { avx2::gather(p, (x, y, vol), (lo, hi), lim2, out) };
+    }
+    for j in j..hi {
+        let (dx, dy) = (p[0] - x[j], p[1] - y[j]);
+        let r2 = dx * dx + dy * dy;
+        if r2 < lim2 {
+            out.push((r2, r2.sqrt(), vol[j]));
+        }
+    }
+}
+
+/// The sweep's sums s = Σ V_j W(r_j) and d = Σ V_j (D W + r² W'/r) over the list's entries with
+/// r² < `lim`, for 2D Wendland C2 at factors `f`, added to `sd` in the list's order: the scalar
+/// loop's sums bit for bit (four entries' terms at a time; an entry beyond `lim` adds +0.0,
+/// which leaves a sum that starts at +0.0 unchanged).
+#[inline(always)]
+pub(crate) fn wendland_sums(list: &[(f64, f64, f64)], f: Factors, lim: f64, sd: &mut (f64, f64)) {
+    let mut k = 0;
+    #[cfg(target_arch = "x86_64")]
+    if avx2() {
+        // SAFETY: AVX2 is present.
+        k = unsafe { avx2::sums(list, f, lim, sd) };
+    }
+    for &(r2, r, vj) in &list[k..] {
+        if r2 < lim {
+            let (w, dw_r) = <crate::kernel::Wendland2 as crate::kernel::Shape>::w_dw(f, r);
+            sd.0 += vj * w;
+            sd.1 += vj * (2.0 * w + r2 * dw_r);
+        }
+    }
+}
+
+/// True where the CPU has AVX2, so that the sweeps take [`wendland_sums`].
+pub(crate) fn available() -> bool {
+    avx2()
+}
+
 /// Chunks the lanes took whole, for the tests to see that they ran.
 #[cfg(test)]
 pub(crate) static TAKEN: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
@@ -236,6 +288,81 @@ mod avx2 {
         // SAFETY: four f64s.
         unsafe { _mm256_storeu_pd(out.as_mut_ptr(), v) };
         out
+    }
+
+    /// [`super::gather`]'s whole chunks of four; returns where the scalar tail starts.
+    #[target_feature(enable = "avx2")]
+    pub(super) fn gather(
+        p: [f64; 2],
+        (x, y, vol): (&[f64], &[f64], &[f64]),
+        (lo, hi): (usize, usize),
+        lim2: f64,
+        out: &mut Vec<(f64, f64, f64)>,
+    ) -> usize {
+        let (px, py, lim) = (
+            _mm256_set1_pd(p[0]),
+            _mm256_set1_pd(p[1]),
+            _mm256_set1_pd(lim2),
+        );
+        let mut j = lo;
+        while j + 4 <= hi {
+            let dx = _mm256_sub_pd(px, load(x, j));
+            let dy = _mm256_sub_pd(py, load(y, j));
+            let r2 = _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy));
+            let mut m = _mm256_movemask_pd(lt(r2, lim));
+            if m != 0 {
+                let (r2s, rs) = (lanes(r2), lanes(_mm256_sqrt_pd(r2)));
+                while m != 0 {
+                    let k = m.trailing_zeros() as usize;
+                    out.push((r2s[k], rs[k], vol[j + k]));
+                    m &= m - 1;
+                }
+            }
+            j += 4;
+        }
+        j
+    }
+
+    /// [`super::wendland_sums`]' whole chunks of four; returns where the scalar tail starts.
+    #[target_feature(enable = "avx2")]
+    pub(super) fn sums(
+        list: &[(f64, f64, f64)],
+        f: Factors,
+        lim: f64,
+        sd: &mut (f64, f64),
+    ) -> usize {
+        let b = _mm256_set1_pd;
+        let (sigma, inv_h) = (b(f.sigma), b(f.inv_h));
+        let s2 = _mm256_mul_pd(_mm256_mul_pd(sigma, inv_h), inv_h);
+        let (mut s, mut d) = *sd;
+        let chunks = list.len() / 4;
+        for c in list.chunks_exact(4) {
+            let r2 = _mm256_setr_pd(c[0].0, c[1].0, c[2].0, c[3].0);
+            let r = _mm256_setr_pd(c[0].1, c[1].1, c[2].1, c[3].1);
+            let vj = _mm256_setr_pd(c[0].2, c[1].2, c[2].2, c[3].2);
+            // `Wendland2::w_dw`, operation for operation.
+            let q = _mm256_mul_pd(r, inv_h);
+            let t = _mm256_max_pd(_mm256_sub_pd(b(1.0), _mm256_mul_pd(b(0.5), q)), b(0.0));
+            let t2 = _mm256_mul_pd(t, t);
+            let w = _mm256_mul_pd(
+                _mm256_mul_pd(_mm256_mul_pd(sigma, t2), t2),
+                _mm256_add_pd(_mm256_mul_pd(b(2.0), q), b(1.0)),
+            );
+            let dw = _mm256_mul_pd(_mm256_mul_pd(_mm256_mul_pd(b(-5.0), s2), t2), t);
+            let m = lt(r2, b(lim));
+            let ts = lanes(_mm256_and_pd(m, _mm256_mul_pd(vj, w)));
+            let td = lanes(_mm256_and_pd(
+                m,
+                _mm256_mul_pd(
+                    vj,
+                    _mm256_add_pd(_mm256_mul_pd(b(2.0), w), _mm256_mul_pd(r2, dw)),
+                ),
+            ));
+            s = (((s + ts[0]) + ts[1]) + ts[2]) + ts[3];
+            d = (((d + td[0]) + td[1]) + td[2]) + td[3];
+        }
+        *sd = (s, d);
+        chunks * 4
     }
 
     #[target_feature(enable = "avx2")]
@@ -365,5 +492,80 @@ mod avx2 {
             }
         }
         true
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kernel::{KernelKind, Shape, Wendland2};
+
+    /// A cloud of 203 points in a 1 m square (not a multiple of four, so tails are taken).
+    fn cloud() -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+        let mut rnd = crate::testing::uniform(11);
+        let n = 203;
+        let x: Vec<f64> = (0..n).map(|_| rnd()).collect();
+        let y: Vec<f64> = (0..n).map(|_| rnd()).collect();
+        let v: Vec<f64> = (0..n).map(|_| 0.01 * (0.5 + rnd())).collect();
+        (x, y, v)
+    }
+
+    /// The gather in lanes pushes the scalar scan's list, entry for entry and bit for bit, over
+    /// runs of every length from every start; the sums in lanes are the scalar loop's sums bit
+    /// for bit, over lists with entries beyond the support and lengths of every remainder.
+    #[test]
+    fn sweeps_in_lanes_are_the_scalar_sweeps_bit_for_bit() {
+        let (x, y, v) = cloud();
+        let p = [0.43, 0.57];
+        let lim2 = 0.3f64 * 0.3;
+        let mut list = Vec::new();
+        for lo in [0, 1, 2, 3, 17] {
+            for hi in [lo, lo + 1, lo + 5, 100, 203] {
+                let mut lanes = Vec::new();
+                gather(p, (&x, &y, &v), (lo, hi), lim2, &mut lanes);
+                let scalar: Vec<_> = (lo..hi)
+                    .filter_map(|j| {
+                        let (dx, dy) = (p[0] - x[j], p[1] - y[j]);
+                        let r2 = dx * dx + dy * dy;
+                        (r2 < lim2).then(|| (r2, r2.sqrt(), v[j]))
+                    })
+                    .collect();
+                let bits = |l: &[(f64, f64, f64)]| -> Vec<[u64; 3]> {
+                    l.iter()
+                        .map(|e| [e.0.to_bits(), e.1.to_bits(), e.2.to_bits()])
+                        .collect()
+                };
+                assert_eq!(bits(&lanes), bits(&scalar), "run {lo}..{hi}");
+                if (lo, hi) == (0, 203) {
+                    list = lanes;
+                }
+            }
+        }
+        assert!(list.len() > 40, "{}", list.len());
+        let k = Kernel::new(KernelKind::Wendland, 0.13);
+        for (l, cut) in [(0.26, 0.3), (0.2, 0.25), (0.3, 0.3)] {
+            let f = k.factors_at(l);
+            let lim = cut * cut;
+            for len in [0, 1, 2, 3, 4, 5, 7, list.len()] {
+                let mut sd = (0.0, 0.0);
+                wendland_sums(&list[..len], f, lim, &mut sd);
+                let (mut s, mut d) = (0.0, 0.0);
+                for &(r2, r, vj) in &list[..len] {
+                    if r2 < lim {
+                        let (w, dw_r) = Wendland2::w_dw(f, r);
+                        s += vj * w;
+                        d += vj * (2.0 * w + r2 * dw_r);
+                    }
+                }
+                assert_eq!(
+                    (sd.0.to_bits(), sd.1.to_bits()),
+                    (s.to_bits(), d.to_bits()),
+                    "l = {l}, {len} entries"
+                );
+                if len == list.len() {
+                    assert!(s > 0.0 && d != 0.0);
+                }
+            }
+        }
     }
 }
