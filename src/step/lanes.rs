@@ -1,5 +1,7 @@
-//! The force walk's pairs taken once, four candidates at a time with AVX2 (x86-64, detected
-//! at run time), in open water with the Wendland C2 kernel in 2D (the default).
+//! The force walk's pairs taken once, and the support sweeps' gather and sums, four at a time
+//! with AVX2 (x86-64, detected at run time), in open water with the Wendland C2 kernel in 2D
+//! (the default). The sweeps' part ([`gather`], [`wendland_sums`]) keeps the same
+//! rule, each lane the scalar loop's operations, the sums added in the scalar loop's order.
 //!
 //! A cell run is a span of consecutive particle indices, so four candidates j are four
 //! neighbouring entries of each column: plain vector loads, no gathers, and for the pairs
