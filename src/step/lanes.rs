@@ -25,16 +25,17 @@ use std::sync::atomic::{AtomicU64, Ordering};
 /// What the lanes read: the particles' columns and the pair terms' constants.
 #[derive(Clone, Copy)]
 pub(crate) struct Lanes<'a> {
-    pub x: &'a [f64],
-    pub y: &'a [f64],
-    pub l: &'a [f64],
-    pub vol: &'a [f64],
-    pub coef: &'a [f64],
-    pub u: &'a [f64],
-    pub v: &'a [f64],
-    pub h: &'a [f64],
+    // The columns (m, m, m, m³, m/s², m/s, m/s, m): x, y, l, V, c, u, v, h.
+    x: &'a [f64],
+    y: &'a [f64],
+    l: &'a [f64],
+    vol: &'a [f64],
+    coef: &'a [f64],
+    u: &'a [f64],
+    v: &'a [f64],
+    h: &'a [f64],
     /// Each particle's kernel factors, or one set for all.
-    pub kf: &'a [Factors],
+    kf: &'a [Factors],
     viscous: Option<Viscous<'a>>,
     /// The repulsion's pair range r_c (m): pairs closer go to the scalar walk (which adds
     /// its term, zero or not).
@@ -61,16 +62,16 @@ struct Viscous<'a> {
 /// Particle i's side of its pairs, the same for all its chunks.
 #[derive(Clone, Copy)]
 pub(crate) struct Side {
-    pub x: f64,
-    pub y: f64,
-    /// l_i (m).
-    pub l: f64,
-    pub vol: f64,
-    pub coef: f64,
-    pub u: f64,
-    pub v: f64,
-    pub h: f64,
-    pub kf: Factors,
+    // Particle i's x, y, l, V, c, u, v, h and kernel factors.
+    x: f64,
+    y: f64,
+    l: f64,
+    vol: f64,
+    coef: f64,
+    u: f64,
+    v: f64,
+    h: f64,
+    kf: Factors,
 }
 
 impl<'a> Lanes<'a> {
