@@ -9,6 +9,7 @@
 use crate::geometry::finite_max;
 use crate::kernel::{Kernel, Shape, ShapeKind};
 use crate::step::boundary::{WallView, WallViews, for_each_ghost, gamma_within};
+use crate::step::lanes::Avx2;
 use crate::step::neighbours::CellGrid;
 use crate::step::wall_mass::{Gamma, MAX_SEGMENTS, WallMass};
 use crate::world::particles::Particles;
@@ -148,7 +149,7 @@ fn adapt_with<S: Shape>(
         base_d: base.powi(kernel.dim() as i32),
         bounds,
         sweeps,
-        lanes: kernel.shape() == ShapeKind::Wendland2 && crate::step::lanes::available(),
+        lanes: Avx2::detect().filter(|_| kernel.shape() == ShapeKind::Wendland2),
     };
     let (x, y, vol, depth0) = (&p.x, &p.y, &p.vol, &p.depth0);
     let cloud = (&x[..], &y[..], &vol[..], &depth0[..]);
@@ -259,8 +260,8 @@ struct Sweeps<'a> {
     base_d: f64,
     bounds: SupportBounds,
     sweeps: usize,
-    /// The kernel is 2D Wendland C2 and the CPU has AVX2 (`step::lanes`).
-    lanes: bool,
+    /// The lanes (`step::lanes`), where the kernel is 2D Wendland C2 and the CPU has AVX2.
+    lanes: Option<Avx2>,
 }
 
 /// The sweeps of particle `i` ([`adapt_support`]) from its (h, l, Ω) in `out`; `gamma0` is its
@@ -295,8 +296,8 @@ fn adapt_one<S: Shape>(
             let lim = reach * reach;
             grid.for_each_run_within(xi, yi, reach, |lo, hi| match view {
                 // Open water, every neighbour wholly seen: its volume as it is (V·1 = V).
-                None if lanes && !grid.wraps(xi, yi, lim.sqrt()) => {
-                    crate::step::lanes::gather([xi, yi], (x, y, vol), (lo, hi), lim, real)
+                None if let Some(ln) = lanes.filter(|_| !grid.wraps(xi, yi, lim.sqrt())) => {
+                    ln.gather([xi, yi], (x, y, vol), (lo, hi), lim, real)
                 }
                 None => grid.scan(xi, yi, x, y, lo, hi, lim, |j, _, _, r2| {
                     real.push((r2, r2.sqrt(), vol[j]));
@@ -328,19 +329,19 @@ fn adapt_one<S: Shape>(
             }
             let f = kernel.factors_at(l0);
             let lim = l0 * l0;
-            let (mut s, mut d) = (0.0, 0.0);
             // The real neighbours, then the ghosts: two loops, not one over a chain, whose
             // per-item switch between its halves cost 9 % of the sweeps' instructions. The
             // real ones four at a time where the lanes apply (the same sums, bit for bit).
-            let lists = if lanes {
-                let mut sd = (s, d);
-                crate::step::lanes::wendland_sums(real, f, lim, &mut sd);
-                (s, d) = sd;
-                [&ghosts[..], &[][..]]
-            } else {
-                [&real[..], &ghosts[..]]
+            let mut sd = (0.0, 0.0);
+            let scalar: &[Seen] = match lanes {
+                Some(ln) => {
+                    ln.wendland_sums(real, f, lim, &mut sd);
+                    &[]
+                }
+                None => real,
             };
-            for list in lists {
+            let (mut s, mut d) = sd;
+            for list in [scalar, &ghosts[..]] {
                 for &(r2, r, vj) in list {
                     if r2 < lim {
                         let (w, dw_r) = S::w_dw(f, r);

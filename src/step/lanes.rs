@@ -1,6 +1,6 @@
 //! The force walk's pairs taken once, and the support sweeps' gather and sums, four at a time
 //! with AVX2 (x86-64, detected at run time), in open water with the Wendland C2 kernel in 2D
-//! (the default). The sweeps' part ([`gather`], [`wendland_sums`]) keeps the same
+//! (the default). The sweeps' part ([`Avx2::gather`], [`Avx2::wendland_sums`]) keeps the same
 //! rule, each lane the scalar loop's operations, the sums added in the scalar loop's order.
 //!
 //! A cell run is a span of consecutive particle indices, so four candidates j are four
@@ -86,7 +86,8 @@ impl<'a> Lanes<'a> {
         pair_range: f64,
         views: Option<&'a WallViews>,
     ) -> Option<Lanes<'a>> {
-        if !avx2() || kernel.shape() != crate::kernel::ShapeKind::Wendland2 {
+        Avx2::detect()?;
+        if kernel.shape() != crate::kernel::ShapeKind::Wendland2 {
             return None;
         }
         let viscous = match viscous {
@@ -175,72 +176,77 @@ impl<'a> Lanes<'a> {
     }
 }
 
-/// The support sweeps' gather in open water away from periodic seams: pushes (r², r, V_j) for
-/// the particles j in `lo..hi` with r² = |p − p_j|² < `lim2`, in index order, the list
-/// `CellGrid::scan` would push, bit for bit (four candidates' r² and r at a time).
-#[inline(always)]
-pub(crate) fn gather(
-    p: [f64; 2],
-    (x, y, vol): (&[f64], &[f64], &[f64]),
-    (lo, hi): (usize, usize),
-    lim2: f64,
-    out: &mut Vec<(f64, f64, f64)>,
-) {
-    let mut j = lo;
-    #[cfg(target_arch = "x86_64")]
-    if avx2() {
-        // SAFETY: AVX2 is present.
-        j = unsafe { avx2::gather(p, (x, y, vol), (lo, hi), lim2, out) };
+/// Proof that the CPU has AVX2, taken once where a pass is set up (not a detection a call):
+/// the support sweeps' lanes are its methods.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Avx2(());
+
+impl Avx2 {
+    /// The proof, where the CPU has AVX2.
+    pub fn detect() -> Option<Avx2> {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            return Some(Avx2(()));
+        }
+        None
     }
-    for j in j..hi {
-        let (dx, dy) = (p[0] - x[j], p[1] - y[j]);
-        let r2 = dx * dx + dy * dy;
-        if r2 < lim2 {
-            out.push((r2, r2.sqrt(), vol[j]));
+
+    /// The support sweeps' gather in open water away from periodic seams: pushes (r², r, V_j)
+    /// for the particles j in `lo..hi` with r² = |p − p_j|² < `lim2`, in index order, the
+    /// list `CellGrid::scan` would push, bit for bit (four candidates' r² and r at a time).
+    #[inline(always)]
+    pub fn gather(
+        self,
+        p: [f64; 2],
+        (x, y, vol): (&[f64], &[f64], &[f64]),
+        (lo, hi): (usize, usize),
+        lim2: f64,
+        out: &mut Vec<(f64, f64, f64)>,
+    ) {
+        // SAFETY: `self` proves AVX2 present.
+        #[cfg(target_arch = "x86_64")]
+        let j = unsafe { avx2::gather(p, (x, y, vol), (lo, hi), lim2, out) };
+        #[cfg(not(target_arch = "x86_64"))]
+        let j = lo;
+        for j in j..hi {
+            let (dx, dy) = (p[0] - x[j], p[1] - y[j]);
+            let r2 = dx * dx + dy * dy;
+            if r2 < lim2 {
+                out.push((r2, r2.sqrt(), vol[j]));
+            }
         }
     }
-}
 
-/// The sweep's sums s = Σ V_j W(r_j) and d = Σ V_j (D W + r² W'/r) over the list's entries with
-/// r² < `lim`, for 2D Wendland C2 at factors `f`, added to `sd` in the list's order: the scalar
-/// loop's sums bit for bit (four entries' terms at a time; an entry beyond `lim` adds +0.0,
-/// which leaves a sum that starts at +0.0 unchanged).
-#[inline(always)]
-pub(crate) fn wendland_sums(list: &[(f64, f64, f64)], f: Factors, lim: f64, sd: &mut (f64, f64)) {
-    let mut k = 0;
-    #[cfg(target_arch = "x86_64")]
-    if avx2() {
-        // SAFETY: AVX2 is present.
-        k = unsafe { avx2::sums(list, f, lim, sd) };
-    }
-    for &(r2, r, vj) in &list[k..] {
-        if r2 < lim {
-            let (w, dw_r) = <crate::kernel::Wendland2 as crate::kernel::Shape>::w_dw(f, r);
-            sd.0 += vj * w;
-            sd.1 += vj * (2.0 * w + r2 * dw_r);
+    /// The sweep's sums s = Σ V_j W(r_j) and d = Σ V_j (D W + r² W'/r) over the list's entries
+    /// with r² < `lim`, for 2D Wendland C2 at factors `f`, added to `sd` in the list's order:
+    /// the scalar loop's sums bit for bit (four entries' terms at a time; an entry beyond
+    /// `lim` adds +0.0, which leaves a sum that starts at +0.0 unchanged).
+    #[inline(always)]
+    pub fn wendland_sums(
+        self,
+        list: &[(f64, f64, f64)],
+        f: Factors,
+        lim: f64,
+        sd: &mut (f64, f64),
+    ) {
+        // SAFETY: `self` proves AVX2 present.
+        #[cfg(target_arch = "x86_64")]
+        let k = unsafe { avx2::sums(list, f, lim, sd) };
+        #[cfg(not(target_arch = "x86_64"))]
+        let k = 0;
+        for &(r2, r, vj) in &list[k..] {
+            if r2 < lim {
+                let (w, dw_r) = <crate::kernel::Wendland2 as crate::kernel::Shape>::w_dw(f, r);
+                sd.0 += vj * w;
+                sd.1 += vj * (2.0 * w + r2 * dw_r);
+            }
         }
     }
-}
-
-/// True where the CPU has AVX2, so that the sweeps take [`wendland_sums`].
-pub(crate) fn available() -> bool {
-    avx2()
 }
 
 /// Chunks the lanes took whole, for the tests to see that they ran.
 #[cfg(test)]
 pub(crate) static TAKEN: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
-
-fn avx2() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::arch::is_x86_feature_detected!("avx2")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
-}
 
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
@@ -521,11 +527,15 @@ mod tests {
         let (x, y, v) = cloud();
         let p = [0.43, 0.57];
         let lim2 = 0.3f64 * 0.3;
+        let Some(lanes) = Avx2::detect() else {
+            println!("no AVX2 here: nothing to compare");
+            return;
+        };
         let mut list = Vec::new();
         for lo in [0, 1, 2, 3, 17] {
             for hi in [lo, lo + 1, lo + 5, 100, 203] {
-                let mut lanes = Vec::new();
-                gather(p, (&x, &y, &v), (lo, hi), lim2, &mut lanes);
+                let mut got = Vec::new();
+                lanes.gather(p, (&x, &y, &v), (lo, hi), lim2, &mut got);
                 let scalar: Vec<_> = (lo..hi)
                     .filter_map(|j| {
                         let (dx, dy) = (p[0] - x[j], p[1] - y[j]);
@@ -538,9 +548,9 @@ mod tests {
                         .map(|e| [e.0.to_bits(), e.1.to_bits(), e.2.to_bits()])
                         .collect()
                 };
-                assert_eq!(bits(&lanes), bits(&scalar), "run {lo}..{hi}");
+                assert_eq!(bits(&got), bits(&scalar), "run {lo}..{hi}");
                 if (lo, hi) == (0, 203) {
-                    list = lanes;
+                    list = got;
                 }
             }
         }
@@ -551,7 +561,7 @@ mod tests {
             let lim = cut * cut;
             for len in [0, 1, 2, 3, 4, 5, 7, list.len()] {
                 let mut sd = (0.0, 0.0);
-                wendland_sums(&list[..len], f, lim, &mut sd);
+                lanes.wendland_sums(&list[..len], f, lim, &mut sd);
                 let (mut s, mut d) = (0.0, 0.0);
                 for &(r2, r, vj) in &list[..len] {
                     if r2 < lim {
